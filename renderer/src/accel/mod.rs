@@ -1,0 +1,160 @@
+//! The acceleration-structure interface: closest hit and occlusion over the scene's
+//! triangles, at a ray's time.
+//!
+//! Every backend answers the same question on the same [`SceneGeometry`]: the same meshes,
+//! the same mesh and triangle numbering, both faces hit (no culling), hits in the open
+//! interval `(0, t_max)`. The renderer is generic over [`Accel`], so the per-ray call is
+//! monomorphised; `--accel` picks the backend once.
+
+pub mod embree;
+
+use crate::geometry::{Aabb, Hit, Ray, TriangleMesh};
+use glam::{Affine3A, Quat, Vec3};
+
+/// A closest-hit and any-hit query engine over a built scene; safe to share between threads.
+pub trait Accel: Send + Sync {
+    /// The closest hit with `t` in `(0, t_max)`, or `None`. Invalid rays (see
+    /// [`Ray::is_valid`]) miss; `ray.time` is clamped to [0, 1].
+    fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit>;
+    /// Whether anything is hit with `t` in `(0, t_max)`. Agrees with
+    /// `intersect(ray, t_max).is_some()`.
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool;
+}
+
+/// Scale, rotation, translation: one key of a rigid motion. The matrix is `T · R · S`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Trs {
+    /// Per-axis scale, applied first.
+    pub scale: Vec3,
+    /// Rotation (unit quaternion), applied after the scale.
+    pub rotation: Quat,
+    /// Translation, applied last.
+    pub translation: Vec3,
+}
+
+impl Trs {
+    /// The identity.
+    pub const IDENTITY: Trs = Trs {
+        scale: Vec3::ONE,
+        rotation: Quat::IDENTITY,
+        translation: Vec3::ZERO,
+    };
+
+    /// The object-to-world matrix.
+    pub fn matrix(&self) -> Affine3A {
+        Affine3A::from_scale_rotation_translation(self.scale, self.rotation, self.translation)
+    }
+
+    /// Interpolation as Embree does for quaternion motion: scale and translation linearly,
+    /// rotation by slerp, so a rotating object keeps its shape.
+    pub fn lerp(&self, o: &Trs, w: f32) -> Trs {
+        Trs {
+            scale: self.scale.lerp(o.scale, w),
+            rotation: self.rotation.slerp(o.rotation, w),
+            translation: self.translation.lerp(o.translation, w),
+        }
+    }
+}
+
+/// A mesh placed in the world through a rigid motion: `keys` are equally spaced over the
+/// shutter (one key: a fixed transform).
+#[derive(Clone, Debug)]
+pub struct Instance {
+    /// The instanced mesh (in object space), an index into [`SceneGeometry::meshes`].
+    pub mesh: u32,
+    /// Transforms at equally spaced times over [0, 1].
+    pub keys: Vec<Trs>,
+}
+
+impl Instance {
+    /// The object-to-world transform at normalised time `time`.
+    pub fn transform_at(&self, time: f32) -> Trs {
+        let n = self.keys.len();
+        if n == 1 {
+            return self.keys[0];
+        }
+        let f = time.clamp(0.0, 1.0) * (n - 1) as f32;
+        let k = (f.floor() as usize).min(n - 2);
+        self.keys[k].lerp(&self.keys[k + 1], f - k as f32)
+    }
+}
+
+/// Everything an accelerator builds from.
+#[derive(Clone, Debug, Default)]
+pub struct SceneGeometry {
+    /// All meshes. A mesh no instance names is in world space; an instanced one is in
+    /// object space and is reached only through its instances.
+    pub meshes: Vec<TriangleMesh>,
+    /// Rigid placements of meshes.
+    pub instances: Vec<Instance>,
+}
+
+impl SceneGeometry {
+    /// Per mesh: whether an instance refers to it (and so it is not in the top level).
+    pub fn instanced_mask(&self) -> Vec<bool> {
+        let mut mask = vec![false; self.meshes.len()];
+        for inst in &self.instances {
+            if let Some(m) = mask.get_mut(inst.mesh as usize) {
+                *m = true;
+            }
+        }
+        mask
+    }
+
+    /// World-space bounds over the whole shutter (conservative).
+    pub fn bounds(&self) -> Aabb {
+        let instanced = self.instanced_mask();
+        let mut b = Aabb::EMPTY;
+        for (mesh, _) in self.meshes.iter().zip(&instanced).filter(|(_, &i)| !i) {
+            b = b.union(mesh.bounds());
+        }
+        for inst in &self.instances {
+            let mb = self.meshes[inst.mesh as usize].bounds();
+            if mb.is_empty() {
+                continue;
+            }
+            // Sample the motion densely: rotations sweep arcs between keys.
+            let steps = if inst.keys.len() > 1 { 64 } else { 1 };
+            for s in 0..=steps {
+                let m = inst.transform_at(s as f32 / steps as f32).matrix();
+                for c in 0..8 {
+                    let corner = Vec3::new(
+                        if c & 1 == 0 { mb.min.x } else { mb.max.x },
+                        if c & 2 == 0 { mb.min.y } else { mb.max.y },
+                        if c & 4 == 0 { mb.min.z } else { mb.max.z },
+                    );
+                    b = b.grow(m.transform_point3(corner));
+                }
+            }
+        }
+        b
+    }
+
+    /// Total triangles over all meshes.
+    pub fn triangle_count(&self) -> usize {
+        self.meshes.iter().map(|m| m.indices.len()).sum()
+    }
+}
+
+/// How much effort the builder spends: a choice of the caller (scene-dependent).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BuildQuality {
+    /// Fast build, slower traversal.
+    Low,
+    /// Embree's default.
+    #[default]
+    Medium,
+    /// Spatial splits: slowest build, fastest traversal.
+    High,
+}
+
+/// Options for building an accelerator.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BuildOptions {
+    /// Builder quality.
+    pub quality: BuildQuality,
+    /// Favour traversal robustness over speed (Embree's `RTC_SCENE_FLAG_ROBUST`).
+    pub robust: bool,
+    /// Favour a compact structure (Embree's `RTC_SCENE_FLAG_COMPACT`).
+    pub compact: bool,
+}

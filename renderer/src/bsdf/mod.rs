@@ -1,0 +1,155 @@
+//! BSDFs: Lambertian diffuse, perfect mirror, rough conductor (GGX), smooth dielectric.
+//!
+//! # Conventions (all BSDFs)
+//! - Directions are in the local shading frame (`z` = shading normal), unit length, and
+//!   point *away* from the surface; `wo` points toward the viewer (the previous path
+//!   vertex), `wi` toward the light (the next vertex).
+//! - [`Bsdf::eval`] returns `f(wo, wi)` **without** the `|cos θi|` factor.
+//! - [`Bsdf::pdf`] is the solid-angle density of [`Bsdf::sample`] at `wi`; it is 0 for
+//!   delta (specular) lobes, which MIS must skip.
+//! - [`Bsdf::sample`] returns `None` when it produces no sample. Its `f` and `pdf` satisfy,
+//!   for non-delta samples, `f == eval(wo, wi)` and `pdf == pdf(wo, wi)`; for delta samples
+//!   `pdf` is the discrete probability of the chosen lobe and `f` already holds the lobe's
+//!   weight divided by `|cos θi|`, so `f·|cos θi|/pdf` is the throughput update in all cases.
+//! - Reflective BSDFs are two-sided: a `wo` below the shading surface is treated by
+//!   mirroring both directions. The dielectric uses the side of `wo` to know whether the ray
+//!   is inside (`wo.z < 0`) or outside; its `eta` is the inside index over the outside one.
+//! - Transport is of radiance (camera paths): refraction scales by `1/η²`.
+
+mod conductor;
+mod dielectric;
+mod diffuse;
+pub mod fresnel;
+
+pub use conductor::{roughness_from_phong_exponent, RoughConductor};
+pub use dielectric::SmoothDielectric;
+pub use diffuse::Diffuse;
+
+use crate::math::Rgb;
+use glam::{Vec2, Vec3};
+
+/// A sampled direction with its BSDF value and density; see the module conventions.
+#[derive(Clone, Copy, Debug)]
+pub struct BsdfSample {
+    /// `f(wo, wi)` (for delta lobes: the lobe weight over `|cos θi|`).
+    pub f: Rgb,
+    /// The sampled direction, local frame.
+    pub wi: Vec3,
+    /// Solid-angle density (delta lobes: discrete lobe probability).
+    pub pdf: f32,
+    /// Whether the sample came from a delta lobe.
+    pub specular: bool,
+    /// Whether `wi` is on the other side of the surface than `wo`.
+    pub transmission: bool,
+}
+
+impl BsdfSample {
+    /// The throughput factor `f·|cos θi|/pdf`.
+    pub fn weight(&self) -> Rgb {
+        self.f * (self.wi.z.abs() / self.pdf)
+    }
+}
+
+/// A surface's scattering function; a small `Copy` enum built per hit.
+#[derive(Clone, Copy, Debug)]
+pub enum Bsdf {
+    /// Lambertian reflection.
+    Diffuse(Diffuse),
+    /// Perfect specular reflection with a constant reflectance.
+    Mirror(Rgb),
+    /// GGX microfacet reflection with Schlick's Fresnel.
+    Conductor(RoughConductor),
+    /// Smooth glass: Fresnel-weighted specular reflection and refraction.
+    Dielectric(SmoothDielectric),
+}
+
+/// `wo`/`wi` moved to the upper hemisphere for two-sided reflective BSDFs.
+fn upper(wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
+    if wo.z < 0.0 {
+        (Vec3::new(wo.x, wo.y, -wo.z), Vec3::new(wi.x, wi.y, -wi.z))
+    } else {
+        (wo, wi)
+    }
+}
+
+fn flip_z(v: Vec3, flip: bool) -> Vec3 {
+    if flip {
+        Vec3::new(v.x, v.y, -v.z)
+    } else {
+        v
+    }
+}
+
+impl Bsdf {
+    /// `f(wo, wi)` without the cosine.
+    pub fn eval(&self, wo: Vec3, wi: Vec3) -> Rgb {
+        match self {
+            Bsdf::Diffuse(d) => {
+                let (wo, wi) = upper(wo, wi);
+                d.eval(wo, wi)
+            }
+            Bsdf::Conductor(c) => {
+                let (wo, wi) = upper(wo, wi);
+                c.eval(wo, wi)
+            }
+            Bsdf::Mirror(_) | Bsdf::Dielectric(_) => Rgb::ZERO,
+        }
+    }
+
+    /// Solid-angle density of [`Bsdf::sample`] at `wi` (0 for delta lobes).
+    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        match self {
+            Bsdf::Diffuse(d) => {
+                let (wo, wi) = upper(wo, wi);
+                d.pdf(wo, wi)
+            }
+            Bsdf::Conductor(c) => {
+                let (wo, wi) = upper(wo, wi);
+                c.pdf(wo, wi)
+            }
+            Bsdf::Mirror(_) | Bsdf::Dielectric(_) => 0.0,
+        }
+    }
+
+    /// Samples `wi` from `uc` (lobe choice) and `u` (direction).
+    pub fn sample(&self, wo: Vec3, uc: f32, u: Vec2) -> Option<BsdfSample> {
+        if wo.z == 0.0 {
+            return None;
+        }
+        let flip = wo.z < 0.0;
+        let wo_up = flip_z(wo, flip);
+        let s = match self {
+            Bsdf::Diffuse(d) => d.sample(wo_up, u),
+            Bsdf::Conductor(c) => c.sample(wo_up, u),
+            Bsdf::Mirror(r) => {
+                let wi = Vec3::new(-wo_up.x, -wo_up.y, wo_up.z);
+                Some(BsdfSample {
+                    f: *r / wi.z,
+                    wi,
+                    pdf: 1.0,
+                    specular: true,
+                    transmission: false,
+                })
+            }
+            // The dielectric handles both sides itself.
+            Bsdf::Dielectric(g) => return g.sample(wo, uc),
+        }?;
+        Some(BsdfSample {
+            wi: flip_z(s.wi, flip),
+            ..s
+        })
+    }
+
+    /// Whether every lobe is a delta (no point in light sampling).
+    pub fn is_specular(&self) -> bool {
+        matches!(self, Bsdf::Mirror(_) | Bsdf::Dielectric(_))
+    }
+
+    /// Whether the BSDF may transmit (it then scatters to both sides).
+    pub fn has_transmission(&self) -> bool {
+        matches!(self, Bsdf::Dielectric(_))
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,168 @@
+//! Rays, the backend-neutral hit record, and triangle meshes as the accelerators see them.
+//!
+//! Conventions: world space is right-handed; `Ray::d` need not be normalised (the hit
+//! distance `t` is in units of `|d|`); `Ray::time` is the normalised shutter time in
+//! [0, 1], the same convention as Embree's ray time.
+
+use glam::Vec3;
+
+/// A ray `o + t·d` at shutter time `time` ∈ [0, 1].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    /// Origin.
+    pub o: Vec3,
+    /// Direction (not necessarily unit length).
+    pub d: Vec3,
+    /// Normalised shutter time in [0, 1].
+    pub time: f32,
+}
+
+impl Ray {
+    /// A ray at shutter time `time`.
+    pub fn new(o: Vec3, d: Vec3, time: f32) -> Self {
+        Self { o, d, time }
+    }
+
+    /// The point at parameter `t`.
+    pub fn at(&self, t: f32) -> Vec3 {
+        self.o + self.d * t
+    }
+
+    /// Whether origin and direction are finite and the direction is non-zero: the only rays
+    /// an accelerator accepts (others miss).
+    pub fn is_valid(&self) -> bool {
+        self.o.is_finite() && self.d.is_finite() && self.d != Vec3::ZERO
+    }
+}
+
+/// The preliminary hit an accelerator returns; shading data is derived from it in shared
+/// code ([`crate::scene::Scene::interaction`]), so both backends shade identically.
+///
+/// Barycentrics follow Embree: the hit point is `(1-b1-b2)·p0 + b1·p1 + b2·p2`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Ray parameter of the hit, in units of `|ray.d|`.
+    pub t: f32,
+    /// The scene's mesh index (stable across backends).
+    pub mesh: u32,
+    /// Triangle index within the mesh.
+    pub prim: u32,
+    /// Barycentric coordinate of vertex 1.
+    pub b1: f32,
+    /// Barycentric coordinate of vertex 2.
+    pub b2: f32,
+    /// The instance the mesh was reached through (rigid motion), if any.
+    pub instance: Option<u32>,
+}
+
+/// An axis-aligned box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    /// Minimum corner.
+    pub min: Vec3,
+    /// Maximum corner.
+    pub max: Vec3,
+}
+
+impl Aabb {
+    /// The empty box (grows from nothing).
+    pub const EMPTY: Aabb = Aabb {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
+
+    /// The box grown to contain `p`.
+    pub fn grow(self, p: Vec3) -> Aabb {
+        Aabb {
+            min: self.min.min(p),
+            max: self.max.max(p),
+        }
+    }
+
+    /// The union of two boxes.
+    pub fn union(self, o: Aabb) -> Aabb {
+        Aabb {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
+    }
+
+    /// Whether the box contains nothing.
+    pub fn is_empty(&self) -> bool {
+        self.min.cmpgt(self.max).any()
+    }
+
+    /// The box's diagonal (zero for the empty box).
+    pub fn diagonal(&self) -> Vec3 {
+        if self.is_empty() {
+            Vec3::ZERO
+        } else {
+            self.max - self.min
+        }
+    }
+}
+
+/// A triangle mesh as the accelerators see it: indices and one vertex array per time step.
+///
+/// One key (`keys.len() == 1`) is a static mesh. `N ≥ 2` keys are positions at `N` equally
+/// spaced times over `time_range` (normalised shutter time), interpolated linearly, which is
+/// Embree's time-step model. Outside `time_range` the mesh does not exist.
+#[derive(Clone, Debug, Default)]
+pub struct TriangleMesh {
+    /// Vertex indices, three per triangle, all `< keys[k].len()`.
+    pub indices: Vec<[u32; 3]>,
+    /// Vertex positions per time step; every key has the same length.
+    pub keys: Vec<Vec<Vec3>>,
+    /// The part of the shutter in which the mesh exists; `(0, 1)` is always.
+    pub time_range: (f32, f32),
+}
+
+impl TriangleMesh {
+    /// Whether the mesh has more than one time step.
+    pub fn is_deforming(&self) -> bool {
+        self.keys.len() > 1
+    }
+
+    /// Whether the mesh exists at time `time` (normalised shutter time).
+    pub fn exists_at(&self, time: f32) -> bool {
+        time >= self.time_range.0 && time <= self.time_range.1
+    }
+
+    /// The key interval and blend weight at `time`: positions are
+    /// `(1-w)·keys[k] + w·keys[k+1]`. Mirrors Embree's mapping of ray time onto steps within
+    /// the geometry's time range.
+    pub fn key_at(&self, time: f32) -> (usize, f32) {
+        let n = self.keys.len();
+        if n < 2 {
+            return (0, 0.0);
+        }
+        let (t0, t1) = self.time_range;
+        let local = if t1 > t0 { (time - t0) / (t1 - t0) } else { 0.0 };
+        let f = local.clamp(0.0, 1.0) * (n - 1) as f32;
+        let k = (f.floor() as usize).min(n - 2);
+        (k, f - k as f32)
+    }
+
+    /// The three corners of triangle `prim` at `time`.
+    pub fn triangle_at(&self, prim: u32, time: f32) -> [Vec3; 3] {
+        let idx = self.indices[prim as usize];
+        let (k, w) = self.key_at(time);
+        let pos = |i: u32| {
+            let p0 = self.keys[k][i as usize];
+            if w == 0.0 {
+                p0
+            } else {
+                p0.lerp(self.keys[k + 1][i as usize], w)
+            }
+        };
+        [pos(idx[0]), pos(idx[1]), pos(idx[2])]
+    }
+
+    /// Bounds over all time steps (conservative for linear motion).
+    pub fn bounds(&self) -> Aabb {
+        self.keys
+            .iter()
+            .flatten()
+            .fold(Aabb::EMPTY, |b, &p| b.grow(p))
+    }
+}

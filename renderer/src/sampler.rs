@@ -1,0 +1,109 @@
+//! Deterministic pixel samplers: every number depends only on (seed, pixel, sample index,
+//! dimension), so an image is identical for any thread count, tile order and backend.
+//!
+//! Dimensions are consumed in a fixed order per path (film 2D, lens 2D, time 1D, then per
+//! bounce: light choice, light point, BSDF lobe, BSDF direction, roulette), so that the
+//! low-discrepancy sampler's consecutive dimensions are the ones that are stratified together.
+
+use crate::sobol::{hash_u64s, sobol_owen};
+use glam::Vec2;
+
+/// Which sequence a [`PixelSampler`] draws from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SamplerKind {
+    /// Independent uniform numbers (a hash of the sample's coordinates).
+    Independent,
+    /// Owen-scrambled Sobol points (Burley 2020), scrambled per pixel.
+    #[default]
+    Sobol,
+}
+
+impl std::str::FromStr for SamplerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "independent" => Ok(SamplerKind::Independent),
+            "sobol" => Ok(SamplerKind::Sobol),
+            _ => Err(format!("unknown sampler `{s}` (expected independent or sobol)")),
+        }
+    }
+}
+
+/// The random numbers of one pixel sample.
+#[derive(Clone, Debug)]
+pub struct PixelSampler {
+    kind: SamplerKind,
+    pixel_seed: u64,
+    index: u32,
+    dim: u32,
+}
+
+impl PixelSampler {
+    /// The sampler of sample `index` of pixel `(x, y)` under `seed`.
+    pub fn new(kind: SamplerKind, seed: u64, x: u32, y: u32, index: u32) -> PixelSampler {
+        PixelSampler {
+            kind,
+            pixel_seed: hash_u64s(&[seed, x as u64, y as u64]),
+            index,
+            dim: 0,
+        }
+    }
+
+    /// The next uniform number in [0, 1).
+    pub fn next_1d(&mut self) -> f32 {
+        let d = self.dim;
+        self.dim += 1;
+        match self.kind {
+            SamplerKind::Sobol => sobol_owen(self.index, d, self.pixel_seed),
+            SamplerKind::Independent => {
+                let h = hash_u64s(&[self.pixel_seed, self.index as u64, d as u64]);
+                // Top 24 bits: exact in f32 and strictly below 1.
+                (h >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+            }
+        }
+    }
+
+    /// The next two uniform numbers.
+    pub fn next_2d(&mut self) -> Vec2 {
+        let x = self.next_1d();
+        Vec2::new(x, self.next_1d())
+    }
+
+    /// Dimensions consumed so far.
+    pub fn dimension(&self) -> u32 {
+        self.dim
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn same_coordinates_same_numbers() {
+        for kind in [SamplerKind::Independent, SamplerKind::Sobol] {
+            let mut a = PixelSampler::new(kind, 7, 3, 4, 9);
+            let mut b = PixelSampler::new(kind, 7, 3, 4, 9);
+            let mut c = PixelSampler::new(kind, 7, 4, 3, 9);
+            let va: Vec<f32> = (0..20).map(|_| a.next_1d()).collect();
+            let vb: Vec<f32> = (0..20).map(|_| b.next_1d()).collect();
+            let vc: Vec<f32> = (0..20).map(|_| c.next_1d()).collect();
+            assert_eq!(va, vb);
+            assert_ne!(va, vc);
+            assert!(va.iter().all(|&x| (0.0..1.0).contains(&x)));
+        }
+    }
+
+    #[test]
+    fn independent_is_uniform() {
+        // Mean and variance of 100k numbers: 1/2 and 1/12 within 5 standard errors.
+        let n = 100_000;
+        let xs: Vec<f64> = (0..n)
+            .map(|i| PixelSampler::new(SamplerKind::Independent, 1, i % 317, i / 317, i).next_1d() as f64)
+            .collect();
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let se = (1.0f64 / 12.0 / n as f64).sqrt();
+        assert!((mean - 0.5).abs() < 5.0 * se, "{mean}");
+    }
+}

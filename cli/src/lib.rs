@@ -1,1 +1,61 @@
-pub fn main() -> std::process::ExitCode { std::process::ExitCode::SUCCESS }
+//! The `ember` command line: argument parsing, progress and reporting over `renderer`.
+//!
+//! Exit codes: 0 success, 1 runtime error, 2 scene or usage error.
+#![deny(unsafe_code)]
+
+mod check;
+mod render;
+
+use clap::{Parser, Subcommand};
+use renderer::scene::SceneError;
+use std::process::ExitCode;
+
+/// Ember: an offline path tracer on Intel Embree.
+#[derive(Parser, Debug)]
+#[command(name = "ember", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Render a scene (the built-in Cornell box when no scene is given).
+    Render(render::RenderArgs),
+    /// Validate a scene without rendering and print a summary.
+    Check(check::CheckArgs),
+}
+
+/// An error that is the user's input (exit code 2) rather than a runtime failure.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct UsageError(pub String);
+
+/// Runs the command line and maps errors to exit codes.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    let result = match cli.command {
+        Command::Render(a) => render::run(a),
+        Command::Check(a) => check::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            let input = e.chain().any(|c| {
+                c.downcast_ref::<UsageError>().is_some()
+                    || matches!(
+                        c.downcast_ref::<SceneError>(),
+                        Some(SceneError::Invalid { .. } | SceneError::Io { .. })
+                    )
+            });
+            ExitCode::from(if input { 2 } else { 1 })
+        }
+    }
+}

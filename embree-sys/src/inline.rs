@@ -86,14 +86,18 @@ mod tests {
     use super::*;
     use std::mem::{align_of, offset_of, size_of};
 
-    // The ABI guard: the C compiler's view of the installed headers (gcc, Embree 3.13.5
-    // and 4.3.3, x86_64) is RTCRay 64 bytes, RTCHit 20+4·levels bytes, RTCRayHit 80
-    // bytes aligned to 16 with the hit at offset 48.
+    // The ABI guard, against what gcc 12 reports for the installed headers on x86_64
+    // (Embree 3.13.5 and 4.3.3, one instance level): RTCRay 48 bytes; RTCHit 32 bytes in
+    // Embree 3, 48 in Embree 4 (instPrimID and padding); RTCRayHit 80 / 96 bytes; all
+    // aligned to 16, the hit at offset 48.
     #[test]
     fn ray_hit_layout_matches_c() {
         assert_eq!(size_of::<RTCRay>(), 48);
         assert_eq!(align_of::<RTCRay>(), 16);
-        assert_eq!(size_of::<RTCRayHit>(), 80);
+        #[cfg(embree3)]
+        assert_eq!((size_of::<RTCHit>(), size_of::<RTCRayHit>()), (32, 80));
+        #[cfg(embree4)]
+        assert_eq!((size_of::<RTCHit>(), size_of::<RTCRayHit>()), (48, 96));
         assert_eq!(align_of::<RTCRayHit>(), 16);
         assert_eq!(offset_of!(RTCRayHit, hit), 48);
         assert_eq!(offset_of!(RTCRay, tfar), 32);
@@ -120,6 +124,11 @@ mod tests {
     #[cfg(embree4)]
     #[test]
     fn ray_query_arguments_port() {
+        // gcc: RTCRayQueryContext 8 bytes (instID, instPrimID); the arguments 32, align 8.
+        assert_eq!(size_of::<RTCRayQueryContext>(), 8);
+        assert_eq!(size_of::<RTCIntersectArguments>(), 32);
+        assert_eq!(size_of::<RTCOccludedArguments>(), 32);
+        assert_eq!(offset_of!(RTCIntersectArguments, context), 8);
         let c = rtcInitRayQueryContext();
         assert!(c.instID.iter().all(|&id| id == RTC_INVALID_GEOMETRY_ID));
         let a = rtcInitIntersectArguments();

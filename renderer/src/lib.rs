@@ -10,3 +10,10 @@ pub mod sobol;
 pub mod bsdf;
 #[cfg(test)]
 pub mod testing;
+pub mod camera;
+pub mod spawn;
+pub mod light;
+pub mod scene;
+pub mod film;
+pub mod integrator;
+pub mod render;

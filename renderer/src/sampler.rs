@@ -70,6 +70,13 @@ impl PixelSampler {
         Vec2::new(x, self.next_1d())
     }
 
+    /// Continues at dimension `dim`: the integrator gives each use of random numbers a
+    /// fixed dimension, so that branches that use fewer numbers do not shift the rest, and
+    /// 2D pairs start a Sobol pad (dimensions 4k, 4k+1 are jointly stratified).
+    pub fn set_dimension(&mut self, dim: u32) {
+        self.dim = dim;
+    }
+
     /// Dimensions consumed so far.
     pub fn dimension(&self) -> u32 {
         self.dim

@@ -20,10 +20,12 @@ mod conductor;
 mod dielectric;
 mod diffuse;
 pub mod fresnel;
+mod glossy;
 
 pub use conductor::{roughness_from_phong_exponent, RoughConductor};
 pub use dielectric::SmoothDielectric;
 pub use diffuse::Diffuse;
+pub use glossy::Glossy;
 
 use crate::math::Rgb;
 use glam::{Vec2, Vec3};
@@ -59,6 +61,8 @@ pub enum Bsdf {
     Mirror(Rgb),
     /// GGX microfacet reflection with Schlick's Fresnel.
     Conductor(RoughConductor),
+    /// Lambertian base plus GGX specular.
+    Glossy(Glossy),
     /// Smooth glass: Fresnel-weighted specular reflection and refraction.
     Dielectric(SmoothDielectric),
 }
@@ -92,6 +96,10 @@ impl Bsdf {
                 let (wo, wi) = upper(wo, wi);
                 c.eval(wo, wi)
             }
+            Bsdf::Glossy(g) => {
+                let (wo, wi) = upper(wo, wi);
+                g.eval(wo, wi)
+            }
             Bsdf::Mirror(_) | Bsdf::Dielectric(_) => Rgb::ZERO,
         }
     }
@@ -107,6 +115,10 @@ impl Bsdf {
                 let (wo, wi) = upper(wo, wi);
                 c.pdf(wo, wi)
             }
+            Bsdf::Glossy(g) => {
+                let (wo, wi) = upper(wo, wi);
+                g.pdf(wo, wi)
+            }
             Bsdf::Mirror(_) | Bsdf::Dielectric(_) => 0.0,
         }
     }
@@ -121,6 +133,7 @@ impl Bsdf {
         let s = match self {
             Bsdf::Diffuse(d) => d.sample(wo_up, u),
             Bsdf::Conductor(c) => c.sample(wo_up, u),
+            Bsdf::Glossy(g) => g.sample(wo_up, uc, u),
             Bsdf::Mirror(r) => {
                 let wi = Vec3::new(-wo_up.x, -wo_up.y, wo_up.z);
                 Some(BsdfSample {

@@ -1,0 +1,64 @@
+//! `ember check SCENE`: parse and validate without rendering, print a summary.
+
+use anyhow::Result;
+use clap::Args;
+use renderer::scene::{load_scene, Scene};
+use std::path::PathBuf;
+
+/// Arguments of `ember check`.
+#[derive(Args, Debug)]
+pub struct CheckArgs {
+    /// The scene file (TOML).
+    pub scene: PathBuf,
+}
+
+/// Prints what a scene holds (used by `check` and at the start of `render`).
+pub fn summary(scene: &Scene) -> String {
+    let g = &scene.geometry;
+    let s = &scene.settings;
+    let moving_meshes = g.meshes.iter().filter(|m| m.is_deforming()).count();
+    let mut out = format!(
+        "meshes: {} ({} triangles, {} deforming, {} rigidly moving)\n\
+         lights: {} emissive triangles{}\n\
+         materials: {}\n\
+         image: {}x{}, {} spp, max depth {}, seed {}, {:?} integrator, {:?} sampler, roulette {:?} after {} segments\n",
+        g.meshes.len(),
+        g.triangle_count(),
+        moving_meshes,
+        g.instances.iter().filter(|i| i.keys.len() > 1).count(),
+        scene.lights.triangles.len(),
+        match scene.lights.environment {
+            Some(e) => format!(", environment {:?}", e.to_array()),
+            None => String::new(),
+        },
+        scene.info.material_names.len(),
+        s.width,
+        s.height,
+        s.spp,
+        s.max_depth,
+        s.seed,
+        s.integrator,
+        s.sampler,
+        s.roulette,
+        s.roulette_depth,
+    );
+    out.push_str(&format!(
+        "features: {}\n",
+        if scene.info.features.is_empty() {
+            "none beyond the basics".to_string()
+        } else {
+            scene.info.features.join(", ")
+        }
+    ));
+    for w in &scene.info.warnings {
+        out.push_str(&format!("warning: {w}\n"));
+    }
+    out
+}
+
+/// Runs `ember check`.
+pub fn run(args: CheckArgs) -> Result<()> {
+    let scene = load_scene(&args.scene)?;
+    print!("{}: ok\n{}", args.scene.display(), summary(&scene));
+    Ok(())
+}

@@ -1,0 +1,300 @@
+//! `ember render`: load, build the accelerator, render with progress, write the image,
+//! and report time per phase, rays/s, samples/s and peak memory.
+
+use crate::UsageError;
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use renderer::accel::embree::{Device, EmbreeAccel};
+use renderer::accel::{Accel, BuildOptions};
+use renderer::film::write_image;
+use renderer::render::{render, RenderControl, RenderStats};
+use renderer::sampler::SamplerKind;
+use renderer::scene::{builtin_cornell_box, load_scene, IntegratorKind, RouletteKind, Scene};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Arguments of `ember render`; flags override the scene file.
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// The scene file (TOML); the built-in Cornell box when omitted.
+    pub scene: Option<PathBuf>,
+    /// Output image: .exr (linear, with metadata) or .png (sRGB).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Samples per pixel.
+    #[arg(long)]
+    pub spp: Option<u32>,
+    /// Resolution, WIDTHxHEIGHT.
+    #[arg(long, value_parser = parse_resolution)]
+    pub res: Option<(u32, u32)>,
+    /// Sampler seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Estimator: bsdf, nee or mis.
+    #[arg(long)]
+    pub integrator: Option<IntegratorKind>,
+    /// Sampler: independent or sobol.
+    #[arg(long)]
+    pub sampler: Option<SamplerKind>,
+    /// Russian roulette: off, throughput, or a fixed survival probability.
+    #[arg(long)]
+    pub roulette: Option<RouletteKind>,
+    /// Maximum path length in segments (camera ray included).
+    #[arg(long)]
+    pub max_depth: Option<u32>,
+    /// Stop after this many seconds (at a pass boundary) and write what was rendered.
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+    /// Exposure in stops for PNG output.
+    #[arg(long)]
+    pub exposure: Option<f32>,
+    /// Also write the per-pixel variance of the mean into EXR output.
+    #[arg(long)]
+    pub variance: bool,
+    /// No progress bar.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 640x480"))?;
+    let parse = |v: &str| v.trim().parse::<u32>().ok().filter(|&n| n > 0 && n <= 1 << 15);
+    match (parse(w), parse(h)) {
+        (Some(w), Some(h)) => Ok((w, h)),
+        _ => Err(format!("`{s}`: width and height must be integers in 1..=32768")),
+    }
+}
+
+/// Applies the CLI overrides to the scene's settings.
+fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
+    let s = &mut scene.settings;
+    if let Some(spp) = a.spp {
+        if spp == 0 {
+            return Err(UsageError("--spp must be at least 1".into()).into());
+        }
+        s.spp = spp;
+    }
+    if let Some(d) = a.max_depth {
+        if d == 0 {
+            return Err(UsageError("--max-depth must be at least 1".into()).into());
+        }
+        s.max_depth = d;
+    }
+    if let Some(seed) = a.seed {
+        s.seed = seed;
+    }
+    if let Some(i) = a.integrator {
+        s.integrator = i;
+    }
+    if let Some(k) = a.sampler {
+        s.sampler = k;
+    }
+    if let Some(r) = a.roulette {
+        s.roulette = r;
+    }
+    if let Some(e) = a.exposure {
+        s.exposure = e;
+    }
+    if let Some((w, h)) = a.res {
+        scene.set_resolution(w, h);
+    }
+    if let Some(t) = a.time_limit {
+        if !(t > 0.0 && t.is_finite()) {
+            return Err(UsageError("--time-limit must be a positive number of seconds".into()).into());
+        }
+        // With a time limit, spp is the cap: render until the time is used up.
+        if a.spp.is_none() {
+            scene.settings.spp = u32::MAX / 2;
+        }
+    }
+    Ok(())
+}
+
+/// Peak resident memory of this process in bytes (Linux `VmHWM`), if known.
+pub fn peak_memory() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+fn default_output(scene: &Option<PathBuf>) -> PathBuf {
+    let stem = scene
+        .as_ref()
+        .and_then(|p| p.file_stem())
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "cornell-box".into());
+    PathBuf::from(format!("{stem}.exr"))
+}
+
+/// Runs `ember render`.
+pub fn run(a: RenderArgs) -> Result<()> {
+    let output = a.output.clone().unwrap_or_else(|| default_output(&a.scene));
+    match output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("exr" | "png") => {}
+        _ => return Err(UsageError(format!("{}: output must end in .exr or .png", output.display())).into()),
+    }
+    let t0 = Instant::now();
+    let mut scene = match &a.scene {
+        Some(p) => load_scene(p).with_context(|| format!("loading scene {}", p.display()))?,
+        None => builtin_cornell_box().context("loading the built-in Cornell box")?,
+    };
+    apply_overrides(&mut scene, &a)?;
+    for w in &scene.info.warnings {
+        eprintln!("warning: {w}");
+    }
+    let load_time = t0.elapsed();
+
+    let threads = a.threads.unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("starting worker threads")?;
+    let t1 = Instant::now();
+    let device = Device::new(&if threads > 0 { format!("threads={threads}") } else { String::new() })
+        .context("creating the Embree device")?;
+    let accel = pool
+        .install(|| EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()))
+        .context("building the Embree scene")?;
+    let build_time = t1.elapsed();
+
+    let s = &scene.settings;
+    if !a.quiet {
+        eprintln!(
+            "rendering {}x{} at {} spp, max depth {}, seed {}, {:?} / {:?}, Embree {}, {} threads",
+            s.width,
+            s.height,
+            if a.time_limit.is_some() && a.spp.is_none() { "as many".to_string() } else { s.spp.to_string() },
+            s.max_depth,
+            s.seed,
+            s.integrator,
+            s.sampler,
+            accel.embree_version(),
+            pool.current_num_threads()
+        );
+    }
+    let (film, stats) = render_with_progress(&scene, &accel, &pool, &a)?;
+    let meta = metadata(&scene, &a, &stats, &film, accel.embree_version());
+    write_image(&film, &output, &meta, scene.settings.exposure, a.variance)
+        .with_context(|| format!("writing {}", output.display()))?;
+    report(&output, load_time, build_time, &stats, film.spp());
+    Ok(())
+}
+
+fn render_with_progress<A: Accel>(
+    scene: &Scene,
+    accel: &A,
+    pool: &rayon::ThreadPool,
+    a: &RenderArgs,
+) -> Result<(renderer::film::Film, RenderStats)> {
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let cancel = cancel.clone();
+        // A second Ctrl-C aborts at once.
+        let _ = ctrlc::set_handler(move || {
+            if cancel.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+            eprintln!("\ninterrupted: finishing the current pass (Ctrl-C again to abort)");
+        });
+    }
+    let bar = if a.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(100)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} ETA {eta} {msg}")
+            .expect("the template is valid"),
+    );
+    let start = Instant::now();
+    let time_limit = a.time_limit.map(Duration::from_secs_f64);
+    let progress = |done: u64, planned: u64| {
+        let secs = start.elapsed().as_secs_f64().max(1e-6);
+        let frac = match time_limit {
+            Some(l) => (secs / l.as_secs_f64()).min(1.0),
+            None => done as f64 / planned.max(1) as f64,
+        };
+        bar.set_position((frac * 100.0) as u64);
+        bar.set_message(format!("{:.2} M samples/s", done as f64 / secs / 1e6));
+    };
+    let control = RenderControl {
+        time_limit,
+        cancel: Some(&cancel),
+        progress: Some(&progress),
+    };
+    let out = pool.install(|| render(scene, accel, &control));
+    bar.finish_and_clear();
+    Ok(out)
+}
+
+fn metadata(
+    scene: &Scene,
+    a: &RenderArgs,
+    stats: &RenderStats,
+    film: &renderer::film::Film,
+    embree: u32,
+) -> Vec<(String, String)> {
+    let s = &scene.settings;
+    let scene_name = a
+        .scene
+        .as_ref()
+        .map_or("<built-in cornell-box>".to_string(), |p| p.display().to_string());
+    [
+        ("scene", scene_name),
+        ("spp", film.spp().to_string()),
+        ("seed", s.seed.to_string()),
+        ("max_depth", s.max_depth.to_string()),
+        ("integrator", format!("{:?}", s.integrator).to_lowercase()),
+        ("sampler", format!("{:?}", s.sampler).to_lowercase()),
+        ("roulette", format!("{:?}", s.roulette).to_lowercase()),
+        ("render_time_s", format!("{:.6}", stats.time.as_secs_f64())),
+        ("rays", (stats.rays.intersect + stats.rays.shadow).to_string()),
+        ("discarded_samples", stats.discarded.to_string()),
+        ("stopped_early", stats.stopped_early.to_string()),
+        ("accel", format!("embree {embree}")),
+        ("version", env!("CARGO_PKG_VERSION").to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
+}
+
+fn report(output: &std::path::Path, load: Duration, build: Duration, stats: &RenderStats, spp: u32) {
+    let rays = stats.rays.intersect + stats.rays.shadow;
+    eprintln!(
+        "wrote {} ({} spp{})\n\
+         time: load {:.3} s, build {:.3} s, render {:.3} s\n\
+         rays: {} ({} closest-hit, {} shadow), {:.2} M rays/s, {:.3} M samples/s",
+        output.display(),
+        spp,
+        if stats.stopped_early { ", stopped early" } else { "" },
+        load.as_secs_f64(),
+        build.as_secs_f64(),
+        stats.time.as_secs_f64(),
+        rays,
+        stats.rays.intersect,
+        stats.rays.shadow,
+        stats.rays_per_second() / 1e6,
+        stats.samples_per_second() / 1e6,
+    );
+    if let Some(m) = peak_memory() {
+        eprintln!("peak memory: {:.1} MiB", m as f64 / (1 << 20) as f64);
+    }
+    if stats.discarded > 0 {
+        eprintln!(
+            "warning: {} sample(s) were NaN, infinite or negative and were discarded",
+            stats.discarded
+        );
+    } else {
+        eprintln!("discarded samples: 0");
+    }
+}

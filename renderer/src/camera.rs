@@ -1,0 +1,193 @@
+//! The camera: perspective projection, optional thin lens, shutter, and motion.
+//!
+//! Camera space (right-handed, so that placements are rotations): the camera looks along
+//! -z, +x is image right, +y image up. Raster space:
+//! pixel (0, 0) is the top-left corner, x right, y down, one unit per pixel.
+//!
+//! ```toml
+//! [camera]
+//! look_from = [0, 1, 6.8]
+//! look_at = [0, 1, 0]
+//! up = [0, 1, 0]
+//! fov = 19.5             # vertical field of view, degrees
+//! lens_radius = 0.0      # 0: pinhole
+//! focus_distance = 6.8
+//! shutter = [0.0, 1.0]   # open, close, in the scene's normalised time
+//! ```
+
+use crate::accel::Trs;
+use crate::geometry::Ray;
+use crate::math::sample_disk_concentric;
+use glam::{Mat3, Quat, Vec2, Vec3};
+
+/// A camera placement: eye, target and up vector.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LookAt {
+    /// Eye position.
+    pub from: Vec3,
+    /// Point looked at.
+    pub at: Vec3,
+    /// Up direction.
+    pub up: Vec3,
+}
+
+impl LookAt {
+    /// The camera-to-world rigid transform, or `None` for a degenerate placement
+    /// (eye on the target, or up parallel to the view direction).
+    pub fn to_trs(&self) -> Option<Trs> {
+        let fwd = (self.at - self.from).normalize_or_zero();
+        let right = fwd.cross(self.up).normalize_or_zero();
+        if fwd == Vec3::ZERO || right == Vec3::ZERO || !self.from.is_finite() {
+            return None;
+        }
+        let up = right.cross(fwd);
+        let m = Mat3::from_cols(right, up, -fwd);
+        Some(Trs {
+            scale: Vec3::ONE,
+            rotation: Quat::from_mat3(&m).normalize(),
+            translation: self.from,
+        })
+    }
+}
+
+/// A perspective camera with a thin lens and a (possibly moving) placement.
+#[derive(Clone, Debug)]
+pub struct Camera {
+    /// Camera-to-world placements, equally spaced over the scene's time [0, 1].
+    poses: Vec<Trs>,
+    /// tan(fov/2), vertical.
+    tan_half_fov: f32,
+    width: u32,
+    height: u32,
+    lens_radius: f32,
+    focus_distance: f32,
+    shutter: (f32, f32),
+}
+
+impl Camera {
+    /// A camera with `poses` (≥ 1), vertical field of view `fov_deg` and image size.
+    pub fn new(
+        poses: Vec<Trs>,
+        fov_deg: f32,
+        (width, height): (u32, u32),
+        lens_radius: f32,
+        focus_distance: f32,
+        shutter: (f32, f32),
+    ) -> Camera {
+        assert!(!poses.is_empty(), "the scene loader validates that a camera has a pose");
+        Camera {
+            poses,
+            tan_half_fov: (fov_deg.to_radians() * 0.5).tan(),
+            width,
+            height,
+            lens_radius,
+            focus_distance,
+            shutter,
+        }
+    }
+
+    /// Image size in pixels.
+    pub fn resolution(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    /// Sets the image size (the aspect ratio follows; the vertical field of view stays).
+    pub fn set_resolution(&mut self, width: u32, height: u32) {
+        self.width = width;
+        self.height = height;
+    }
+
+    /// Whether the camera moves during the shutter.
+    pub fn is_moving(&self) -> bool {
+        self.poses.windows(2).any(|w| w[0] != w[1])
+    }
+
+    /// The shutter interval (open, close) in normalised scene time.
+    pub fn shutter(&self) -> (f32, f32) {
+        self.shutter
+    }
+
+    /// The ray time for a uniform `u`: uniform over the shutter; open == close gives that
+    /// instant exactly.
+    pub fn time(&self, u: f32) -> f32 {
+        let (open, close) = self.shutter;
+        (open + u * (close - open)).clamp(0.0, 1.0)
+    }
+
+    fn pose_at(&self, time: f32) -> Trs {
+        let n = self.poses.len();
+        if n == 1 {
+            return self.poses[0];
+        }
+        let f = time.clamp(0.0, 1.0) * (n - 1) as f32;
+        let k = (f.floor() as usize).min(n - 2);
+        self.poses[k].lerp(&self.poses[k + 1], f - k as f32)
+    }
+
+    /// The primary ray through raster point `p_film` at `time`. `u_lens` is only read when
+    /// the lens has a radius, so a zero radius is exactly the pinhole camera.
+    pub fn generate_ray(&self, p_film: Vec2, u_lens: impl FnOnce() -> Vec2, time: f32) -> Ray {
+        let h = self.height as f32;
+        let aspect = self.width as f32 / h;
+        let sx = (2.0 * p_film.x / self.width as f32 - 1.0) * aspect * self.tan_half_fov;
+        let sy = (1.0 - 2.0 * p_film.y / h) * self.tan_half_fov;
+        let mut o = Vec3::ZERO;
+        let mut d = Vec3::new(sx, sy, -1.0);
+        if self.lens_radius > 0.0 {
+            let lens = self.lens_radius * sample_disk_concentric(u_lens());
+            // The focal plane is at z = -focus_distance; d has z = -1.
+            let focus = d * self.focus_distance;
+            o = Vec3::new(lens.x, lens.y, 0.0);
+            d = focus - o;
+        }
+        let pose = self.pose_at(time);
+        Ray::new(
+            pose.rotation * o + pose.translation,
+            (pose.rotation * d).normalize(),
+            time,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cam(lens: f32) -> Camera {
+        let pose = LookAt {
+            from: Vec3::new(0.0, 0.0, 5.0),
+            at: Vec3::ZERO,
+            up: Vec3::Y,
+        }
+        .to_trs()
+        .unwrap();
+        Camera::new(vec![pose], 40.0, (64, 32), lens, 5.0, (0.0, 1.0))
+    }
+
+    #[test]
+    fn centre_ray_hits_target_and_image_axes_are_right() {
+        let c = cam(0.0);
+        let r = c.generate_ray(Vec2::new(32.0, 16.0), || unreachable!(), 0.0);
+        assert!((r.d - Vec3::new(0.0, 0.0, -1.0)).length() < 1e-6);
+        // Image right is world +x (looking down -z with y up), image top is +y.
+        let right = c.generate_ray(Vec2::new(64.0, 16.0), || Vec2::ZERO, 0.0);
+        assert!(right.d.x > 0.0);
+        let top = c.generate_ray(Vec2::new(32.0, 0.0), || Vec2::ZERO, 0.0);
+        assert!(top.d.y > 0.0);
+        // Vertical fov: the top edge is 20° off axis.
+        assert!((top.d.y.atan2(-top.d.z).to_degrees() - 20.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn thin_lens_rays_meet_on_the_focal_plane() {
+        let c = cam(0.5);
+        let p = Vec2::new(10.0, 5.0);
+        let pin = cam(0.0).generate_ray(p, || Vec2::ZERO, 0.0);
+        let focus_point = pin.at(5.0 / -pin.d.z);
+        for u in [Vec2::new(0.1, 0.9), Vec2::new(0.7, 0.2)] {
+            let r = c.generate_ray(p, || u, 0.0);
+            let t = (focus_point.z - r.o.z) / r.d.z;
+            assert!((r.at(t) - focus_point).length() < 1e-4);
+        }
+    }
+}

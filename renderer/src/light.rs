@@ -1,0 +1,172 @@
+//! Lights: emissive triangles (area lights, sampled uniformly by area) and a constant
+//! environment (sampled uniformly over the sphere), chosen by an alias table in proportion
+//! to their power.
+//!
+//! All light pdfs here are **solid-angle densities at the receiving point, including the
+//! probability of choosing the light**, so they compare directly with BSDF pdfs in MIS.
+
+use crate::math::{luminance, sample_uniform_sphere, sample_uniform_triangle, AliasTable, Rgb};
+use crate::scene::{Interaction, Scene};
+use crate::spawn::{gamma, SurfacePoint};
+use glam::{Vec2, Vec3};
+use std::f32::consts::PI;
+
+/// One emissive triangle.
+#[derive(Clone, Copy, Debug)]
+pub struct LightTriangle {
+    /// Mesh index.
+    pub mesh: u32,
+    /// Triangle index within the mesh.
+    pub prim: u32,
+}
+
+/// The scene's lights.
+#[derive(Clone, Debug, Default)]
+pub struct Lights {
+    /// Emissive triangles; a mesh's triangles are contiguous from its `light_offset`.
+    pub triangles: Vec<LightTriangle>,
+    /// Constant environment radiance, if any.
+    pub environment: Option<Rgb>,
+    /// Selection over `triangles` then (last) the environment.
+    table: AliasTable,
+}
+
+/// Where a light sample is.
+#[derive(Clone, Copy, Debug)]
+pub enum LightPoint {
+    /// A point on an emitter, with its error bound and normal (for the shadow ray).
+    Surface(SurfacePoint),
+    /// Infinitely far away in the sampled direction.
+    Infinite,
+}
+
+/// A sampled light direction.
+#[derive(Clone, Copy, Debug)]
+pub struct LightSample {
+    /// Radiance arriving from the light (before visibility).
+    pub le: Rgb,
+    /// Unit direction from the receiver to the light.
+    pub wi: Vec3,
+    /// Solid-angle density (light choice included).
+    pub pdf: f32,
+    /// The sampled point.
+    pub point: LightPoint,
+}
+
+impl Lights {
+    /// Builds the selection table from `(triangle, power)` weights and the environment
+    /// power.
+    pub fn new(triangles: Vec<LightTriangle>, powers: &[f32], environment: Option<(Rgb, f32)>) -> Lights {
+        let mut weights = powers.to_vec();
+        if let Some((_, p)) = environment {
+            weights.push(p);
+        }
+        Lights {
+            triangles,
+            environment: environment.map(|(le, _)| le),
+            table: AliasTable::new(&weights),
+        }
+    }
+
+    /// Whether there is anything to sample.
+    pub fn is_empty(&self) -> bool {
+        self.table.is_empty()
+    }
+
+    /// Probability of choosing light triangle `i`.
+    pub fn pmf_triangle(&self, i: u32) -> f32 {
+        self.table.pmf(i as usize)
+    }
+
+    /// Probability of choosing the environment.
+    pub fn pmf_environment(&self) -> f32 {
+        if self.environment.is_some() {
+            self.table.pmf(self.triangles.len())
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Environment power weight for light selection: π·R²·luminance, R the scene's bounding
+/// radius (pbrt's estimate of the power an infinite light delivers into the scene).
+pub fn environment_power(le: Rgb, radius: f32) -> f32 {
+    PI * radius * radius * luminance(le)
+}
+
+impl Scene {
+    /// Samples a light as seen from `it` at `time` with `uc` (choice) and `u` (point).
+    pub fn sample_light(&self, it: &Interaction, time: f32, uc: f32, u: Vec2) -> Option<LightSample> {
+        let lights = &self.lights;
+        let i = lights.table.sample(uc)?;
+        let pmf = lights.table.pmf(i);
+        if i == lights.triangles.len() {
+            let le = lights.environment?;
+            let wi = sample_uniform_sphere(u);
+            return Some(LightSample {
+                le,
+                wi,
+                pdf: pmf / (4.0 * PI),
+                point: LightPoint::Infinite,
+            });
+        }
+        let lt = lights.triangles[i];
+        let [p0, p1, p2] = self.world_triangle(lt.mesh, lt.prim, time);
+        let b = sample_uniform_triangle(u);
+        let p = b.x * p0 + b.y * p1 + b.z * p2;
+        let p_error = gamma(6) * ((b.x * p0).abs() + (b.y * p1).abs() + (b.z * p2).abs());
+        let cross = (p1 - p0).cross(p2 - p0);
+        let area = 0.5 * cross.length();
+        let n = cross.normalize_or_zero();
+        if area <= 0.0 || n == Vec3::ZERO {
+            return None;
+        }
+        let to = p - it.sp.p;
+        let dist2 = to.length_squared();
+        if dist2 <= 0.0 {
+            return None;
+        }
+        let wi = to / dist2.sqrt();
+        let cos_l = n.dot(-wi);
+        let s = &self.shading[lt.mesh as usize];
+        let le = match s.emission {
+            Some(le) if s.two_sided || cos_l > 0.0 => le,
+            _ => return None,
+        };
+        let pdf = pmf * dist2 / (cos_l.abs() * area);
+        if !(pdf > 0.0 && pdf.is_finite()) {
+            return None;
+        }
+        Some(LightSample {
+            le,
+            wi,
+            pdf,
+            point: LightPoint::Surface(SurfacePoint { p, p_error, n }),
+        })
+    }
+
+    /// Solid-angle density with which [`Scene::sample_light`] from `from` would have
+    /// produced the emitter point `it` (reached by a ray in direction `wi`).
+    pub fn light_pdf(&self, from: &SurfacePoint, it: &Interaction, time: f32) -> f32 {
+        let s = &self.shading[it.mesh as usize];
+        if s.emission.is_none() {
+            return 0.0;
+        }
+        let li = s.light_offset + it.prim;
+        let pmf = self.lights.pmf_triangle(li);
+        let [p0, p1, p2] = self.world_triangle(it.mesh, it.prim, time);
+        let area = 0.5 * (p1 - p0).cross(p2 - p0).length();
+        let to = it.sp.p - from.p;
+        let dist2 = to.length_squared();
+        let cos_l = it.sp.n.dot(to / dist2.sqrt()).abs();
+        if area <= 0.0 || cos_l <= 0.0 {
+            return 0.0;
+        }
+        pmf * dist2 / (cos_l * area)
+    }
+
+    /// Solid-angle density of sampling the environment in any direction.
+    pub fn environment_pdf(&self) -> f32 {
+        self.lights.pmf_environment() / (4.0 * PI)
+    }
+}

@@ -1,0 +1,216 @@
+//! The render loop: passes of samples over all pixels, each pass parallel over tiles.
+//!
+//! Determinism: a pixel sample depends only on (seed, pixel, sample index, dimension), and
+//! each pixel's sums are extended in sample order by one thread, so the image is identical
+//! for any thread count, tile order, and division into passes.
+//!
+//! A render stops at a pass boundary: when all samples are done, when the time limit is
+//! reached, or when the cancel flag is raised (Ctrl-C), and the film holds exactly
+//! `film.spp()` samples in every pixel.
+
+use crate::accel::Accel;
+use crate::film::Film;
+use crate::integrator::{radiance, RayCounts};
+use crate::math::Rgb;
+use crate::sampler::PixelSampler;
+use crate::scene::Scene;
+use glam::Vec2;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// Tile edge in pixels: small enough that the last tiles of a pass do not leave a core
+/// idle for long, large enough to amortise scheduling.
+pub const TILE_SIZE: u32 = 16;
+
+/// How a render is driven.
+#[derive(Default)]
+pub struct RenderControl<'a> {
+    /// Stop after the pass during which this much time has passed (and render as many
+    /// samples as fit, up to the scene's spp, which may be set very high).
+    pub time_limit: Option<Duration>,
+    /// Raised (e.g. by a Ctrl-C handler) to stop after the current pass.
+    pub cancel: Option<&'a AtomicBool>,
+    /// Called after each tile with (samples done, samples planned); must be cheap.
+    pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
+}
+
+/// What a render did.
+#[derive(Clone, Debug, Default)]
+pub struct RenderStats {
+    /// Wall time of the sampling loop.
+    pub time: Duration,
+    /// Rays traced.
+    pub rays: RayCounts,
+    /// Camera samples taken (pixels × spp).
+    pub samples: u64,
+    /// Samples discarded because their value was NaN, infinite or negative.
+    pub discarded: u64,
+    /// Passes run.
+    pub passes: u32,
+    /// Whether the render stopped early (time limit or cancel).
+    pub stopped_early: bool,
+}
+
+impl RenderStats {
+    /// All rays per second.
+    pub fn rays_per_second(&self) -> f64 {
+        (self.rays.intersect + self.rays.shadow) as f64 / self.time.as_secs_f64().max(1e-9)
+    }
+
+    /// Camera samples per second.
+    pub fn samples_per_second(&self) -> f64 {
+        self.samples as f64 / self.time.as_secs_f64().max(1e-9)
+    }
+}
+
+struct Tile {
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+}
+
+struct TileResult {
+    sum: Vec<[f64; 3]>,
+    sum_sq: Vec<[f64; 3]>,
+    rays: RayCounts,
+    discarded: u64,
+}
+
+/// One camera sample of pixel `(x, y)`, sample `index`.
+pub fn sample_pixel<A: Accel>(
+    scene: &Scene,
+    accel: &A,
+    x: u32,
+    y: u32,
+    index: u32,
+    counts: &mut RayCounts,
+) -> Rgb {
+    let s = &scene.settings;
+    let mut sampler = PixelSampler::new(s.sampler, s.seed, x, y, index);
+    // Dimensions 0–1 film, 2–3 lens (drawn only by a thin lens), 4 time.
+    let p_film = Vec2::new(x as f32, y as f32) + sampler.next_2d();
+    sampler.set_dimension(4);
+    let time = scene.camera.time(sampler.next_1d());
+    let ray = scene.camera.generate_ray(
+        p_film,
+        || {
+            sampler.set_dimension(2);
+            sampler.next_2d()
+        },
+        time,
+    );
+    radiance(scene, accel, ray, &mut sampler, counts)
+}
+
+fn render_tile<A: Accel>(scene: &Scene, accel: &A, film: &Film, tile: &Tile, first: u32, count: u32) -> TileResult {
+    let w = film.resolution().0;
+    let n = ((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize;
+    let mut out = TileResult {
+        sum: Vec::with_capacity(n),
+        sum_sq: Vec::with_capacity(n),
+        rays: RayCounts::default(),
+        discarded: 0,
+    };
+    for y in tile.y0..tile.y1 {
+        for x in tile.x0..tile.x1 {
+            let p = (y * w + x) as usize;
+            let (mut s, mut q) = (film.sum[p], film.sum_sq[p]);
+            for index in first..first + count {
+                let l = sample_pixel(scene, accel, x, y, index, &mut out.rays);
+                if !l.is_finite() || l.min_element() < 0.0 {
+                    out.discarded += 1;
+                    continue;
+                }
+                for c in 0..3 {
+                    let v = l[c] as f64;
+                    s[c] += v;
+                    q[c] += v * v;
+                }
+            }
+            out.sum.push(s);
+            out.sum_sq.push(q);
+        }
+    }
+    out
+}
+
+fn tiles(width: u32, height: u32) -> Vec<Tile> {
+    let mut t = Vec::new();
+    for y0 in (0..height).step_by(TILE_SIZE as usize) {
+        for x0 in (0..width).step_by(TILE_SIZE as usize) {
+            t.push(Tile {
+                x0,
+                y0,
+                x1: (x0 + TILE_SIZE).min(width),
+                y1: (y0 + TILE_SIZE).min(height),
+            });
+        }
+    }
+    t
+}
+
+/// Renders `scene.settings.spp` samples per pixel (fewer if stopped early) on the current
+/// rayon pool.
+pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (Film, RenderStats) {
+    let (w, h) = (scene.settings.width, scene.settings.height);
+    let mut film = Film::new(w, h);
+    let mut stats = RenderStats::default();
+    let tiles = tiles(w, h);
+    let total = scene.settings.spp;
+    let pixels = w as u64 * h as u64;
+    let planned = pixels * total as u64;
+    let done = AtomicU64::new(0);
+    let start = Instant::now();
+    let mut pass_spp = 1u32;
+    while film.spp() < total {
+        let count = pass_spp.min(total - film.spp());
+        let pass_start = Instant::now();
+        let first = film.spp();
+        let results: Vec<TileResult> = tiles
+            .par_iter()
+            .map(|t| {
+                let r = render_tile(scene, accel, &film, t, first, count);
+                let d = done.fetch_add(((t.x1 - t.x0) * (t.y1 - t.y0) * count) as u64, Ordering::Relaxed);
+                if let Some(p) = control.progress {
+                    p(d, planned);
+                }
+                r
+            })
+            .collect();
+        for (t, r) in tiles.iter().zip(results) {
+            let mut i = 0;
+            for y in t.y0..t.y1 {
+                for x in t.x0..t.x1 {
+                    let p = (y * w + x) as usize;
+                    film.sum[p] = r.sum[i];
+                    film.sum_sq[p] = r.sum_sq[i];
+                    i += 1;
+                }
+            }
+            stats.rays += r.rays;
+            stats.discarded += r.discarded;
+        }
+        film.add_pass(count);
+        stats.passes += 1;
+        stats.samples += pixels * count as u64;
+        let elapsed = start.elapsed();
+        let cancelled = control.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+        let out_of_time = control.time_limit.is_some_and(|l| elapsed >= l);
+        if film.spp() < total && (cancelled || out_of_time) {
+            stats.stopped_early = true;
+            break;
+        }
+        // Aim for passes of about half a second (and never past the time limit), so that
+        // Ctrl-C and time limits are honoured promptly.
+        let per_spp = pass_start.elapsed().as_secs_f64() / count as f64;
+        let mut target = 0.5;
+        if let Some(l) = control.time_limit {
+            target = f64::min(target, (l.saturating_sub(elapsed)).as_secs_f64());
+        }
+        pass_spp = ((target / per_spp.max(1e-9)) as u32).clamp(1, 1 << 16);
+    }
+    stats.time = start.elapsed();
+    (film, stats)
+}

@@ -1,0 +1,243 @@
+//! The built scene: geometry for the accelerators, shading data per mesh, materials,
+//! lights, camera and render settings; and the reconstruction of a shading point from a
+//! backend's [`Hit`], done once here so that both backends shade identically.
+
+pub mod desc;
+pub mod error;
+mod load;
+pub mod obj;
+mod shapes;
+
+pub use desc::{IntegratorKind, RouletteKind};
+pub use error::{Location, SceneError};
+pub use load::{builtin_cornell_box, load_scene, load_scene_str, BUILTIN_CORNELL_BOX};
+
+use crate::accel::{SceneGeometry, Trs};
+use crate::bsdf::Bsdf;
+use crate::camera::Camera;
+use crate::geometry::{Hit, Ray};
+use crate::light::Lights;
+use crate::math::Rgb;
+use crate::sampler::SamplerKind;
+use crate::spawn::{gamma, SurfacePoint};
+use glam::{Affine3A, Mat3A, Vec3};
+
+/// Render settings after defaults (and after any CLI overrides the caller applies).
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Samples per pixel.
+    pub spp: u32,
+    /// Maximum path length in segments, the camera ray included.
+    pub max_depth: u32,
+    /// Sampler seed.
+    pub seed: u64,
+    /// Estimator.
+    pub integrator: IntegratorKind,
+    /// Sample sequence.
+    pub sampler: SamplerKind,
+    /// Russian roulette policy.
+    pub roulette: RouletteKind,
+    /// Segments before roulette may end a path.
+    pub roulette_depth: u32,
+    /// Exposure in stops, for display outputs.
+    pub exposure: f32,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 512,
+            height: 512,
+            spp: 64,
+            max_depth: 16,
+            seed: 0,
+            integrator: IntegratorKind::Mis,
+            sampler: SamplerKind::Sobol,
+            roulette: RouletteKind::Throughput,
+            roulette_depth: 3,
+            exposure: 0.0,
+        }
+    }
+}
+
+/// Per-mesh data used for shading (parallel to [`SceneGeometry::meshes`]).
+#[derive(Clone, Debug)]
+pub struct MeshShading {
+    /// Name for summaries.
+    pub name: String,
+    /// Index into [`Scene::materials`].
+    pub material: u32,
+    /// Per-vertex normals per time step (same layout as the mesh's keys), if given.
+    pub normals: Option<Vec<Vec<Vec3>>>,
+    /// Emitted radiance, if the mesh is an area light.
+    pub emission: Option<Rgb>,
+    /// Whether emission leaves both faces.
+    pub two_sided: bool,
+    /// Index of this mesh's first triangle in the light list (emitters only).
+    pub light_offset: u32,
+    /// The instance placing this mesh, if it moves rigidly.
+    pub instance: Option<u32>,
+}
+
+/// What the scene uses, for summaries (`ember check`) and for "model only what is needed".
+#[derive(Clone, Debug, Default)]
+pub struct SceneInfo {
+    /// Named materials in use.
+    pub material_names: Vec<String>,
+    /// Warnings produced while loading (one line each).
+    pub warnings: Vec<String>,
+    /// Features used (e.g. "thin lens", "deformation motion blur").
+    pub features: Vec<String>,
+}
+
+/// A loaded, ready-to-render scene (without acceleration structure).
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// Triangles for the accelerators.
+    pub geometry: SceneGeometry,
+    /// Shading data per mesh.
+    pub shading: Vec<MeshShading>,
+    /// Materials.
+    pub materials: Vec<Bsdf>,
+    /// Lights and their sampling distribution.
+    pub lights: Lights,
+    /// The camera.
+    pub camera: Camera,
+    /// Settings.
+    pub settings: RenderSettings,
+    /// Summary data.
+    pub info: SceneInfo,
+}
+
+/// A surface point reconstructed from a hit, in world space at the ray's time.
+#[derive(Clone, Copy, Debug)]
+pub struct Interaction {
+    /// Point, error bound and unit geometric normal (front side by winding).
+    pub sp: SurfacePoint,
+    /// Unit shading normal, on the same side as the geometric normal.
+    pub ns: Vec3,
+    /// Mesh index.
+    pub mesh: u32,
+    /// Triangle index.
+    pub prim: u32,
+}
+
+/// `|M|` of a 3×3 matrix.
+fn abs_mat(m: &Mat3A) -> Mat3A {
+    Mat3A::from_cols(m.x_axis.abs(), m.y_axis.abs(), m.z_axis.abs())
+}
+
+/// Transforms a point and its error bound (pbrt-v4 §6.8.5).
+pub fn transform_point_with_error(m: &Affine3A, p: Vec3, err: Vec3) -> (Vec3, Vec3) {
+    let am = abs_mat(&m.matrix3);
+    let out = m.transform_point3(p);
+    let g3 = gamma(3);
+    let out_err = (g3 + 1.0) * Vec3::from(am * glam::Vec3A::from(err))
+        + g3 * (Vec3::from(am * glam::Vec3A::from(p.abs())) + Vec3::from(m.translation.abs()));
+    (out, out_err)
+}
+
+impl Scene {
+    /// The object-to-world transform of a mesh at `time` (None: the mesh is in world space).
+    pub fn mesh_transform(&self, mesh: u32, time: f32) -> Option<Trs> {
+        let inst = self.shading[mesh as usize].instance?;
+        Some(self.geometry.instances[inst as usize].transform_at(time))
+    }
+
+    /// The world-space corners of a triangle at `time`.
+    pub fn world_triangle(&self, mesh: u32, prim: u32, time: f32) -> [Vec3; 3] {
+        let tri = self.geometry.meshes[mesh as usize].triangle_at(prim, time);
+        match self.mesh_transform(mesh, time) {
+            Some(t) => {
+                let m = t.matrix();
+                tri.map(|p| m.transform_point3(p))
+            }
+            None => tri,
+        }
+    }
+
+    /// Reconstructs the shading point of `hit` on `ray` (pbrt-v4's triangle interaction):
+    /// the point from barycentrics with its error bound, normals at the ray's time.
+    pub fn interaction(&self, ray: &Ray, hit: &Hit) -> Interaction {
+        let mesh = &self.geometry.meshes[hit.mesh as usize];
+        let shading = &self.shading[hit.mesh as usize];
+        let [p0, p1, p2] = mesh.triangle_at(hit.prim, ray.time);
+        let (b1, b2) = (hit.b1, hit.b2);
+        let b0 = 1.0 - b1 - b2;
+        let mut p = b0 * p0 + b1 * p1 + b2 * p2;
+        let mut p_error = gamma(7) * ((b0 * p0).abs() + (b1 * p1).abs() + (b2 * p2).abs());
+        let mut ng = (p1 - p0).cross(p2 - p0).normalize_or_zero();
+        let mut ns = match &shading.normals {
+            Some(keys) => {
+                let idx = mesh.indices[hit.prim as usize];
+                let (k, w) = mesh.key_at(ray.time);
+                let at = |i: u32| {
+                    let n0 = keys[k][i as usize];
+                    if w == 0.0 {
+                        n0
+                    } else {
+                        n0.lerp(keys[k + 1][i as usize], w)
+                    }
+                };
+                (b0 * at(idx[0]) + b1 * at(idx[1]) + b2 * at(idx[2])).normalize_or_zero()
+            }
+            None => Vec3::ZERO,
+        };
+        if let Some(t) = self.mesh_transform(hit.mesh, ray.time) {
+            let m = t.matrix();
+            (p, p_error) = transform_point_with_error(&m, p, p_error);
+            let normal_m = m.matrix3.inverse().transpose();
+            ng = Vec3::from(normal_m * glam::Vec3A::from(ng)).normalize_or_zero();
+            ns = Vec3::from(normal_m * glam::Vec3A::from(ns)).normalize_or_zero();
+        }
+        if ng == Vec3::ZERO {
+            // A sliver too thin for its normal to be computed: face the ray.
+            ng = -ray.d.normalize();
+        }
+        // The winding defines the front side (the loader orients windings to agree with
+        // given normals); the shading normal is kept on the same side.
+        if ns == Vec3::ZERO || !ns.is_finite() {
+            ns = ng;
+        } else if ng.dot(ns) < 0.0 {
+            ns = -ns;
+        }
+        Interaction {
+            sp: SurfacePoint { p, p_error, n: ng },
+            ns,
+            mesh: hit.mesh,
+            prim: hit.prim,
+        }
+    }
+
+    /// Radiance emitted by the surface at `it` towards `wo` (unit, pointing away).
+    pub fn emitted(&self, it: &Interaction, wo: Vec3) -> Rgb {
+        let s = &self.shading[it.mesh as usize];
+        match s.emission {
+            Some(le) if s.two_sided || wo.dot(it.sp.n) > 0.0 => le,
+            _ => Rgb::ZERO,
+        }
+    }
+
+    /// The material at `it`.
+    pub fn bsdf(&self, it: &Interaction) -> Bsdf {
+        self.materials[self.shading[it.mesh as usize].material as usize]
+    }
+
+    /// Sets the image size (the camera's aspect ratio follows).
+    pub fn set_resolution(&mut self, width: u32, height: u32) {
+        self.settings.width = width;
+        self.settings.height = height;
+        self.camera.set_resolution(width, height);
+    }
+
+    /// Whether anything moves (geometry or camera).
+    pub fn has_motion(&self) -> bool {
+        self.camera.is_moving()
+            || self.geometry.meshes.iter().any(|m| m.is_deforming() || m.time_range != (0.0, 1.0))
+            || self.geometry.instances.iter().any(|i| i.keys.len() > 1)
+    }
+}

@@ -1,0 +1,170 @@
+//! OBJ/MTL loading through `tobj`, with errors that name the file and line. Geometry checks
+//! tobj does not make (non-finite coordinates, degenerate triangles) happen in the scene
+//! loader, once all key shapes of a mesh are known.
+
+use super::error::SceneError;
+use glam::Vec3;
+use std::cell::Cell;
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
+
+/// One material group of an OBJ file, triangulated.
+#[derive(Clone, Debug)]
+pub struct ObjGroup {
+    /// Group (object) name.
+    pub name: String,
+    /// Positions, one per vertex.
+    pub positions: Vec<Vec3>,
+    /// Per-vertex normals, if every vertex has one.
+    pub normals: Option<Vec<Vec3>>,
+    /// Triangles.
+    pub indices: Vec<[u32; 3]>,
+    /// Index into [`ObjFile::materials`], if the group uses one.
+    pub material: Option<usize>,
+}
+
+/// A loaded OBJ file.
+#[derive(Clone, Debug)]
+pub struct ObjFile {
+    /// The groups, in file order.
+    pub groups: Vec<ObjGroup>,
+    /// The MTL materials.
+    pub materials: Vec<tobj::Material>,
+    /// Problems that did not stop loading (one line each).
+    pub warnings: Vec<String>,
+}
+
+/// Counts the lines tobj has consumed, so its errors can name a line.
+struct LineCounter<R> {
+    inner: R,
+    lines: Rc<Cell<usize>>,
+}
+
+impl<R: Read> Read for LineCounter<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.inner.read(buf)
+    }
+}
+
+impl<R: BufRead> BufRead for LineCounter<R> {
+    fn fill_buf(&mut self) -> std::io::Result<&[u8]> {
+        self.inner.fill_buf()
+    }
+    fn consume(&mut self, amt: usize) {
+        if let Ok(buf) = self.inner.fill_buf() {
+            let n = buf[..amt.min(buf.len())].iter().filter(|&&b| b == b'\n').count();
+            self.lines.set(self.lines.get() + n);
+        }
+        self.inner.consume(amt)
+    }
+}
+
+fn describe(e: &tobj::LoadError) -> &'static str {
+    use tobj::LoadError as E;
+    match e {
+        E::PositionParseError => "expected a vertex position `v x y z` with finite numbers",
+        E::NormalParseError => "expected a normal `vn x y z`",
+        E::TexcoordParseError => "expected a texture coordinate `vt u [v]`",
+        E::FaceParseError => "expected a face `f i j k ...` of vertex indices",
+        E::InvalidPolygon => "a face needs at least 3 vertices",
+        E::FaceVertexOutOfBounds => "face vertex index out of range (or 0)",
+        E::FaceTexCoordOutOfBounds => "face texture coordinate index out of range",
+        E::FaceNormalOutOfBounds => "face normal index out of range",
+        E::ColorParseError => "expected three numbers",
+        E::MaterialParseError => "malformed material statement",
+        E::InvalidObjectName => "invalid object name",
+        E::UnrecognizedCharacter => "unrecognised character",
+        _ => "malformed OBJ",
+    }
+}
+
+/// Loads `path`; MTL files are resolved relative to it.
+pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
+    let file = std::fs::File::open(path).map_err(|source| SceneError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let lines = Rc::new(Cell::new(0));
+    let mut reader = LineCounter {
+        inner: BufReader::new(file),
+        lines: lines.clone(),
+    };
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mtl_error: Rc<Cell<Option<(PathBuf, String)>>> = Rc::new(Cell::new(None));
+    let mtl_err = mtl_error.clone();
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ignore_points: true,
+        ignore_lines: true,
+    };
+    let loaded = tobj::load_obj_buf(&mut reader, &opts, |mtl: &Path| {
+        let full = dir.join(mtl);
+        match std::fs::File::open(&full) {
+            Ok(f) => tobj::load_mtl_buf(&mut BufReader::new(f)).inspect_err(|e| {
+                mtl_err.set(Some((full.clone(), e.to_string())));
+            }),
+            Err(e) => {
+                mtl_err.set(Some((full.clone(), e.to_string())));
+                Err(tobj::LoadError::OpenFileFailed)
+            }
+        }
+    });
+    let (models, materials) = loaded.map_err(|e| {
+        // The failing line is the one being read when tobj stopped.
+        SceneError::at_line(path, lines.get() + 1, 1, describe(&e))
+    })?;
+    if let Some((mtl, why)) = mtl_error.take() {
+        return Err(SceneError::invalid(
+            path,
+            format!("material library {}: {why}", mtl.display()),
+        ));
+    }
+    let materials = materials.map_err(|e| SceneError::invalid(path, format!("materials: {e}")))?;
+
+    let mut warnings = Vec::new();
+    for m in &materials {
+        for (what, tex) in [
+            ("map_Kd", &m.diffuse_texture),
+            ("map_Ks", &m.specular_texture),
+            ("map_Bump", &m.normal_texture),
+        ] {
+            if let Some(t) = tex {
+                let exists = dir.join(t).is_file();
+                warnings.push(format!(
+                    "material `{}`: {what} `{t}`{}; textures are not supported, using the constant colour",
+                    m.name,
+                    if exists { "" } else { " is missing" }
+                ));
+            }
+        }
+    }
+
+    let groups = models
+        .into_iter()
+        .map(|model| {
+            let mesh = model.mesh;
+            let to_vec3 = |v: &[f32]| -> Vec<Vec3> {
+                v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+            };
+            ObjGroup {
+                name: model.name,
+                positions: to_vec3(&mesh.positions),
+                normals: (mesh.normals.len() == mesh.positions.len() && !mesh.normals.is_empty())
+                    .then(|| to_vec3(&mesh.normals)),
+                indices: mesh
+                    .indices
+                    .chunks_exact(3)
+                    .map(|t| [t[0], t[1], t[2]])
+                    .collect(),
+                material: mesh.material_id,
+            }
+        })
+        .collect();
+    Ok(ObjFile {
+        groups,
+        materials,
+        warnings,
+    })
+}

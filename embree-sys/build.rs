@@ -61,7 +61,11 @@ fn major_in(include_dir: &Path) -> Option<u32> {
 fn from_env(tried: &mut Vec<String>) -> Option<Found> {
     let (inc, lib, how) = if let Some(inc) = env_var("EMBREE_INCLUDE_DIR") {
         let lib = env_var("EMBREE_LIB_DIR");
-        (PathBuf::from(inc), lib.map(PathBuf::from), "EMBREE_INCLUDE_DIR")
+        (
+            PathBuf::from(inc),
+            lib.map(PathBuf::from),
+            "EMBREE_INCLUDE_DIR",
+        )
     } else if let Some(dir) = env_var("EMBREE_DIR") {
         let dir = PathBuf::from(dir);
         let lib = ["lib", "lib64", "lib/x86_64-linux-gnu"]
@@ -119,7 +123,9 @@ fn from_pkg_config(tried: &mut Vec<String>) -> Option<Found> {
                         how: format!("pkg-config {name}"),
                     });
                 }
-                tried.push(format!("pkg-config {name}: found, but no rtcore.h in its include paths"));
+                tried.push(format!(
+                    "pkg-config {name}: found, but no rtcore.h in its include paths"
+                ));
             }
             Err(e) => tried.push(format!(
                 "pkg-config {name}: {}",
@@ -131,7 +137,11 @@ fn from_pkg_config(tried: &mut Vec<String>) -> Option<Found> {
 }
 
 fn from_system(tried: &mut Vec<String>) -> Option<Found> {
-    for inc in ["/usr/include", "/usr/local/include", "/opt/homebrew/include"] {
+    for inc in [
+        "/usr/include",
+        "/usr/local/include",
+        "/opt/homebrew/include",
+    ] {
         let inc = PathBuf::from(inc);
         if let Some(major) = major_in(&inc) {
             let lib = ["/usr/local/lib", "/opt/homebrew/lib"]
@@ -211,15 +221,16 @@ fn main() {
     // --- link ---
     let system = match &found.lib_dir {
         Some(dir) => {
-            if !has_lib(dir, major) && !dir.join(format!("libembree{major}.so.{major}")).exists()
-            {
+            if !has_lib(dir, major) && !dir.join(format!("libembree{major}.so.{major}")).exists() {
                 fail(&[format!(
                     "found headers for Embree {version} via {}, but {} holds no libembree{major}.so",
                     found.how,
                     dir.display()
                 )]);
             }
-            let system = SYSTEM_LIB_DIRS.iter().any(|s| Path::new(s) == dir.as_path());
+            let system = SYSTEM_LIB_DIRS
+                .iter()
+                .any(|s| Path::new(s) == dir.as_path());
             if !system {
                 println!("cargo:rustc-link-search=native={}", dir.display());
             }
@@ -270,14 +281,15 @@ fn main() {
         .generate_comments(false);
     // bindgen panics (rather than failing) when it cannot load libclang: turn that into
     // the same helpful message.
-    let bindings = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || builder.generate()))
-        .unwrap_or_else(|_| {
-            fail(&[format!(
-                "Embree {version} headers found in {}, but bindgen could not load libclang. \
+    let bindings =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || builder.generate()))
+            .unwrap_or_else(|_| {
+                fail(&[format!(
+                    "Embree {version} headers found in {}, but bindgen could not load libclang. \
                  Install it (apt-get install libclang-dev) or set LIBCLANG_PATH.",
-                found.include_dir.display()
-            )])
-        });
+                    found.include_dir.display()
+                )])
+            });
     let bindings = match bindings {
         Ok(b) => b,
         Err(e) => fail(&[format!(

@@ -66,10 +66,17 @@ fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 640x480"))?;
-    let parse = |v: &str| v.trim().parse::<u32>().ok().filter(|&n| n > 0 && n <= 1 << 15);
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&n| n > 0 && n <= 1 << 15)
+    };
     match (parse(w), parse(h)) {
         (Some(w), Some(h)) => Ok((w, h)),
-        _ => Err(format!("`{s}`: width and height must be integers in 1..=32768")),
+        _ => Err(format!(
+            "`{s}`: width and height must be integers in 1..=32768"
+        )),
     }
 }
 
@@ -108,7 +115,9 @@ fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
     }
     if let Some(t) = a.time_limit {
         if !(t > 0.0 && t.is_finite()) {
-            return Err(UsageError("--time-limit must be a positive number of seconds".into()).into());
+            return Err(
+                UsageError("--time-limit must be a positive number of seconds".into()).into(),
+            );
         }
         // With a time limit, spp is the cap: render until the time is used up.
         if a.spp.is_none() {
@@ -138,9 +147,20 @@ fn default_output(scene: &Option<PathBuf>) -> PathBuf {
 /// Runs `ember render`.
 pub fn run(a: RenderArgs) -> Result<()> {
     let output = a.output.clone().unwrap_or_else(|| default_output(&a.scene));
-    match output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("exr" | "png") => {}
-        _ => return Err(UsageError(format!("{}: output must end in .exr or .png", output.display())).into()),
+        _ => {
+            return Err(UsageError(format!(
+                "{}: output must end in .exr or .png",
+                output.display()
+            ))
+            .into())
+        }
     }
     let t0 = Instant::now();
     let mut scene = match &a.scene {
@@ -159,8 +179,12 @@ pub fn run(a: RenderArgs) -> Result<()> {
         .build()
         .context("starting worker threads")?;
     let t1 = Instant::now();
-    let device = Device::new(&if threads > 0 { format!("threads={threads}") } else { String::new() })
-        .context("creating the Embree device")?;
+    let device = Device::new(&if threads > 0 {
+        format!("threads={threads}")
+    } else {
+        String::new()
+    })
+    .context("creating the Embree device")?;
     let accel = pool
         .install(|| EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()))
         .context("building the Embree scene")?;
@@ -172,7 +196,11 @@ pub fn run(a: RenderArgs) -> Result<()> {
             "rendering {}x{} at {} spp, max depth {}, seed {}, {:?} / {:?}, Embree {}, {} threads",
             s.width,
             s.height,
-            if a.time_limit.is_some() && a.spp.is_none() { "as many".to_string() } else { s.spp.to_string() },
+            if a.time_limit.is_some() && a.spp.is_none() {
+                "as many".to_string()
+            } else {
+                s.spp.to_string()
+            },
             s.max_depth,
             s.seed,
             s.integrator,
@@ -247,7 +275,9 @@ fn metadata(
     let scene_name = a
         .scene
         .as_ref()
-        .map_or("<built-in cornell-box>".to_string(), |p| p.display().to_string());
+        .map_or("<built-in cornell-box>".to_string(), |p| {
+            p.display().to_string()
+        });
     [
         ("scene", scene_name),
         ("spp", film.spp().to_string()),
@@ -257,7 +287,10 @@ fn metadata(
         ("sampler", format!("{:?}", s.sampler).to_lowercase()),
         ("roulette", format!("{:?}", s.roulette).to_lowercase()),
         ("render_time_s", format!("{:.6}", stats.time.as_secs_f64())),
-        ("rays", (stats.rays.intersect + stats.rays.shadow).to_string()),
+        (
+            "rays",
+            (stats.rays.intersect + stats.rays.shadow).to_string(),
+        ),
         ("discarded_samples", stats.discarded.to_string()),
         ("stopped_early", stats.stopped_early.to_string()),
         ("accel", format!("embree {embree}")),
@@ -268,7 +301,13 @@ fn metadata(
     .collect()
 }
 
-fn report(output: &std::path::Path, load: Duration, build: Duration, stats: &RenderStats, spp: u32) {
+fn report(
+    output: &std::path::Path,
+    load: Duration,
+    build: Duration,
+    stats: &RenderStats,
+    spp: u32,
+) {
     let rays = stats.rays.intersect + stats.rays.shadow;
     eprintln!(
         "wrote {} ({} spp{})\n\
@@ -276,7 +315,11 @@ fn report(output: &std::path::Path, load: Duration, build: Duration, stats: &Ren
          rays: {} ({} closest-hit, {} shadow), {:.2} M rays/s, {:.3} M samples/s",
         output.display(),
         spp,
-        if stats.stopped_early { ", stopped early" } else { "" },
+        if stats.stopped_early {
+            ", stopped early"
+        } else {
+            ""
+        },
         load.as_secs_f64(),
         build.as_secs_f64(),
         stats.time.as_secs_f64(),

@@ -147,7 +147,10 @@ mod tests {
             (q.scale_x, q.scale_y, q.scale_z, q.quaternion_r),
             (1.0, 1.0, 1.0, 1.0)
         );
-        assert_eq!((q.quaternion_i, q.translation_x, q.skew_xy), (0.0, 0.0, 0.0));
+        assert_eq!(
+            (q.quaternion_i, q.translation_x, q.skew_xy),
+            (0.0, 0.0, 0.0)
+        );
     }
 
     #[test]

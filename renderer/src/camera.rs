@@ -74,7 +74,10 @@ impl Camera {
         focus_distance: f32,
         shutter: (f32, f32),
     ) -> Camera {
-        assert!(!poses.is_empty(), "the scene loader validates that a camera has a pose");
+        assert!(
+            !poses.is_empty(),
+            "the scene loader validates that a camera has a pose"
+        );
         Camera {
             poses,
             tan_half_fov: (fov_deg.to_radians() * 0.5).tan(),

@@ -129,8 +129,14 @@ pub fn write_image(
         path: path.to_path_buf(),
         message: e.to_string(),
     };
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result = match ext.as_deref() {
         Some("exr") => write_exr(film, &tmp, metadata, variance).map_err(|e| io(&e)),
@@ -146,7 +152,12 @@ pub fn write_image(
     }
 }
 
-fn write_exr(film: &Film, tmp: &Path, metadata: &Metadata, variance: bool) -> Result<(), exr::error::Error> {
+fn write_exr(
+    film: &Film,
+    tmp: &Path,
+    metadata: &Metadata,
+    variance: bool,
+) -> Result<(), exr::error::Error> {
     use exr::prelude::*;
     let (w, h) = (film.width as usize, film.height as usize);
     let mean = film.mean();
@@ -157,7 +168,10 @@ fn write_exr(film: &Film, tmp: &Path, metadata: &Metadata, variance: bool) -> Re
     }
     if variance {
         let var = film.variance_of_mean();
-        for (c, name) in ["variance.R", "variance.G", "variance.B"].iter().enumerate() {
+        for (c, name) in ["variance.R", "variance.G", "variance.B"]
+            .iter()
+            .enumerate()
+        {
             list.push(AnyChannel::new(*name, plane(&var, c)));
         }
     }
@@ -169,13 +183,22 @@ fn write_exr(film: &Film, tmp: &Path, metadata: &Metadata, variance: bool) -> Re
             AttributeValue::Text(Text::from(v.as_str())),
         );
     }
-    let layer = Layer::new((w, h), attrs, Encoding::FAST_LOSSLESS, AnyChannels::sort(list));
+    let layer = Layer::new(
+        (w, h),
+        attrs,
+        Encoding::FAST_LOSSLESS,
+        AnyChannels::sort(list),
+    );
     Image::from_layer(layer).write().to_file(tmp)
 }
 
 /// Linear → sRGB transfer (IEC 61966-2-1).
 fn srgb_encode(x: f32) -> u8 {
-    let x = if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 };
+    let x = if x.is_finite() {
+        x.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let y = if x <= 0.003_130_8 {
         12.92 * x
     } else {
@@ -215,7 +238,11 @@ pub fn read_exr(path: &Path) -> Result<RgbImage, ImageError> {
             .map(|c| c.sample_data.values_as_f32().collect::<Vec<f32>>())
     };
     let rgb = |prefix: &str| -> Option<Vec<Rgb>> {
-        let (r, g, b) = (find(&format!("{prefix}R"))?, find(&format!("{prefix}G"))?, find(&format!("{prefix}B"))?);
+        let (r, g, b) = (
+            find(&format!("{prefix}R"))?,
+            find(&format!("{prefix}G"))?,
+            find(&format!("{prefix}B"))?,
+        );
         Some((0..w * h).map(|i| Rgb::new(r[i], g[i], b[i])).collect())
     };
     let pixels = rgb("").ok_or_else(|| io("no R, G, B channels".into()))?;
@@ -269,7 +296,14 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("b.png");
         std::fs::write(&path, b"old").unwrap();
-        assert!(write_image(&Film::new(2, 2), &dir.path().join("c.tiff"), &vec![], 0.0, false).is_err());
+        assert!(write_image(
+            &Film::new(2, 2),
+            &dir.path().join("c.tiff"),
+            &vec![],
+            0.0,
+            false
+        )
+        .is_err());
         // A directory in place of the target makes the rename fail after encoding.
         let target = dir.path().join("d.png");
         std::fs::create_dir(&target).unwrap();

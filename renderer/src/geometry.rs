@@ -137,7 +137,11 @@ impl TriangleMesh {
             return (0, 0.0);
         }
         let (t0, t1) = self.time_range;
-        let local = if t1 > t0 { (time - t0) / (t1 - t0) } else { 0.0 };
+        let local = if t1 > t0 {
+            (time - t0) / (t1 - t0)
+        } else {
+            0.0
+        };
         let f = local.clamp(0.0, 1.0) * (n - 1) as f32;
         let k = (f.floor() as usize).min(n - 2);
         (k, f - k as f32)

@@ -73,7 +73,9 @@ pub fn radiance<A: Accel>(
                     _ if prev_specular => 1.0,
                     IntegratorKind::Bsdf => 1.0,
                     IntegratorKind::Nee => 0.0,
-                    IntegratorKind::Mis => power_heuristic(1.0, prev_pdf, 1.0, scene.environment_pdf()),
+                    IntegratorKind::Mis => {
+                        power_heuristic(1.0, prev_pdf, 1.0, scene.environment_pdf())
+                    }
                 };
                 l += beta * env * w;
             }

@@ -3,17 +3,16 @@
 #![warn(missing_docs)]
 
 pub mod accel;
-pub mod geometry;
-pub mod math;
-pub mod sampler;
-pub mod sobol;
 pub mod bsdf;
-#[cfg(test)]
-pub mod testing;
 pub mod camera;
-pub mod spawn;
-pub mod light;
-pub mod scene;
 pub mod film;
+pub mod geometry;
 pub mod integrator;
+pub mod light;
+pub mod math;
 pub mod render;
+pub mod sampler;
+pub mod scene;
+pub mod sobol;
+pub mod spawn;
+pub mod testing;

@@ -56,7 +56,11 @@ pub struct LightSample {
 impl Lights {
     /// Builds the selection table from `(triangle, power)` weights and the environment
     /// power.
-    pub fn new(triangles: Vec<LightTriangle>, powers: &[f32], environment: Option<(Rgb, f32)>) -> Lights {
+    pub fn new(
+        triangles: Vec<LightTriangle>,
+        powers: &[f32],
+        environment: Option<(Rgb, f32)>,
+    ) -> Lights {
         let mut weights = powers.to_vec();
         if let Some((_, p)) = environment {
             weights.push(p);
@@ -96,7 +100,13 @@ pub fn environment_power(le: Rgb, radius: f32) -> f32 {
 
 impl Scene {
     /// Samples a light as seen from `it` at `time` with `uc` (choice) and `u` (point).
-    pub fn sample_light(&self, it: &Interaction, time: f32, uc: f32, u: Vec2) -> Option<LightSample> {
+    pub fn sample_light(
+        &self,
+        it: &Interaction,
+        time: f32,
+        uc: f32,
+        u: Vec2,
+    ) -> Option<LightSample> {
         let lights = &self.lights;
         let i = lights.table.sample(uc)?;
         let pmf = lights.table.pmf(i);
@@ -168,5 +178,93 @@ impl Scene {
     /// Solid-angle density of sampling the environment in any direction.
     pub fn environment_pdf(&self) -> f32 {
         self.lights.pmf_environment() / (4.0 * PI)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::accel::embree::{Device, EmbreeAccel};
+    use crate::accel::{Accel, BuildOptions};
+    use crate::geometry::Ray;
+    use crate::scene::{load_scene_str, Interaction};
+    use crate::spawn::SurfacePoint;
+    use crate::testing::chi2::{chi2_test_sphere, Chi2Config};
+    use crate::testing::CHI2_TEST_COUNT;
+    use glam::{Vec2, Vec3};
+    use std::path::Path;
+
+    /// Light sampling from a point: the sampled directions follow `pdf`, where the pdf of a
+    /// direction is found independently by tracing it to the emitter it hits.
+    #[test]
+    fn chi2_light_sampling_matches_light_pdf() {
+        let scene = load_scene_str(
+            r#"
+            version = 1
+            [camera]
+            look_from = [0, 0, 5]
+            look_at = [0, 0, 0]
+            [environment]
+            radiance = [0.2, 0.2, 0.2]
+            [[shapes]]
+            type = "quad"
+            corners = [[-1, 2, -1], [1, 2, -1], [1, 2, 1], [-1, 2, 1]]
+            emission = [5, 5, 5]
+            two_sided = true
+            [[shapes]]
+            type = "sphere"
+            center = [1.5, -0.5, 0.5]
+            radius = 0.6
+            subdivisions = 2
+            emission = [2, 1, 1]
+            "#,
+            Path::new("light-test.toml"),
+        )
+        .unwrap();
+        let device = Device::new("").unwrap();
+        let accel = EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()).unwrap();
+        let origin = SurfacePoint {
+            p: Vec3::new(-0.2, 0.1, 0.3),
+            p_error: Vec3::ZERO,
+            n: Vec3::Y,
+        };
+        let it = Interaction {
+            sp: origin,
+            ns: Vec3::Y,
+            mesh: u32::MAX,
+            prim: 0,
+        };
+        let out = chi2_test_sphere(
+            "light_sampling",
+            &Chi2Config {
+                theta_res: 40,
+                phi_res: 80,
+                // The lights' silhouettes are steps of the pdf inside cells.
+                integration_nodes: 121,
+                ..Default::default()
+            },
+            CHI2_TEST_COUNT,
+            |uc, u| {
+                let s = scene.sample_light(&it, 0.5, uc, Vec2::from(u))?;
+                // A sampled point must not be hidden by the emitter itself (the sphere's
+                // far side): such samples carry no radiance and are not in the pdf below.
+                Some(s.wi)
+            },
+            |wi| {
+                let ray = Ray::new(origin.p, wi, 0.5);
+                let mut pdf = scene.environment_pdf() as f64;
+                // Every emitter surface along the ray contributes (both sphere crossings).
+                let mut o = ray;
+                while let Some(hit) = accel.intersect(&o, f32::INFINITY) {
+                    let hit_it = scene.interaction(&o, &hit);
+                    let s = &scene.shading[hit.mesh as usize];
+                    if s.two_sided || (-wi).dot(hit_it.sp.n) > 0.0 {
+                        pdf += scene.light_pdf(&origin, &hit_it, 0.5) as f64;
+                    }
+                    o = hit_it.sp.spawn_ray(wi, 0.5);
+                }
+                pdf
+            },
+        );
+        assert!(out.passed, "{}", out.report);
     }
 }

@@ -104,7 +104,14 @@ pub fn sample_pixel<A: Accel>(
     radiance(scene, accel, ray, &mut sampler, counts)
 }
 
-fn render_tile<A: Accel>(scene: &Scene, accel: &A, film: &Film, tile: &Tile, first: u32, count: u32) -> TileResult {
+fn render_tile<A: Accel>(
+    scene: &Scene,
+    accel: &A,
+    film: &Film,
+    tile: &Tile,
+    first: u32,
+    count: u32,
+) -> TileResult {
     let w = film.resolution().0;
     let n = ((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize;
     let mut out = TileResult {
@@ -172,7 +179,10 @@ pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (F
             .par_iter()
             .map(|t| {
                 let r = render_tile(scene, accel, &film, t, first, count);
-                let d = done.fetch_add(((t.x1 - t.x0) * (t.y1 - t.y0) * count) as u64, Ordering::Relaxed);
+                let d = done.fetch_add(
+                    ((t.x1 - t.x0) * (t.y1 - t.y0) * count) as u64,
+                    Ordering::Relaxed,
+                );
                 if let Some(p) = control.progress {
                     p(d, planned);
                 }

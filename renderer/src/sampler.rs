@@ -25,7 +25,9 @@ impl std::str::FromStr for SamplerKind {
         match s {
             "independent" => Ok(SamplerKind::Independent),
             "sobol" => Ok(SamplerKind::Sobol),
-            _ => Err(format!("unknown sampler `{s}` (expected independent or sobol)")),
+            _ => Err(format!(
+                "unknown sampler `{s}` (expected independent or sobol)"
+            )),
         }
     }
 }
@@ -107,7 +109,9 @@ mod tests {
         // Mean and variance of 100k numbers: 1/2 and 1/12 within 5 standard errors.
         let n = 100_000;
         let xs: Vec<f64> = (0..n)
-            .map(|i| PixelSampler::new(SamplerKind::Independent, 1, i % 317, i / 317, i).next_1d() as f64)
+            .map(|i| {
+                PixelSampler::new(SamplerKind::Independent, 1, i % 317, i / 317, i).next_1d() as f64
+            })
             .collect();
         let mean = xs.iter().sum::<f64>() / n as f64;
         let se = (1.0f64 / 12.0 / n as f64).sqrt();

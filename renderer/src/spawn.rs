@@ -101,7 +101,10 @@ mod tests {
     fn next_float_steps_one_ulp() {
         for v in [0.0f32, -0.0, 1.0, -1.0, 1e30, -1e-30, f32::MIN_POSITIVE] {
             assert!(next_float_up(v) > v && next_float_down(v) < v);
-            assert_eq!(next_float_down(next_float_up(v)), if v == 0.0 { -0.0 } else { v });
+            assert_eq!(
+                next_float_down(next_float_up(v)),
+                if v == 0.0 { -0.0 } else { v }
+            );
         }
     }
 

@@ -201,7 +201,10 @@ impl RawScene {
         let raw = unsafe { sys::rtcNewScene(device.inner.raw) };
         if raw.is_null() {
             device.check("rtcNewScene")?;
-            return Err(EmbreeError::ember("EMBER_NULL", "rtcNewScene returned null"));
+            return Err(EmbreeError::ember(
+                "EMBER_NULL",
+                "rtcNewScene returned null",
+            ));
         }
         let scene = RawScene {
             raw,
@@ -250,7 +253,10 @@ fn new_geometry(device: &Device, kind: sys::RTCGeometryType) -> Result<RawGeomet
     let raw = unsafe { sys::rtcNewGeometry(device.inner.raw, kind) };
     if raw.is_null() {
         device.check("rtcNewGeometry")?;
-        return Err(EmbreeError::ember("EMBER_NULL", "rtcNewGeometry returned null"));
+        return Err(EmbreeError::ember(
+            "EMBER_NULL",
+            "rtcNewGeometry returned null",
+        ));
     }
     Ok(RawGeometry { raw })
 }
@@ -367,7 +373,10 @@ fn instance_geometry(
     if inst.keys.is_empty() || inst.keys.len() > sys::RTC_MAX_TIME_STEP_COUNT as usize {
         return Err(EmbreeError::ember(
             "EMBER_INVALID_INSTANCE",
-            format!("an instance needs 1 to {} transforms", sys::RTC_MAX_TIME_STEP_COUNT),
+            format!(
+                "an instance needs 1 to {} transforms",
+                sys::RTC_MAX_TIME_STEP_COUNT
+            ),
         ));
     }
     let geom = new_geometry(device, sys::RTCGeometryType::RTC_GEOMETRY_TYPE_INSTANCE)?;
@@ -375,7 +384,12 @@ fn instance_geometry(
     unsafe { sys::rtcSetGeometryInstancedScene(geom.raw, child.raw) };
     if inst.keys.len() == 1 {
         let m = inst.keys[0].matrix();
-        let cols = [m.matrix3.x_axis, m.matrix3.y_axis, m.matrix3.z_axis, m.translation];
+        let cols = [
+            m.matrix3.x_axis,
+            m.matrix3.y_axis,
+            m.matrix3.z_axis,
+            m.translation,
+        ];
         let xfm: Vec<f32> = cols.iter().flat_map(|c| c.to_array()).collect();
         // SAFETY: 12 floats, column-major 3x4, as RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR requires.
         unsafe {
@@ -444,7 +458,11 @@ impl EmbreeAccel {
             let mesh = geometry.meshes.get(inst.mesh as usize).ok_or_else(|| {
                 EmbreeError::ember(
                     "EMBER_INVALID_INSTANCE",
-                    format!("instance {i} names mesh {} of {}", inst.mesh, geometry.meshes.len()),
+                    format!(
+                        "instance {i} names mesh {} of {}",
+                        inst.mesh,
+                        geometry.meshes.len()
+                    ),
                 )
             })?;
             instance_mesh.push(inst.mesh);

@@ -83,12 +83,24 @@ fn sample_agrees_with_eval_and_pdf() {
         for theta in [0.0, 30.0, 60.0, 89.0, 120.0] {
             let wo = wo_at(theta);
             for i in 0..2000 {
-                let u = Vec2::new((i as f32 * 0.754_877_7).fract(), (i as f32 * 0.569_840_3).fract());
-                let Some(s) = bsdf.sample(wo, 0.5, u) else { continue };
+                let u = Vec2::new(
+                    (i as f32 * 0.754_877_7).fract(),
+                    (i as f32 * 0.569_840_3).fract(),
+                );
+                let Some(s) = bsdf.sample(wo, 0.5, u) else {
+                    continue;
+                };
                 let pdf = bsdf.pdf(wo, s.wi);
                 let f = bsdf.eval(wo, s.wi);
-                assert!((pdf - s.pdf).abs() <= 1e-3 * pdf.max(1.0), "{name}: pdf {pdf} vs {}", s.pdf);
-                assert!((f - s.f).abs().max_element() <= 1e-3 * f.max_element().max(1.0), "{name}");
+                assert!(
+                    (pdf - s.pdf).abs() <= 1e-3 * pdf.max(1.0),
+                    "{name}: pdf {pdf} vs {}",
+                    s.pdf
+                );
+                assert!(
+                    (f - s.f).abs().max_element() <= 1e-3 * f.max_element().max(1.0),
+                    "{name}"
+                );
                 let w = s.weight();
                 let expect = f * s.wi.z.abs() / pdf;
                 assert!((w - expect).abs().max_element() <= 1e-3 * expect.max_element().max(1.0));
@@ -101,22 +113,34 @@ fn sample_agrees_with_eval_and_pdf() {
 fn reciprocity() {
     for (name, bsdf) in bsdfs() {
         for i in 0..500 {
-            let a = crate::math::sample_uniform_sphere(Vec2::new((i as f32 * 0.618_034).fract(), (i as f32 * 0.414_213_6).fract()));
-            let b = crate::math::sample_uniform_sphere(Vec2::new((i as f32 * 0.732_050_8).fract(), (i as f32 * 0.236_068).fract()));
+            let a = crate::math::sample_uniform_sphere(Vec2::new(
+                (i as f32 * 0.618_034).fract(),
+                (i as f32 * 0.414_213_6).fract(),
+            ));
+            let b = crate::math::sample_uniform_sphere(Vec2::new(
+                (i as f32 * 0.732_050_8).fract(),
+                (i as f32 * 0.236_068).fract(),
+            ));
             let (fab, fba) = (bsdf.eval(a, b), bsdf.eval(b, a));
-            assert!((fab - fba).abs().max_element() <= 1e-4 * fab.max_element().max(1.0), "{name}: {fab} {fba}");
+            assert!(
+                (fab - fba).abs().max_element() <= 1e-4 * fab.max_element().max(1.0),
+                "{name}: {fab} {fba}"
+            );
         }
     }
 }
 
 /// Mean of `f·cos/pdf` over `n` samples with its standard error.
 fn albedo(bsdf: &Bsdf, wo: Vec3, n: u32) -> (f64, f64) {
-    let mut sampler = crate::sampler::PixelSampler::new(crate::sampler::SamplerKind::Independent, 3, 0, 0, 0);
+    let mut sampler =
+        crate::sampler::PixelSampler::new(crate::sampler::SamplerKind::Independent, 3, 0, 0, 0);
     let (mut s, mut s2) = (0.0f64, 0.0f64);
     for _ in 0..n {
         let uc = sampler.next_1d();
         let u = sampler.next_2d();
-        let w = bsdf.sample(wo, uc, u).map_or(0.0, |s| s.weight().max_element() as f64);
+        let w = bsdf
+            .sample(wo, uc, u)
+            .map_or(0.0, |s| s.weight().max_element() as f64);
         s += w;
         s2 += w * w;
     }
@@ -131,7 +155,10 @@ fn energy_is_conserved() {
     for (name, bsdf) in bsdfs() {
         for theta in [0.0, 45.0, 70.0] {
             let (mean, se) = albedo(&bsdf, wo_at(theta), n);
-            assert!(mean <= 1.0 + 4.0 * se, "{name} θ={theta}: albedo {mean} ± {se}");
+            assert!(
+                mean <= 1.0 + 4.0 * se,
+                "{name} θ={theta}: albedo {mean} ± {se}"
+            );
         }
     }
     // The Lambertian albedo is exactly its reflectance.

@@ -67,7 +67,9 @@ impl std::str::FromStr for IntegratorKind {
             "bsdf" => Ok(IntegratorKind::Bsdf),
             "nee" => Ok(IntegratorKind::Nee),
             "mis" => Ok(IntegratorKind::Mis),
-            _ => Err(format!("unknown integrator `{s}` (expected bsdf, nee or mis)")),
+            _ => Err(format!(
+                "unknown integrator `{s}` (expected bsdf, nee or mis)"
+            )),
         }
     }
 }
@@ -344,7 +346,9 @@ impl<'de> Deserialize<'de> for Positive<u32> {
         if v > 0 {
             Ok(Positive(v))
         } else {
-            Err(serde::de::Error::custom("invalid value 0: expected a positive integer"))
+            Err(serde::de::Error::custom(
+                "invalid value 0: expected a positive integer",
+            ))
         }
     }
 }

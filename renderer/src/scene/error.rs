@@ -95,6 +95,9 @@ mod tests {
         let t = "ab\ncdé\nf";
         assert_eq!(Location::of_offset(t, 0), Location { line: 1, col: 1 });
         assert_eq!(Location::of_offset(t, 4), Location { line: 2, col: 2 });
-        assert_eq!(Location::of_offset(t, t.len()), Location { line: 3, col: 2 });
+        assert_eq!(
+            Location::of_offset(t, t.len()),
+            Location { line: 3, col: 2 }
+        );
     }
 }

@@ -7,15 +7,17 @@
 //! (or mesh file) and the line and column of the offending value.
 
 use super::desc::{
-    self, CameraDesc, MaterialDesc, MaterialKind, SceneDesc, ShapeDesc, ShapeKind,
-    TransformDesc, FORMAT_VERSION,
+    self, CameraDesc, MaterialDesc, MaterialKind, SceneDesc, ShapeDesc, ShapeKind, TransformDesc,
+    FORMAT_VERSION,
 };
 use super::error::SceneError;
 use super::obj;
 use super::shapes::{self, Generated};
 use super::{MeshShading, RenderSettings, Scene, SceneInfo};
 use crate::accel::{Instance, SceneGeometry, Trs};
-use crate::bsdf::{roughness_from_phong_exponent, Bsdf, Diffuse, Glossy, RoughConductor, SmoothDielectric};
+use crate::bsdf::{
+    roughness_from_phong_exponent, Bsdf, Diffuse, Glossy, RoughConductor, SmoothDielectric,
+};
 use crate::camera::{Camera, LookAt};
 use crate::geometry::TriangleMesh;
 use crate::light::{environment_power, LightTriangle, Lights};
@@ -35,7 +37,10 @@ const MAX_TIME_STEPS: usize = 129;
 
 /// The built-in Cornell box.
 pub fn builtin_cornell_box() -> Result<Scene, SceneError> {
-    load_scene_str(BUILTIN_CORNELL_BOX, Path::new("<built-in>/cornell-box.toml"))
+    load_scene_str(
+        BUILTIN_CORNELL_BOX,
+        Path::new("<built-in>/cornell-box.toml"),
+    )
 }
 
 /// Loads a scene file.
@@ -208,7 +213,9 @@ impl Builder<'_> {
             }),
             MaterialKind::Mirror => Bsdf::Mirror(albedo(&m.reflectance, 1.0)),
             MaterialKind::Conductor => conductor(albedo(&m.f0, 0.9), alpha),
-            MaterialKind::Glossy => glossy(albedo(&m.diffuse, 0.5), albedo(&m.specular, 0.04), alpha),
+            MaterialKind::Glossy => {
+                glossy(albedo(&m.diffuse, 0.5), albedo(&m.specular, 0.04), alpha)
+            }
             MaterialKind::Dielectric => Bsdf::Dielectric(SmoothDielectric {
                 eta: m.eta.as_ref().map_or(1.5, |e| e.get_ref().0),
             }),
@@ -236,7 +243,10 @@ impl Builder<'_> {
         let bsdf = match m.illumination_model.unwrap_or(2) {
             3 | 5 => Bsdf::Mirror(if ks.max_element() > 0.0 { ks } else { kd }),
             4 | 6 | 7 => Bsdf::Dielectric(SmoothDielectric {
-                eta: m.optical_density.filter(|n| *n > 0.0 && n.is_finite()).unwrap_or(1.5),
+                eta: m
+                    .optical_density
+                    .filter(|n| *n > 0.0 && n.is_finite())
+                    .unwrap_or(1.5),
             }),
             _ if ks.max_element() > 0.0 => {
                 let alpha = roughness_from_phong_exponent(ns);
@@ -256,7 +266,11 @@ impl Builder<'_> {
         if !p.is_file() {
             return Err(self.err(
                 file.span(),
-                format!("mesh file `{}` not found (looked for {})", file.get_ref(), p.display()),
+                format!(
+                    "mesh file `{}` not found (looked for {})",
+                    file.get_ref(),
+                    p.display()
+                ),
             ));
         }
         Ok(p)
@@ -276,7 +290,11 @@ impl Builder<'_> {
                 format!(
                     "unknown material `{}` (defined: {})",
                     m.get_ref(),
-                    if known.is_empty() { "none".to_string() } else { known.join(", ") }
+                    if known.is_empty() {
+                        "none".to_string()
+                    } else {
+                        known.join(", ")
+                    }
                 ),
             )
         })
@@ -294,13 +312,20 @@ impl Builder<'_> {
         }
     }
 
-    fn reject_keys(&self, s: &ShapeDesc, keys: &[(&str, Option<Range<usize>>)]) -> Result<(), SceneError> {
+    fn reject_keys(
+        &self,
+        s: &ShapeDesc,
+        keys: &[(&str, Option<Range<usize>>)],
+    ) -> Result<(), SceneError> {
         for (key, span) in keys {
             if let Some(span) = span {
                 return Err(self.err(
                     span.clone(),
-                    format!("key `{key}` does not apply to a shape of type `{:?}`", s.kind.get_ref())
-                        .to_lowercase(),
+                    format!(
+                        "key `{key}` does not apply to a shape of type `{:?}`",
+                        s.kind.get_ref()
+                    )
+                    .to_lowercase(),
                 ));
             }
         }
@@ -325,7 +350,10 @@ impl Builder<'_> {
             Some(m) => Some(self.named_material(m)?),
             None => None,
         };
-        let emission = s.emission.map(|e| rgb(e.0)).filter(|e| e.max_element() > 0.0);
+        let emission = s
+            .emission
+            .map(|e| rgb(e.0))
+            .filter(|e| e.max_element() > 0.0);
         let parts = match s.kind.get_ref() {
             ShapeKind::Mesh => {
                 self.reject_keys(s, &quad_keys)?;
@@ -354,7 +382,8 @@ impl Builder<'_> {
                     Some(l) => *l.get_ref(),
                     None => 4,
                 };
-                let g = shapes::icosphere(Vec3::from(center.get_ref().0), radius.get_ref().0, level);
+                let g =
+                    shapes::icosphere(Vec3::from(center.get_ref().0), radius.get_ref().0, level);
                 vec![self.generated_part(s, "sphere", g, material, emission)]
             }
         };
@@ -397,7 +426,10 @@ impl Builder<'_> {
                 return Err(self.err(f.span(), "give either `file` or `keys`, not both"));
             }
             (None, None) => {
-                return Err(self.err(s.kind.span(), "a mesh needs `file` (or `keys` for a deforming mesh)"));
+                return Err(self.err(
+                    s.kind.span(),
+                    "a mesh needs `file` (or `keys` for a deforming mesh)",
+                ));
             }
         };
         let mut objs = Vec::with_capacity(files.len());
@@ -413,9 +445,10 @@ impl Builder<'_> {
         // Every key must have the same topology as the first.
         for (k, (path, o)) in objs.iter().enumerate().skip(1) {
             let same = o.groups.len() == first.groups.len()
-                && o.groups.iter().zip(&first.groups).all(|(a, b)| {
-                    a.indices == b.indices && a.positions.len() == b.positions.len()
-                });
+                && o.groups
+                    .iter()
+                    .zip(&first.groups)
+                    .all(|(a, b)| a.indices == b.indices && a.positions.len() == b.positions.len());
             if !same {
                 return Err(self.err(
                     files[k].span(),
@@ -431,7 +464,10 @@ impl Builder<'_> {
         let file_label = files[0].get_ref().clone();
         let mut parts = Vec::new();
         for (g, group) in first.groups.iter().enumerate() {
-            let mut keys: Vec<Vec<Vec3>> = objs.iter().map(|(_, o)| o.groups[g].positions.clone()).collect();
+            let mut keys: Vec<Vec<Vec3>> = objs
+                .iter()
+                .map(|(_, o)| o.groups[g].positions.clone())
+                .collect();
             let mut normals: Option<Vec<Vec<Vec3>>> = objs
                 .iter()
                 .map(|(_, o)| o.groups[g].normals.clone())
@@ -470,13 +506,23 @@ impl Builder<'_> {
 
     /// Validated key times, or None when keys are equally spaced over [0, 1] already.
     fn key_times(&mut self, s: &ShapeDesc, n: usize) -> Result<Option<Vec<f32>>, SceneError> {
-        let Some(t) = &s.key_times else { return Ok(None) };
+        let Some(t) = &s.key_times else {
+            return Ok(None);
+        };
         let times = t.get_ref();
         if times.len() != n {
-            return Err(self.err(t.span(), format!("{} key times for {n} key shapes", times.len())));
+            return Err(self.err(
+                t.span(),
+                format!("{} key times for {n} key shapes", times.len()),
+            ));
         }
-        if times.windows(2).any(|w| !(w[1] > w[0])) || times.iter().any(|x| !(0.0..=1.0).contains(x)) {
-            return Err(self.err(t.span(), "key times must increase strictly and lie in [0, 1]"));
+        if times.windows(2).any(|w| !(w[1] > w[0]))
+            || times.iter().any(|x| !(0.0..=1.0).contains(x))
+        {
+            return Err(self.err(
+                t.span(),
+                "key times must increase strictly and lie in [0, 1]",
+            ));
         }
         let equal = times
             .iter()
@@ -485,7 +531,10 @@ impl Builder<'_> {
         if equal {
             return Ok(None);
         }
-        let min_gap = times.windows(2).map(|w| w[1] - w[0]).fold(f32::INFINITY, f32::min);
+        let min_gap = times
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(f32::INFINITY, f32::min);
         let steps = ((1.0 / min_gap).ceil() as usize + 1).clamp(n, MAX_TIME_STEPS);
         self.features.insert(format!(
             "unequally spaced key shapes resampled onto {steps} equal time steps"
@@ -511,7 +560,11 @@ impl Builder<'_> {
                 if fixed.is_some() {
                     return Err(self.err(m.span(), "give either `transform` or `motion`, not both"));
                 }
-                let keys = m.get_ref().iter().map(|t| self.trs(t)).collect::<Result<Vec<_>, _>>()?;
+                let keys = m
+                    .get_ref()
+                    .iter()
+                    .map(|t| self.trs(t))
+                    .collect::<Result<Vec<_>, _>>()?;
                 Some(keys)
             }
             None => None,
@@ -520,14 +573,19 @@ impl Builder<'_> {
             Some(r) => {
                 let [a, b] = *r.get_ref();
                 if !(0.0..=1.0).contains(&a) || !(0.0..=1.0).contains(&b) || !(a <= b) {
-                    return Err(self.err(r.span(), "time_range must be [start, end] with 0 <= start <= end <= 1"));
+                    return Err(self.err(
+                        r.span(),
+                        "time_range must be [start, end] with 0 <= start <= end <= 1",
+                    ));
                 }
                 self.features.insert("geometry time range".into());
                 (a, b)
             }
             None => (0.0, 1.0),
         };
-        let rigid = motion.as_ref().is_some_and(|k| k.windows(2).any(|w| w[0] != w[1]));
+        let rigid = motion
+            .as_ref()
+            .is_some_and(|k| k.windows(2).any(|w| w[0] != w[1]));
         if rigid {
             self.features.insert("rigid motion blur".into());
         }
@@ -600,13 +658,19 @@ impl Builder<'_> {
                 let [x, y, z, deg] = *r.get_ref();
                 let axis = Vec3::new(x, y, z);
                 if !(axis.length_squared() > 0.0) || !deg.is_finite() || !axis.is_finite() {
-                    return Err(self.err(r.span(), "rotate is [axis_x, axis_y, axis_z, degrees] with a non-zero axis"));
+                    return Err(self.err(
+                        r.span(),
+                        "rotate is [axis_x, axis_y, axis_z, degrees] with a non-zero axis",
+                    ));
                 }
                 Quat::from_axis_angle(axis.normalize(), deg.to_radians())
             }
         };
         if !scale.is_finite() || scale.cmpeq(Vec3::ZERO).any() {
-            return Err(SceneError::invalid(self.path, "scale must be finite and non-zero"));
+            return Err(SceneError::invalid(
+                self.path,
+                "scale must be finite and non-zero",
+            ));
         }
         Ok(Trs {
             scale,
@@ -625,7 +689,10 @@ impl Builder<'_> {
         let bad_pose = "camera: look_from and look_at must differ, and up must not be parallel to the view direction";
         let poses = match &c.motion {
             Some(m) if m.get_ref().is_empty() || m.get_ref().len() > MAX_TIME_STEPS => {
-                return Err(self.err(m.span(), format!("camera motion needs 1 to {MAX_TIME_STEPS} keys")));
+                return Err(self.err(
+                    m.span(),
+                    format!("camera motion needs 1 to {MAX_TIME_STEPS} keys"),
+                ));
             }
             Some(m) => m
                 .get_ref()
@@ -640,7 +707,9 @@ impl Builder<'_> {
                     .ok_or_else(|| self.err(m.span(), bad_pose))
                 })
                 .collect::<Result<Vec<_>, _>>()?,
-            None => vec![base.to_trs().ok_or_else(|| SceneError::invalid(self.path, bad_pose))?],
+            None => vec![base
+                .to_trs()
+                .ok_or_else(|| SceneError::invalid(self.path, bad_pose))?],
         };
         let fov = match &c.fov {
             Some(f) if !(*f.get_ref() > 0.0 && *f.get_ref() < 180.0) => {
@@ -653,7 +722,10 @@ impl Builder<'_> {
             Some(s) => {
                 let [a, b] = *s.get_ref();
                 if !(0.0..=1.0).contains(&a) || !(0.0..=1.0).contains(&b) || !(a <= b) {
-                    return Err(self.err(s.span(), "shutter must be [open, close] with 0 <= open <= close <= 1"));
+                    return Err(self.err(
+                        s.span(),
+                        "shutter must be [open, close] with 0 <= open <= close <= 1",
+                    ));
                 }
                 (a, b)
             }
@@ -698,7 +770,9 @@ fn glossy(kd: Rgb, ks: Rgb, alpha: f32) -> Bsdf {
 
 fn settings(r: &desc::RenderDesc) -> RenderSettings {
     let d = RenderSettings::default();
-    let (width, height) = r.resolution.map_or((d.width, d.height), |[w, h]| (w.0, h.0));
+    let (width, height) = r
+        .resolution
+        .map_or((d.width, d.height), |[w, h]| (w.0, h.0));
     RenderSettings {
         width,
         height,
@@ -716,14 +790,21 @@ fn settings(r: &desc::RenderDesc) -> RenderSettings {
 /// Resamples key arrays given at increasing `times` onto equally spaced steps over [0, 1]
 /// (holding the first and last key outside their range).
 fn resample(keys: &[Vec<Vec3>], times: &[f32]) -> Vec<Vec<Vec3>> {
-    let min_gap = times.windows(2).map(|w| w[1] - w[0]).fold(f32::INFINITY, f32::min);
+    let min_gap = times
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f32::INFINITY, f32::min);
     let steps = ((1.0 / min_gap).ceil() as usize + 1).clamp(keys.len(), MAX_TIME_STEPS);
     (0..steps)
         .map(|j| {
             let t = j as f32 / (steps - 1) as f32;
             let k = times.partition_point(|&x| x <= t).clamp(1, times.len() - 1) - 1;
             let w = ((t - times[k]) / (times[k + 1] - times[k])).clamp(0.0, 1.0);
-            keys[k].iter().zip(&keys[k + 1]).map(|(a, b)| a.lerp(*b, w)).collect()
+            keys[k]
+                .iter()
+                .zip(&keys[k + 1])
+                .map(|(a, b)| a.lerp(*b, w))
+                .collect()
         })
         .collect()
 }
@@ -787,7 +868,10 @@ fn split_static(mut part: Part, flip: bool) -> Vec<(Part, bool)> {
         }
     };
     let n = part.keys.len();
-    vec![(sub(stat, 1, " (static part)"), false), (sub(moving, n, ""), true)]
+    vec![
+        (sub(stat, 1, " (static part)"), false),
+        (sub(moving, n, ""), true),
+    ]
 }
 
 /// Applies a fixed transform to positions and normals.
@@ -817,7 +901,10 @@ fn clean(part: &mut Part) -> (usize, usize) {
     let (mut non_finite, mut degenerate) = (0, 0);
     let keys = &part.keys;
     part.indices.retain(|t| {
-        if keys.iter().any(|k| t.iter().any(|&i| !k[i as usize].is_finite())) {
+        if keys
+            .iter()
+            .any(|k| t.iter().any(|&i| !k[i as usize].is_finite()))
+        {
             non_finite += 1;
             return false;
         }
@@ -857,13 +944,19 @@ fn orient_to_normals(part: &mut Part) {
 }
 
 /// Collects emissive triangles and their selection weights (power).
-fn build_lights(geometry: &SceneGeometry, shading: &mut [MeshShading], environment: Option<Rgb>) -> Lights {
+fn build_lights(
+    geometry: &SceneGeometry,
+    shading: &mut [MeshShading],
+    environment: Option<Rgb>,
+) -> Lights {
     let mut triangles = Vec::new();
     let mut powers = Vec::new();
     for (m, (mesh, s)) in geometry.meshes.iter().zip(shading.iter_mut()).enumerate() {
         let Some(le) = s.emission else { continue };
         s.light_offset = triangles.len() as u32;
-        let place = s.instance.map(|i| geometry.instances[i as usize].transform_at(0.5).matrix());
+        let place = s
+            .instance
+            .map(|i| geometry.instances[i as usize].transform_at(0.5).matrix());
         for prim in 0..mesh.indices.len() as u32 {
             let mut tri = mesh.triangle_at(prim, 0.5);
             if let Some(m) = place {
@@ -871,13 +964,20 @@ fn build_lights(geometry: &SceneGeometry, shading: &mut [MeshShading], environme
             }
             let area = 0.5 * (tri[1] - tri[0]).cross(tri[2] - tri[0]).length();
             let sides = if s.two_sided { 2.0 } else { 1.0 };
-            triangles.push(LightTriangle { mesh: m as u32, prim });
+            triangles.push(LightTriangle {
+                mesh: m as u32,
+                prim,
+            });
             powers.push(std::f32::consts::PI * area * luminance(le) * sides);
         }
     }
     let env = environment.filter(|e| e.max_element() > 0.0).map(|le| {
         let b = geometry.bounds();
-        let radius = if b.is_empty() { 1.0 } else { 0.5 * b.diagonal().length().max(1e-6) };
+        let radius = if b.is_empty() {
+            1.0
+        } else {
+            0.5 * b.diagonal().length().max(1e-6)
+        };
         (le, environment_power(le, radius))
     });
     Lights::new(triangles, &powers, env)

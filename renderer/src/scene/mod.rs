@@ -237,7 +237,11 @@ impl Scene {
     /// Whether anything moves (geometry or camera).
     pub fn has_motion(&self) -> bool {
         self.camera.is_moving()
-            || self.geometry.meshes.iter().any(|m| m.is_deforming() || m.time_range != (0.0, 1.0))
+            || self
+                .geometry
+                .meshes
+                .iter()
+                .any(|m| m.is_deforming() || m.time_range != (0.0, 1.0))
             || self.geometry.instances.iter().any(|i| i.keys.len() > 1)
     }
 }

@@ -53,7 +53,10 @@ impl<R: BufRead> BufRead for LineCounter<R> {
     }
     fn consume(&mut self, amt: usize) {
         if let Ok(buf) = self.inner.fill_buf() {
-            let n = buf[..amt.min(buf.len())].iter().filter(|&&b| b == b'\n').count();
+            let n = buf[..amt.min(buf.len())]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count();
             self.lines.set(self.lines.get() + n);
         }
         self.inner.consume(amt)
@@ -146,7 +149,9 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
         .map(|model| {
             let mesh = model.mesh;
             let to_vec3 = |v: &[f32]| -> Vec<Vec3> {
-                v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+                v.chunks_exact(3)
+                    .map(|c| Vec3::new(c[0], c[1], c[2]))
+                    .collect()
             };
             ObjGroup {
                 name: model.name,

@@ -57,6 +57,10 @@ pub struct Chi2Config {
     /// Seed of the deterministic random number generator (PCG32) feeding
     /// the sampler.
     pub seed: u64,
+    /// Simpson nodes per cell and axis (odd, ≥ 3; default 9). Pdfs with
+    /// discontinuities inside cells (the silhouette of a light) need more: the
+    /// quadrature error of a step is of order one node spacing.
+    pub integration_nodes: usize,
 }
 
 impl Default for Chi2Config {
@@ -68,6 +72,7 @@ impl Default for Chi2Config {
             min_expected: 5.0,
             significance: 0.01,
             seed: 1,
+            integration_nodes: SIMPSON_NODES,
         }
     }
 }
@@ -148,7 +153,7 @@ pub fn chi2_test_sphere(
     };
 
     let hist = histogram(&grid, cfg, &mut sample);
-    let integral = integrate_cells(&grid, &pdf);
+    let integral = integrate_cells(&grid, cfg.integration_nodes, &pdf);
 
     let n = cfg.sample_count as f64;
     let expected: Vec<f64> = integral.cells.iter().map(|&v| v * n).collect();
@@ -461,13 +466,13 @@ const BORDER_NUDGE: f64 = 1e-5;
 /// `SIMPSON_NODES` per cell, with the border nodes nudged inwards. The cell
 /// borders are computed from integer indices so that e.g. the horizon is
 /// exactly `cos theta = 0`.
-fn cell_nodes(cells: usize, border: impl Fn(usize) -> f64) -> Vec<f64> {
-    let m = SIMPSON_NODES - 1;
-    let mut nodes = Vec::with_capacity(cells * SIMPSON_NODES);
+fn cell_nodes(cells: usize, n: usize, border: impl Fn(usize) -> f64) -> Vec<f64> {
+    let m = n - 1;
+    let mut nodes = Vec::with_capacity(cells * n);
     for c in 0..cells {
         let (lo, hi) = (border(c), border(c + 1));
         let delta = BORDER_NUDGE * (hi - lo);
-        nodes.extend((0..SIMPSON_NODES).map(|k| {
+        nodes.extend((0..n).map(|k| {
             if k == 0 {
                 lo + delta
             } else if k == m {
@@ -482,19 +487,21 @@ fn cell_nodes(cells: usize, border: impl Fn(usize) -> f64) -> Vec<f64> {
 
 /// Integrates `pdf` over every cell with a composite Simpson rule in
 /// `(cos theta, phi)` using `SIMPSON_NODES` nodes per axis and cell.
-fn integrate_cells(grid: &Grid, pdf: &impl Fn(Vec3) -> f64) -> CellIntegrals {
-    let m = SIMPSON_NODES - 1; // sub-intervals per cell and axis (even)
+fn integrate_cells(grid: &Grid, n: usize, pdf: &impl Fn(Vec3) -> f64) -> CellIntegrals {
+    // Odd node count: an even number of sub-intervals per cell and axis.
+    let n = (n.max(3) - 1) / 2 * 2 + 1;
+    let m = n - 1;
     let (nt, np) = (grid.theta_res, grid.phi_res);
-    let z_nodes: Vec<(f64, f64)> = cell_nodes(nt, |t| ((2 * t) as f64 - nt as f64) / nt as f64)
+    let z_nodes: Vec<(f64, f64)> = cell_nodes(nt, n, |t| ((2 * t) as f64 - nt as f64) / nt as f64)
         .into_iter()
         .map(|z| (z, (1.0 - z * z).max(0.0).sqrt()))
         .collect();
-    let phi_nodes: Vec<(f64, f64)> = cell_nodes(np, |p| TAU * p as f64 / np as f64)
+    let phi_nodes: Vec<(f64, f64)> = cell_nodes(np, n, |p| TAU * p as f64 / np as f64)
         .into_iter()
         .map(|phi| (phi.cos(), phi.sin()))
         .collect();
     // Simpson weights 1, 4, 2, 4, ..., 4, 1 times h / 3.
-    let weights: Vec<f64> = (0..SIMPSON_NODES)
+    let weights: Vec<f64> = (0..n)
         .map(|k| {
             if k == 0 || k == m {
                 1.0
@@ -514,10 +521,10 @@ fn integrate_cells(grid: &Grid, pdf: &impl Fn(Vec3) -> f64) -> CellIntegrals {
         invalid: 0,
         invalid_examples: Vec::new(),
     };
-    let mut values = vec![0.0; SIMPSON_NODES * SIMPSON_NODES];
-    for row_nodes in z_nodes.chunks_exact(SIMPSON_NODES) {
-        for col_nodes in phi_nodes.chunks_exact(SIMPSON_NODES) {
-            for (row, &(z, sin_theta)) in values.chunks_exact_mut(SIMPSON_NODES).zip(row_nodes) {
+    let mut values = vec![0.0; n * n];
+    for row_nodes in z_nodes.chunks_exact(n) {
+        for col_nodes in phi_nodes.chunks_exact(n) {
+            for (row, &(z, sin_theta)) in values.chunks_exact_mut(n).zip(row_nodes) {
                 for (v, &(cos_phi, sin_phi)) in row.iter_mut().zip(col_nodes) {
                     let d = Vec3::new(
                         (sin_theta * cos_phi) as f32,
@@ -537,7 +544,7 @@ fn integrate_cells(grid: &Grid, pdf: &impl Fn(Vec3) -> f64) -> CellIntegrals {
                 }
             }
             let mut sum = 0.0;
-            for (row, &wz) in values.chunks_exact(SIMPSON_NODES).zip(&weights) {
+            for (row, &wz) in values.chunks_exact(n).zip(&weights) {
                 let row_sum: f64 = row.iter().zip(&weights).map(|(&v, &w)| v * w).sum();
                 sum += wz * row_sum;
             }
@@ -810,7 +817,11 @@ mod tests {
     }
 
     fn cosine_pdf(d: Vec3) -> f64 {
-        if d.z > 0.0 { f64::from(d.z) / PI } else { 0.0 }
+        if d.z > 0.0 {
+            f64::from(d.z) / PI
+        } else {
+            0.0
+        }
     }
 
     fn assert_close(actual: f64, expected: f64, rel: f64) {

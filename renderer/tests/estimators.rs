@@ -1,0 +1,200 @@
+//! The estimators against each other: they must agree within the tolerance derived from
+//! their measured variances, and MIS must beat both of its strategies where each fails.
+
+mod common;
+
+use common::{render_scene, render_threads, scene};
+use renderer::sampler::SamplerKind;
+use renderer::scene::{builtin_cornell_box, IntegratorKind, RouletteKind, Scene};
+use renderer::testing::ImageStats;
+
+const Z_MAX: f64 = 4.0;
+
+fn cornell(spp: u32) -> Scene {
+    let mut s = builtin_cornell_box().unwrap();
+    s.set_resolution(24, 24);
+    s.settings.spp = spp;
+    s.settings.sampler = SamplerKind::Independent;
+    s
+}
+
+/// Compares image means and 4×4 block means (each block a z-test, Šidák-corrected).
+fn assert_agree(a: &Scene, b: &Scene, what: &str) {
+    let (fa, _) = render_scene(a);
+    let (fb, _) = render_scene(b);
+    let (sa, sb) = (ImageStats::of(&fa), ImageStats::of(&fb));
+    let z = sa.z_against(&sb);
+    assert!(
+        z.abs() < Z_MAX,
+        "{what}: means {:.5} vs {:.5}, z = {z:.2}",
+        sa.mean(),
+        sb.mean()
+    );
+    // Block means catch errors that cancel over the whole image.
+    let (w, h) = fa.resolution();
+    let block = 6;
+    let blocks = (w / block) * (h / block);
+    // Two-sided normal quantile for p = 1e-3 / blocks (Šidák ≈ Bonferroni here).
+    let z_block = 4.4;
+    for by in 0..h / block {
+        for bx in 0..w / block {
+            let pick = |s: &ImageStats| {
+                let (mut m, mut v) = (0.0, 0.0);
+                for y in by * block..(by + 1) * block {
+                    for x in bx * block..(bx + 1) * block {
+                        let i = (y * w + x) as usize;
+                        m += s.pixel_mean[i];
+                        v += s.pixel_var[i];
+                    }
+                }
+                let n = (block * block) as f64;
+                (m / n, v / (n * n))
+            };
+            let ((ma, va), (mb, vb)) = (pick(&sa), pick(&sb));
+            let z = (ma - mb) / (va + vb).sqrt().max(1e-12);
+            assert!(
+                z.abs() < z_block,
+                "{what}: block ({bx},{by}) of {blocks}: {ma:.4} vs {mb:.4}, z = {z:.2}"
+            );
+        }
+    }
+}
+
+#[test]
+fn bsdf_nee_and_mis_agree_on_the_cornell_box() {
+    let mut mis = cornell(256);
+    mis.settings.integrator = IntegratorKind::Mis;
+    let mut nee = cornell(256);
+    nee.settings.integrator = IntegratorKind::Nee;
+    nee.settings.seed = 1;
+    let mut bsdf = cornell(1024);
+    bsdf.settings.integrator = IntegratorKind::Bsdf;
+    bsdf.settings.seed = 2;
+    assert_agree(&mis, &nee, "mis vs nee");
+    assert_agree(&mis, &bsdf, "mis vs bsdf");
+    assert_agree(&nee, &bsdf, "nee vs bsdf");
+}
+
+#[test]
+fn russian_roulette_is_unbiased() {
+    let mut off = cornell(256);
+    off.settings.roulette = RouletteKind::Off;
+    off.settings.max_depth = 24;
+    for (i, rr) in [RouletteKind::Throughput, RouletteKind::Fixed(0.6)]
+        .into_iter()
+        .enumerate()
+    {
+        let mut on = cornell(256);
+        on.settings.roulette = rr;
+        on.settings.roulette_depth = 1;
+        on.settings.max_depth = 24;
+        on.settings.seed = 10 + i as u64;
+        assert_agree(&off, &on, &format!("roulette {rr:?}"));
+    }
+}
+
+/// A glossy floor reflecting a large dim light (BSDF sampling wins) and a small bright
+/// light (light sampling wins): MIS has lower variance than either strategy alone.
+#[test]
+fn mis_beats_both_strategies_with_small_and_large_lights() {
+    let base = r#"
+        version = 1
+        [render]
+        resolution = [24, 24]
+        spp = 64
+        max_depth = 2
+        sampler = "independent"
+        [camera]
+        look_from = [0, 1.5, 4]
+        look_at = [0, 0, 0]
+        fov = 50
+        [materials.glossy]
+        type = "conductor"
+        f0 = 0.9
+        roughness = 0.05
+        [materials.diffuse]
+        type = "diffuse"
+        reflectance = 0.7
+        [materials.black]
+        type = "diffuse"
+        reflectance = 0
+        [[shapes]]
+        type = "quad"
+        corners = [[-3, 0, 3], [3, 0, 3], [3, 0, -3], [-3, 0, -3]]
+        material = "glossy"
+        [[shapes]]
+        type = "quad"
+        corners = [[-3, 0, -1], [0, 0, -1], [0, 3, -1], [-3, 3, -1]]
+        material = "diffuse"
+        # large dim light, seen in the glossy floor
+        [[shapes]]
+        type = "quad"
+        corners = [[0.2, 0.2, -2], [3, 0.2, -2], [3, 3, -2], [0.2, 3, -2]]
+        material = "black"
+        emission = [1, 1, 1]
+        # small bright light, lighting the diffuse wall
+        [[shapes]]
+        type = "sphere"
+        center = [-1.5, 1.5, 0]
+        radius = 0.03
+        subdivisions = 2
+        material = "black"
+        emission = [3000, 3000, 3000]
+    "#;
+    let mut vars = Vec::new();
+    for integrator in [
+        IntegratorKind::Bsdf,
+        IntegratorKind::Nee,
+        IntegratorKind::Mis,
+    ] {
+        let mut s = scene(base);
+        s.settings.integrator = integrator;
+        let (film, _) = render_scene(&s);
+        let st = ImageStats::of(&film);
+        vars.push(st.pixel_var.iter().sum::<f64>());
+    }
+    let (bsdf, nee, mis) = (vars[0], vars[1], vars[2]);
+    assert!(
+        mis < bsdf && mis < nee,
+        "summed pixel variance: bsdf {bsdf:.3e}, nee {nee:.3e}, mis {mis:.3e}"
+    );
+}
+
+#[test]
+fn images_are_identical_for_any_thread_count() {
+    for sampler in [SamplerKind::Sobol, SamplerKind::Independent] {
+        let mut s = cornell(8);
+        s.settings.sampler = sampler;
+        let (a, _) = render_threads(&s, 1);
+        let (b, _) = render_threads(&s, 2);
+        let (c, _) = render_threads(&s, 3);
+        assert_eq!(a.mean(), b.mean());
+        assert_eq!(a.mean(), c.mean());
+        assert_eq!(a.variance_of_mean(), b.variance_of_mean());
+    }
+}
+
+#[test]
+fn zero_aperture_thin_lens_equals_pinhole() {
+    let pinhole = builtin_cornell_box().unwrap();
+    let text = renderer::scene::BUILTIN_CORNELL_BOX.replace(
+        "fov = 39",
+        "fov = 39\nlens_radius = 0.0\nfocus_distance = 2.5",
+    );
+    let lens0 = scene(&text);
+    let mut a = pinhole;
+    a.set_resolution(16, 16);
+    a.settings.spp = 4;
+    let mut b = lens0;
+    b.set_resolution(16, 16);
+    b.settings.spp = 4;
+    assert_eq!(render_scene(&a).0.mean(), render_scene(&b).0.mean());
+    // And a real aperture changes the image.
+    let mut c = scene(&renderer::scene::BUILTIN_CORNELL_BOX.replace(
+        "fov = 39",
+        "fov = 39\nlens_radius = 0.2\nfocus_distance = 2.5",
+    ));
+    c.set_resolution(16, 16);
+    c.settings.spp = 4;
+    assert_ne!(render_scene(&a).0.mean(), render_scene(&c).0.mean());
+}

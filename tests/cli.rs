@@ -1,1 +1,96 @@
+//! End-to-end tests of the `ember` binary: exit codes, messages, and output files.
 
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The built binary, run through the cargo target runner when one is configured (the
+/// Embree 4 check runs binaries through a private dynamic loader).
+fn ember() -> Command {
+    let exe = env!("CARGO_BIN_EXE_ember");
+    let runner = std::env::var("CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUNNER").ok();
+    match runner.as_deref().map(str::split_whitespace) {
+        Some(mut parts) => {
+            let mut c = Command::new(parts.next().expect("runner is not empty"));
+            c.args(parts).arg(exe);
+            c
+        }
+        None => Command::new(exe),
+    }
+}
+
+fn run(args: &[&str]) -> Output {
+    ember().args(args).output().expect("ember runs")
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn renders_the_builtin_scene_to_png_and_exr() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["a.png", "a.exr"] {
+        let out = dir.path().join(name);
+        let o = run(&[
+            "render",
+            "--spp",
+            "2",
+            "--res",
+            "32x24",
+            "-q",
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(stderr(&o).contains("rays/s"), "{}", stderr(&o));
+        assert!(out.metadata().unwrap().len() > 100);
+    }
+    let img = renderer::film::read_exr(&dir.path().join("a.exr")).unwrap();
+    assert_eq!((img.width, img.height), (32, 24));
+    assert!(img.metadata.contains(&("ember.spp".into(), "2".into())));
+    assert!(img.pixels.iter().any(|p| p.max_element() > 0.0));
+}
+
+#[test]
+fn check_names_the_line_of_a_misspelt_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("bad.toml");
+    std::fs::write(
+        &scene,
+        "version = 1\n[camera]\nlook_from = [0, 0, 5]\nlok_at = [0, 0, 0]\n",
+    )
+    .unwrap();
+    let o = run(&["check", scene.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("bad.toml:4:1") && e.contains("lok_at"), "{e}");
+}
+
+#[test]
+fn check_summarises_a_good_scene() {
+    let scene = root().join("scenes/cornell-box/cornell-box-original.toml");
+    let o = run(&["check", scene.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("36 triangles") && out.contains("lights: 2 emissive triangles"),
+        "{out}"
+    );
+}
+
+#[test]
+fn usage_errors_exit_with_2() {
+    assert_eq!(run(&["render", "--res", "0x5"]).status.code(), Some(2));
+    assert_eq!(run(&["render", "-o", "x.tiff"]).status.code(), Some(2));
+    assert_eq!(run(&["frobnicate"]).status.code(), Some(2));
+    let o = run(&[
+        "render",
+        Path::new("/nonexistent/scene.toml").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("/nonexistent/scene.toml"));
+}

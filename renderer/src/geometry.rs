@@ -28,6 +28,16 @@ impl Ray {
         self.o + self.d * t
     }
 
+    /// The ray time clamped to [0, 1] (a NaN time counts as 0): what every backend
+    /// traces with.
+    pub fn clamped_time(&self) -> f32 {
+        if self.time.is_nan() {
+            0.0
+        } else {
+            self.time.clamp(0.0, 1.0)
+        }
+    }
+
     /// Whether origin and direction are finite and the direction is non-zero: the only rays
     /// an accelerator accepts (others miss).
     pub fn is_valid(&self) -> bool {

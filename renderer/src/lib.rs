@@ -1,6 +1,9 @@
 //! Ember's renderer: everything above ray traversal, plus the safe Embree layer.
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
+// `!(x > 0.0)` is how this crate rejects NaN along with the out-of-range values; clippy's
+// suggested `partial_cmp` spelling hides that intent.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod accel;
 pub mod bsdf;

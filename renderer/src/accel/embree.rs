@@ -512,7 +512,7 @@ impl EmbreeAccel {
             dir_x: ray.d.x,
             dir_y: ray.d.y,
             dir_z: ray.d.z,
-            time: ray.time.clamp(0.0, 1.0),
+            time: ray.clamped_time(),
             tfar: t_max,
             mask: u32::MAX,
             id: 0,

@@ -75,20 +75,15 @@ impl std::str::FromStr for IntegratorKind {
 }
 
 /// Russian roulette policy.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum RouletteKind {
     /// Never terminate early (only the maximum depth ends paths).
     Off,
     /// Survive with a fixed probability.
     Fixed(f32),
     /// Survive with probability min(max throughput component, cap).
+    #[default]
     Throughput,
-}
-
-impl Default for RouletteKind {
-    fn default() -> Self {
-        RouletteKind::Throughput
-    }
 }
 
 impl std::str::FromStr for RouletteKind {

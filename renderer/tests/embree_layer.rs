@@ -264,3 +264,33 @@ fn many_threads_see_what_one_thread_sees() {
         pool.install(|| rays.par_iter().map(|(r, t)| a.intersect(r, *t)).collect());
     assert_eq!(serial, parallel);
 }
+
+#[test]
+fn geometry_exists_only_in_its_time_range() {
+    // Static and moving meshes alike (Embree itself honours a time range only for
+    // geometry with time steps; the layer gives a static one two equal steps).
+    for steps in [1usize, 2, 3] {
+        let mut m = mesh(vec![unit_triangle(); steps], vec![[0, 1, 2]]);
+        m.time_range = (0.25, 0.5);
+        let a = build(&SceneGeometry {
+            meshes: vec![m],
+            instances: vec![],
+        });
+        for (t, expect) in [
+            (0.0f32, false),
+            (0.24, false),
+            (0.26, true),
+            (0.4, true),
+            (0.51, false),
+            (1.0, false),
+        ] {
+            let hit = a
+                .intersect(
+                    &Ray::new(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z, t),
+                    f32::INFINITY,
+                )
+                .is_some();
+            assert_eq!(hit, expect, "{steps} steps, time {t}");
+        }
+    }
+}

@@ -296,16 +296,24 @@ fn triangle_geometry(
 ) -> Result<RawGeometry, EmbreeError> {
     validate_mesh(mesh, id)?;
     let geom = new_geometry(device, sys::RTCGeometryType::RTC_GEOMETRY_TYPE_TRIANGLE)?;
-    let steps = mesh.keys.len() as u32;
+    // Embree honours a geometry's time range only when it has time steps: a static mesh
+    // that exists for part of the shutter gets two equal steps.
+    let partial = mesh.time_range != (0.0, 1.0);
+    let keys: Vec<&Vec<glam::Vec3>> = if partial && mesh.keys.len() == 1 {
+        vec![&mesh.keys[0], &mesh.keys[0]]
+    } else {
+        mesh.keys.iter().collect()
+    };
+    let steps = keys.len() as u32;
     if steps > 1 {
         // SAFETY: valid geometry; `steps` ≤ RTC_MAX_TIME_STEP_COUNT checked above.
         unsafe { sys::rtcSetGeometryTimeStepCount(geom.raw, steps) };
     }
-    if mesh.time_range != (0.0, 1.0) {
+    if partial {
         // SAFETY: valid geometry.
         unsafe { sys::rtcSetGeometryTimeRange(geom.raw, mesh.time_range.0, mesh.time_range.1) };
     }
-    for (slot, key) in mesh.keys.iter().enumerate() {
+    for (slot, key) in keys.iter().enumerate() {
         // Embree owns, aligns and pads the buffer (rtcSetNewGeometryBuffer(3)).
         // SAFETY: valid geometry; the returned pointer (if non-null) has room for
         // `key.len()` items of 12 bytes, which is exactly what we write.
@@ -323,7 +331,7 @@ fn triangle_geometry(
                 return Err(EmbreeError::ember("EMBER_NULL", "vertex buffer is null"));
             }
             let dst = std::slice::from_raw_parts_mut(ptr, key.len());
-            for (d, p) in dst.iter_mut().zip(key) {
+            for (d, p) in dst.iter_mut().zip(key.iter()) {
                 *d = p.to_array();
             }
         }

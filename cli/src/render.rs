@@ -5,6 +5,7 @@ use crate::UsageError;
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use renderer::accel::bvh::BvhAccel;
 use renderer::accel::embree::{Device, EmbreeAccel};
 use renderer::accel::{Accel, BuildOptions};
 use renderer::film::write_image;
@@ -60,6 +61,18 @@ pub struct RenderArgs {
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
+    /// Ray traversal backend.
+    #[arg(long, value_enum, default_value_t = AccelKind::Embree)]
+    pub accel: AccelKind,
+}
+
+/// The traversal backends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum AccelKind {
+    /// Intel Embree.
+    Embree,
+    /// The pure-Rust BVH (obvhs CWBVH with a watertight triangle test).
+    Bvh,
 }
 
 fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
@@ -179,41 +192,76 @@ pub fn run(a: RenderArgs) -> Result<()> {
         .build()
         .context("starting worker threads")?;
     let t1 = Instant::now();
-    let device = Device::new(&if threads > 0 {
-        format!("threads={threads}")
-    } else {
-        String::new()
-    })
-    .context("creating the Embree device")?;
-    let accel = pool
-        .install(|| EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()))
-        .context("building the Embree scene")?;
-    let build_time = t1.elapsed();
+    match a.accel {
+        AccelKind::Embree => {
+            let device = Device::new(&if threads > 0 {
+                format!("threads={threads}")
+            } else {
+                String::new()
+            })
+            .context("creating the Embree device")?;
+            let accel = pool
+                .install(|| EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()))
+                .context("building the Embree scene")?;
+            let label = format!("Embree {}", accel.embree_version());
+            finish(
+                &scene,
+                &accel,
+                &pool,
+                &a,
+                &output,
+                load_time,
+                t1.elapsed(),
+                &label,
+            )
+        }
+        AccelKind::Bvh => {
+            let accel = pool.install(|| BvhAccel::build(&scene.geometry));
+            finish(
+                &scene,
+                &accel,
+                &pool,
+                &a,
+                &output,
+                load_time,
+                t1.elapsed(),
+                "Rust BVH (obvhs)",
+            )
+        }
+    }
+}
 
+/// Renders on a built accelerator, writes the image and reports.
+#[allow(clippy::too_many_arguments)]
+fn finish<A: Accel>(
+    scene: &Scene,
+    accel: &A,
+    pool: &rayon::ThreadPool,
+    a: &RenderArgs,
+    output: &std::path::Path,
+    load_time: Duration,
+    build_time: Duration,
+    accel_label: &str,
+) -> Result<()> {
     let s = &scene.settings;
     if !a.quiet {
         eprintln!(
-            "rendering {}x{} at {} spp, max depth {}, seed {}, {:?} / {:?}, Embree {}, {} threads",
+            "rendering {}x{} at {} spp, max depth {}, seed {}, {:?} / {:?}, {accel_label}, {} threads",
             s.width,
             s.height,
-            if a.time_limit.is_some() && a.spp.is_none() {
-                "as many".to_string()
-            } else {
-                s.spp.to_string()
-            },
+            if a.time_limit.is_some() && a.spp.is_none() { "as many".to_string() } else { s.spp.to_string() },
             s.max_depth,
             s.seed,
             s.integrator,
             s.sampler,
-            accel.embree_version(),
             pool.current_num_threads()
         );
     }
-    let (film, stats) = render_with_progress(&scene, &accel, &pool, &a)?;
-    let meta = metadata(&scene, &a, &stats, &film, accel.embree_version());
-    write_image(&film, &output, &meta, scene.settings.exposure, a.variance)
+    let (film, stats) = render_with_progress(scene, accel, pool, a)?;
+    let meta = metadata(scene, a, &stats, &film, accel_label);
+    write_image(&film, output, &meta, scene.settings.exposure, a.variance)
         .with_context(|| format!("writing {}", output.display()))?;
-    report(&output, load_time, build_time, &stats, film.spp());
+    report(output, load_time, build_time, &stats, film.spp());
     Ok(())
 }
 
@@ -269,7 +317,7 @@ fn metadata(
     a: &RenderArgs,
     stats: &RenderStats,
     film: &renderer::film::Film,
-    embree: u32,
+    accel: &str,
 ) -> Vec<(String, String)> {
     let s = &scene.settings;
     let scene_name = a
@@ -293,7 +341,7 @@ fn metadata(
         ),
         ("discarded_samples", stats.discarded.to_string()),
         ("stopped_early", stats.stopped_early.to_string()),
-        ("accel", format!("embree {embree}")),
+        ("accel", accel.to_string()),
         ("version", env!("CARGO_PKG_VERSION").to_string()),
     ]
     .into_iter()

@@ -19,3 +19,4 @@ pub mod scene;
 pub mod sobol;
 pub mod spawn;
 pub mod testing;
+pub mod triangle;

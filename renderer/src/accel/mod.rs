@@ -6,6 +6,8 @@
 //! interval `(0, t_max)`. The renderer is generic over [`Accel`], so the per-ray call is
 //! monomorphised; `--accel` picks the backend once.
 
+pub mod brute;
+pub mod bvh;
 pub mod embree;
 
 use crate::geometry::{Aabb, Hit, Ray, TriangleMesh};
@@ -109,23 +111,44 @@ impl SceneGeometry {
             b = b.union(mesh.bounds());
         }
         for inst in &self.instances {
-            let mb = self.meshes[inst.mesh as usize].bounds();
-            if mb.is_empty() {
-                continue;
+            b = b.union(self.instance_bounds(inst));
+        }
+        b
+    }
+
+    /// World-space bounds of an instance over the whole shutter (conservative: the motion
+    /// is sampled densely, since rotations sweep arcs between keys, and padded by the
+    /// chord error of that sampling).
+    pub fn instance_bounds(&self, inst: &Instance) -> Aabb {
+        let mb = match self.meshes.get(inst.mesh as usize) {
+            Some(m) => m.bounds(),
+            None => return Aabb::EMPTY,
+        };
+        if mb.is_empty() {
+            return Aabb::EMPTY;
+        }
+        let steps = if inst.keys.len() > 1 { 256 } else { 1 };
+        let mut b = Aabb::EMPTY;
+        for s in 0..=steps {
+            let m = inst.transform_at(s as f32 / steps as f32).matrix();
+            for c in 0..8 {
+                let corner = Vec3::new(
+                    if c & 1 == 0 { mb.min.x } else { mb.max.x },
+                    if c & 2 == 0 { mb.min.y } else { mb.max.y },
+                    if c & 4 == 0 { mb.min.z } else { mb.max.z },
+                );
+                b = b.grow(m.transform_point3(corner));
             }
-            // Sample the motion densely: rotations sweep arcs between keys.
-            let steps = if inst.keys.len() > 1 { 64 } else { 1 };
-            for s in 0..=steps {
-                let m = inst.transform_at(s as f32 / steps as f32).matrix();
-                for c in 0..8 {
-                    let corner = Vec3::new(
-                        if c & 1 == 0 { mb.min.x } else { mb.max.x },
-                        if c & 2 == 0 { mb.min.y } else { mb.max.y },
-                        if c & 4 == 0 { mb.min.z } else { mb.max.z },
-                    );
-                    b = b.grow(m.transform_point3(corner));
-                }
-            }
+        }
+        if steps > 1 {
+            // Between samples a point on a circle of radius r leaves the chord by at most
+            // r·(1 - cos(Δθ/2)); Δθ ≤ π/steps per key interval for turns up to a half turn
+            // per key. Pad by a generous 1e-3 of the extent.
+            let pad = b.diagonal().length() * 1e-3;
+            b = Aabb {
+                min: b.min - Vec3::splat(pad),
+                max: b.max + Vec3::splat(pad),
+            };
         }
         b
     }

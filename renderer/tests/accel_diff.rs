@@ -1,0 +1,326 @@
+//! Differential tests of the backends: Embree, the Rust BVH and brute force must agree on
+//! the closest primitive (ties allowed: a different primitive at the same distance) and on
+//! `t`, and occlusion must agree with closest hit, on random rays at random times.
+
+mod common;
+
+use glam::{Quat, Vec3};
+use renderer::accel::brute::BruteForce;
+use renderer::accel::bvh::BvhAccel;
+use renderer::accel::embree::{Device, EmbreeAccel};
+use renderer::accel::{Accel, BuildOptions, Instance, SceneGeometry, Trs};
+use renderer::geometry::{Hit, Ray, TriangleMesh};
+use renderer::sampler::{PixelSampler, SamplerKind};
+use std::path::Path;
+
+/// Tolerance on t between backends, in ulps of the coordinates involved: Embree and our
+/// watertight test compute t by different formulas, each within a few ulps of the exact
+/// hit point, so |Δt|·|d| is bounded by a few ulps of max(|o|, |p_hit|) (instances add
+/// the rounding of their interpolated transforms).
+const ULPS: f32 = 32.0;
+
+/// Rigidly moving instances: Embree and we interpolate the transform (slerp) and invert it
+/// with different float formulas; they agree to ~1e-5 relative.
+const ULPS_MOVING_INSTANCE: f32 = 512.0;
+
+fn t_tolerance(ray: &Ray, t: f32, moving_instance: bool) -> f32 {
+    let scale = ray.o.abs().max_element().max(ray.at(t).abs().max_element());
+    let ulps = if moving_instance {
+        ULPS_MOVING_INSTANCE
+    } else {
+        ULPS
+    };
+    ulps * f32::EPSILON * scale / ray.d.length()
+}
+
+struct Rng(PixelSampler);
+impl Rng {
+    fn new(seed: u64) -> Rng {
+        Rng(PixelSampler::new(SamplerKind::Independent, seed, 0, 0, 0))
+    }
+    fn f(&mut self) -> f32 {
+        self.0.next_1d()
+    }
+    fn v(&mut self) -> Vec3 {
+        Vec3::new(self.f(), self.f(), self.f())
+    }
+}
+
+fn soup(n: usize, scale: f32, offset: Vec3, size: f32, seed: u64) -> TriangleMesh {
+    let mut r = Rng::new(seed);
+    let mut v = Vec::new();
+    for _ in 0..n {
+        let c = (r.v() * 2.0 - 1.0) * scale + offset;
+        for _ in 0..3 {
+            v.push(c + (r.v() - 0.5) * size);
+        }
+    }
+    TriangleMesh {
+        indices: (0..n as u32)
+            .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+            .collect(),
+        keys: vec![v],
+        time_range: (0.0, 1.0),
+    }
+}
+
+/// Rays from around the scene towards random points in it, at random times in [-0.2, 1.2]
+/// (outside the shutter: clamped), half with a finite t_max.
+fn rays(n: usize, center: Vec3, radius: f32, seed: u64) -> Vec<(Ray, f32)> {
+    let mut r = Rng::new(seed);
+    (0..n)
+        .map(|_| {
+            let o = center + (r.v() * 2.0 - 1.0) * radius * 1.5;
+            let target = center + (r.v() * 2.0 - 1.0) * radius;
+            let d = target - o;
+            let t_max = if r.f() < 0.5 {
+                f32::INFINITY
+            } else {
+                r.f() * 2.0
+            };
+            (Ray::new(o, d, r.f() * 1.4 - 0.2), t_max)
+        })
+        .collect()
+}
+
+fn same_hit(ray: &Ray, a: &Option<Hit>, b: &Option<Hit>) -> Result<(), String> {
+    match (a, b) {
+        (None, None) => Ok(()),
+        (Some(x), Some(y)) => {
+            let tol = t_tolerance(
+                ray,
+                x.t.max(y.t),
+                x.instance.is_some() || y.instance.is_some(),
+            );
+            if (x.t - y.t).abs() > tol {
+                return Err(format!("t differs: {x:?} vs {y:?}"));
+            }
+            // Same primitive, or a tie (a different one at the same distance).
+            if (x.mesh, x.prim, x.instance) == (y.mesh, y.prim, y.instance) {
+                let bar = (x.b1 - y.b1).abs().max((x.b2 - y.b2).abs());
+                if bar > 1e-4 {
+                    return Err(format!("barycentrics differ: {x:?} vs {y:?}"));
+                }
+            }
+            Ok(())
+        }
+        _ => Err(format!("hit vs miss: {a:?} vs {b:?}")),
+    }
+}
+
+/// Runs all comparisons; returns (rays, hits, grazing disagreements).
+fn compare(g: &SceneGeometry, rays: &[(Ray, f32)], brute_every: usize) -> (usize, usize) {
+    let embree =
+        EmbreeAccel::build(&Device::new("").unwrap(), g, &BuildOptions::default()).unwrap();
+    let bvh = BvhAccel::build(g);
+    let brute = BruteForce::new(g);
+    let mut hits = 0;
+    // Rays that graze an edge may legitimately hit in one watertight test and miss in the
+    // other (different, each watertight, edge rules); count them, and bound them.
+    let mut edge_cases = 0;
+    for (i, (ray, t_max)) in rays.iter().enumerate() {
+        let (e, b) = (embree.intersect(ray, *t_max), bvh.intersect(ray, *t_max));
+        assert_eq!(
+            embree.occluded(ray, *t_max),
+            e.is_some(),
+            "embree occlusion {ray:?}"
+        );
+        assert_eq!(
+            bvh.occluded(ray, *t_max),
+            b.is_some(),
+            "bvh occlusion {ray:?}"
+        );
+        hits += e.is_some() as usize;
+        if let Err(msg) = same_hit(ray, &e, &b) {
+            edge_cases += 1;
+            assert!(
+                edge_cases <= rays.len() / 10_000 + 2,
+                "embree vs bvh, ray {i}: {msg}"
+            );
+        }
+        if i % brute_every == 0 {
+            let r = brute.intersect(ray, *t_max);
+            // The BVH and brute force use the same triangle test: they must agree exactly
+            // on t (the primitive may differ only on ties).
+            match (&b, &r) {
+                (Some(x), Some(y)) => assert_eq!(x.t, y.t, "bvh vs brute, ray {i}"),
+                (x, y) => assert_eq!(
+                    x.is_some(),
+                    y.is_some(),
+                    "bvh vs brute, ray {i}: {x:?} {y:?}"
+                ),
+            }
+        }
+    }
+    assert!(
+        hits > rays.len() / 10 && hits < rays.len() * 9 / 10,
+        "{hits} hits of {}",
+        rays.len()
+    );
+    (hits, edge_cases)
+}
+
+#[test]
+fn random_triangle_soups() {
+    let g = SceneGeometry {
+        meshes: vec![
+            soup(3000, 1.0, Vec3::ZERO, 0.3, 1),
+            soup(500, 1.0, Vec3::ZERO, 0.05, 2),
+        ],
+        instances: vec![],
+    };
+    compare(&g, &rays(100_000, Vec3::ZERO, 1.0, 3), 50);
+}
+
+#[test]
+fn huge_and_tiny_coordinates() {
+    // Triangles stay a few ulps of their coordinates wide (smaller ones are not
+    // representable: their vertices collapse).
+    for (scale, offset) in [
+        (1e-4f32, Vec3::ZERO),
+        (1e5, Vec3::ZERO),
+        (1.0, Vec3::splat(1e5)),
+        (0.5, Vec3::new(-3e4, 1e4, 5e3)),
+    ] {
+        let g = SceneGeometry {
+            meshes: vec![soup(1000, scale, offset, 0.3 * scale, 4)],
+            instances: vec![],
+        };
+        compare(&g, &rays(20_000, offset, scale, 5), 20);
+    }
+}
+
+#[test]
+fn degenerate_triangles_are_never_hit() {
+    let mut m = soup(1000, 1.0, Vec3::ZERO, 0.3, 6);
+    // Collapse every tenth triangle to a line or a point.
+    for t in (0..m.indices.len()).step_by(10) {
+        let [a, b, _] = m.indices[t];
+        let k = &mut m.keys[0];
+        let pa = k[a as usize];
+        k[b as usize] = pa;
+    }
+    let g = SceneGeometry {
+        meshes: vec![m],
+        instances: vec![],
+    };
+    let bvh = BvhAccel::build(&g);
+    for (ray, t_max) in rays(20_000, Vec3::ZERO, 1.0, 7) {
+        if let Some(h) = bvh.intersect(&ray, t_max) {
+            assert!(h.prim % 10 != 0, "degenerate triangle {} hit", h.prim);
+        }
+    }
+    compare(&g, &rays(20_000, Vec3::ZERO, 1.0, 8), 20);
+}
+
+#[test]
+fn moving_meshes_and_instances() {
+    let mut deforming = soup(1500, 1.0, Vec3::ZERO, 0.3, 9);
+    let mut r = Rng::new(10);
+    let k1: Vec<Vec3> = deforming.keys[0]
+        .iter()
+        .map(|p| *p + (r.v() - 0.5) * 0.4)
+        .collect();
+    let k2: Vec<Vec3> = k1.iter().map(|p| *p + Vec3::new(0.3, 0.0, 0.0)).collect();
+    deforming.keys.extend([k1, k2]);
+    let mut partial = soup(300, 0.5, Vec3::ZERO, 0.3, 11);
+    partial.time_range = (0.3, 0.7);
+    let object = soup(400, 0.4, Vec3::ZERO, 0.2, 12);
+    let spin = (0..4)
+        .map(|k| Trs {
+            scale: Vec3::splat(1.0 + 0.2 * k as f32),
+            rotation: Quat::from_axis_angle(Vec3::new(0.3, 1.0, 0.2).normalize(), 0.9 * k as f32),
+            translation: Vec3::new(0.2 * k as f32, 0.0, -0.1 * k as f32),
+        })
+        .collect();
+    let g = SceneGeometry {
+        meshes: vec![deforming, partial, object],
+        instances: vec![Instance {
+            mesh: 2,
+            keys: spin,
+        }],
+    };
+    compare(&g, &rays(100_000, Vec3::ZERO, 1.0, 13), 50);
+}
+
+/// The shared scenes, when present (never needed by the core tests).
+#[test]
+fn shared_scenes_when_present() {
+    let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/scenes");
+    for (file, max_tris) in [
+        ("bunny/bunny_res2.obj", usize::MAX),
+        ("cornell-box/CornellBox-Sphere.obj", usize::MAX),
+    ] {
+        let path = shared.join(file);
+        if !path.is_file() {
+            eprintln!("skipping {}: not present", path.display());
+            continue;
+        }
+        let obj = renderer::scene::obj::load(&path).unwrap();
+        let meshes: Vec<TriangleMesh> = obj
+            .groups
+            .into_iter()
+            .take(max_tris)
+            .map(|g| TriangleMesh {
+                indices: g.indices,
+                keys: vec![g.positions],
+                time_range: (0.0, 1.0),
+            })
+            .collect();
+        let g = SceneGeometry {
+            meshes,
+            instances: vec![],
+        };
+        let b = g.bounds();
+        let c = (b.min + b.max) * 0.5;
+        let r = b.diagonal().length() * 0.5;
+        compare(&g, &rays(100_000, c, r, 14), 500);
+    }
+}
+
+/// The whole renderer on either backend: with the same seed, the images are the same up to
+/// rare ties and float differences (a path that grazes an edge can go another way, and the
+/// difference then propagates through that pixel's sample).
+#[test]
+fn renders_agree_between_backends() {
+    use renderer::render::{render, RenderControl};
+    use renderer::testing::ImageStats;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes");
+    for file in [
+        "cornell-box/cornell-box-sphere.toml",
+        "motion-rigid.toml",
+        "killeroo-moving/killeroo-moving.toml",
+    ] {
+        let mut s = renderer::scene::load_scene(&dir.join(file)).unwrap();
+        s.set_resolution(32, 32);
+        s.settings.spp = 16;
+        s.settings.sampler = SamplerKind::Independent;
+        let e = EmbreeAccel::build(
+            &Device::new("").unwrap(),
+            &s.geometry,
+            &BuildOptions::default(),
+        )
+        .unwrap();
+        let b = BvhAccel::build(&s.geometry);
+        let (fe, _) = render(&s, &e, &RenderControl::default());
+        let (fb, _) = render(&s, &b, &RenderControl::default());
+        let (me, mb) = (fe.mean(), fb.mean());
+        // Hit points differ in their last bits (the two triangle tests round differently),
+        // so most pixels differ in their last bits too; a pixel whose path took another
+        // turn at an edge differs by more.
+        let close = |x: &glam::Vec3, y: &glam::Vec3| {
+            (*x - *y).abs().max_element() <= 1e-4 * x.max_element().max(y.max_element()).max(1e-3)
+        };
+        let n = me.len() as f64;
+        let identical = me.iter().zip(&mb).filter(|(x, y)| x == y).count() as f64 / n;
+        let near = me.iter().zip(&mb).filter(|(x, y)| close(x, y)).count() as f64 / n;
+        eprintln!(
+            "{file}: {:.1}% of pixels bit-identical, {:.1}% within 1e-4 relative",
+            100.0 * identical,
+            100.0 * near
+        );
+        assert!(near > 0.95, "{file}: only {:.1}% within 1e-4", 100.0 * near);
+        let z = ImageStats::of(&fe).z_against(&ImageStats::of(&fb));
+        assert!(z.abs() < 4.0, "{file}: z = {z}");
+    }
+}

@@ -46,10 +46,8 @@ impl BruteForce {
                 }
             }
         };
-        for m in 0..g.meshes.len() {
-            if !instanced[m] {
-                test(m as u32, ray, None);
-            }
+        for (m, _) in instanced.iter().enumerate().filter(|(_, &i)| !i) {
+            test(m as u32, ray, None);
         }
         for (i, inst) in g.instances.iter().enumerate() {
             let inv = inst.transform_at(time).matrix().inverse();

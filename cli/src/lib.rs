@@ -3,6 +3,7 @@
 //! Exit codes: 0 success, 1 runtime error, 2 scene or usage error.
 #![deny(unsafe_code)]
 
+mod bench;
 mod check;
 mod render;
 
@@ -24,6 +25,8 @@ enum Command {
     Render(render::RenderArgs),
     /// Validate a scene without rendering and print a summary.
     Check(check::CheckArgs),
+    /// Measure the traversal backends on the path tracer's ray mix.
+    Bench(bench::BenchArgs),
 }
 
 /// An error that is the user's input (exit code 2) rather than a runtime failure.
@@ -43,6 +46,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(a) => render::run(a),
         Command::Check(a) => check::run(a),
+        Command::Bench(a) => bench::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -75,7 +75,7 @@ pub enum AccelKind {
     Bvh,
 }
 
-fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
+pub(crate) fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 640x480"))?;
@@ -138,14 +138,6 @@ fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// Peak resident memory of this process in bytes (Linux `VmHWM`), if known.
-pub fn peak_memory() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
 }
 
 fn default_output(scene: &Option<PathBuf>) -> PathBuf {
@@ -377,7 +369,7 @@ fn report(
         stats.rays_per_second() / 1e6,
         stats.samples_per_second() / 1e6,
     );
-    if let Some(m) = peak_memory() {
+    if let Some(m) = renderer::bench::peak_memory() {
         eprintln!("peak memory: {:.1} MiB", m as f64 / (1 << 20) as f64);
     }
     if stats.discarded > 0 {

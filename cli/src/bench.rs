@@ -1,0 +1,257 @@
+//! `ember bench`: build time, acceleration-structure memory and ray rates of each backend on
+//! the path tracer's own ray mix, at each thread count, plus full-render samples/s.
+//! Backends are alternated run by run so that they share the machine's conditions;
+//! figures are medians over the runs.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use renderer::accel::bvh::BvhAccel;
+use renderer::accel::embree::{Device, EmbreeAccel};
+use renderer::accel::{Accel, BuildOptions};
+use renderer::bench::{median, record_ray_mix, resident_memory, trace_rate, Query, RayMix};
+use renderer::render::{render, RenderControl};
+use renderer::scene::{builtin_cornell_box, load_scene, Scene};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use crate::render::AccelKind;
+
+/// Arguments of `ember bench`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// The scene file; the built-in Cornell box when omitted.
+    pub scene: Option<PathBuf>,
+    /// Backends to measure.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [AccelKind::Embree, AccelKind::Bvh])]
+    pub accel: Vec<AccelKind>,
+    /// Thread counts (default: 1 and all cores).
+    #[arg(long, value_delimiter = ',')]
+    pub threads: Vec<usize>,
+    /// Camera rays in the recorded mix (bounce and shadow rays follow from the render).
+    #[arg(long, default_value_t = 200_000)]
+    pub rays: usize,
+    /// Runs per measurement (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Samples per pixel of the full-render measurement (0: skip it).
+    #[arg(long, default_value_t = 4)]
+    pub render_spp: u32,
+    /// Resolution of the full-render measurement and of the recorded mix, WxH.
+    #[arg(long, value_parser = crate::render::parse_resolution)]
+    pub res: Option<(u32, u32)>,
+    /// Also write the results as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Serialize, Default, Clone)]
+struct Rates {
+    threads: usize,
+    camera_mrays_s: f64,
+    bounce_mrays_s: f64,
+    shadow_mrays_s: f64,
+    render_msamples_s: Option<f64>,
+}
+
+#[derive(Serialize, Clone)]
+struct BackendResult {
+    backend: String,
+    build_s: f64,
+    accel_mib: f64,
+    rates: Vec<Rates>,
+}
+
+#[derive(Serialize)]
+struct Report {
+    scene: String,
+    triangles: usize,
+    moving: bool,
+    rays: [usize; 3],
+    runs: usize,
+    backends: Vec<BackendResult>,
+}
+
+enum Built {
+    Embree(EmbreeAccel),
+    Bvh(BvhAccel),
+}
+
+fn build(kind: AccelKind, scene: &Scene) -> Result<(Built, f64, f64)> {
+    let rss0 = resident_memory().unwrap_or(0);
+    let t = Instant::now();
+    let built = match kind {
+        AccelKind::Embree => {
+            let device = Device::new("").context("creating the Embree device")?;
+            Built::Embree(EmbreeAccel::build(
+                &device,
+                &scene.geometry,
+                &BuildOptions::default(),
+            )?)
+        }
+        AccelKind::Bvh => Built::Bvh(BvhAccel::build(&scene.geometry)),
+    };
+    let secs = t.elapsed().as_secs_f64();
+    let mib = match &built {
+        Built::Bvh(b) => b.memory_bytes() as f64,
+        // Embree reports no size: the growth of resident memory during the build.
+        Built::Embree(_) => resident_memory().unwrap_or(0).saturating_sub(rss0) as f64,
+    } / (1 << 20) as f64;
+    Ok((built, secs, mib))
+}
+
+fn rates<A: Accel>(accel: &A, scene: &Scene, mix: &RayMix, render_spp: u32) -> Rates {
+    Rates {
+        threads: rayon::current_num_threads(),
+        camera_mrays_s: trace_rate(accel, &mix.camera, Query::Intersect) / 1e6,
+        bounce_mrays_s: trace_rate(accel, &mix.bounce, Query::Intersect) / 1e6,
+        shadow_mrays_s: trace_rate(accel, &mix.shadow, Query::Occluded) / 1e6,
+        render_msamples_s: (render_spp > 0).then(|| {
+            let mut s = scene.clone();
+            s.settings.spp = render_spp;
+            render(&s, accel, &RenderControl::default())
+                .1
+                .samples_per_second()
+                / 1e6
+        }),
+    }
+}
+
+fn measure(built: &Built, scene: &Scene, mix: &RayMix, spp: u32) -> Rates {
+    match built {
+        Built::Embree(a) => rates(a, scene, mix, spp),
+        Built::Bvh(a) => rates(a, scene, mix, spp),
+    }
+}
+
+/// Runs `ember bench`.
+pub fn run(a: BenchArgs) -> Result<()> {
+    let mut scene = match &a.scene {
+        Some(p) => load_scene(p).with_context(|| format!("loading scene {}", p.display()))?,
+        None => builtin_cornell_box()?,
+    };
+    if let Some((w, h)) = a.res {
+        scene.set_resolution(w, h);
+    }
+    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = if a.threads.is_empty() {
+        vec![1, all]
+    } else {
+        a.threads.clone()
+    };
+    let mut built = Vec::new();
+    for &kind in &a.accel {
+        let (b, secs, mib) = build(kind, &scene)?;
+        built.push((kind, b, secs, mib));
+    }
+    // The ray mix comes from the first backend (the rays are the renderer's, not the
+    // backend's: both backends return the same hits up to float ties).
+    let mix = match &built[0].1 {
+        Built::Embree(e) => record_ray_mix(&scene, e, a.rays),
+        Built::Bvh(b) => record_ray_mix(&scene, b, a.rays),
+    };
+    eprintln!(
+        "{}: {} triangles{}; ray mix: {} camera, {} bounce, {} shadow rays; {} runs each",
+        a.scene
+            .as_ref()
+            .map_or("<built-in cornell-box>".into(), |p| p.display().to_string()),
+        scene.geometry.triangle_count(),
+        if scene.has_motion() {
+            ", motion blur"
+        } else {
+            ""
+        },
+        mix.camera.len(),
+        mix.bounce.len(),
+        mix.shadow.len(),
+        a.runs
+    );
+    let mut results: Vec<BackendResult> = built
+        .iter()
+        .map(|(k, _, secs, mib)| BackendResult {
+            backend: format!("{k:?}").to_lowercase(),
+            build_s: *secs,
+            accel_mib: *mib,
+            rates: Vec::new(),
+        })
+        .collect();
+    for &t in &threads {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
+        let mut runs: Vec<Vec<Rates>> = vec![Vec::new(); built.len()];
+        for _ in 0..a.runs.max(1) {
+            for (i, (_, b, _, _)) in built.iter().enumerate() {
+                runs[i].push(pool.install(|| measure(b, &scene, &mix, a.render_spp)));
+            }
+        }
+        for (i, r) in runs.into_iter().enumerate() {
+            let med = |f: fn(&Rates) -> f64| median(r.iter().map(f).collect());
+            results[i].rates.push(Rates {
+                threads: t,
+                camera_mrays_s: med(|r| r.camera_mrays_s),
+                bounce_mrays_s: med(|r| r.bounce_mrays_s),
+                shadow_mrays_s: med(|r| r.shadow_mrays_s),
+                render_msamples_s: r[0]
+                    .render_msamples_s
+                    .map(|_| med(|r| r.render_msamples_s.unwrap_or(f64::NAN))),
+            });
+        }
+    }
+    print_table(&results);
+    if let Some(path) = &a.json {
+        let report = Report {
+            scene: a
+                .scene
+                .as_ref()
+                .map_or("<built-in cornell-box>".into(), |p| p.display().to_string()),
+            triangles: scene.geometry.triangle_count(),
+            moving: scene.has_motion(),
+            rays: [mix.camera.len(), mix.bounce.len(), mix.shadow.len()],
+            runs: a.runs,
+            backends: results,
+        };
+        std::fs::write(path, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+fn print_table(results: &[BackendResult]) {
+    println!(
+        "| backend | threads | build (s) | accel (MiB) | camera (Mrays/s) | bounce (Mrays/s) | shadow (Mrays/s) | render (Msamples/s) |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+    for r in results {
+        for x in &r.rates {
+            println!(
+                "| {} | {} | {:.3} | {:.1} | {:.2} | {:.2} | {:.2} | {} |",
+                r.backend,
+                x.threads,
+                r.build_s,
+                r.accel_mib,
+                x.camera_mrays_s,
+                x.bounce_mrays_s,
+                x.shadow_mrays_s,
+                x.render_msamples_s
+                    .map_or("-".into(), |v| format!("{v:.3}"))
+            );
+        }
+    }
+    if results.len() == 2 {
+        for (a, b) in results[0].rates.iter().zip(&results[1].rates) {
+            println!(
+                "| {}/{} | {} | {:.2}× | | {:.2}× | {:.2}× | {:.2}× | {} |",
+                results[0].backend,
+                results[1].backend,
+                a.threads,
+                results[1].build_s / results[0].build_s.max(1e-9),
+                a.camera_mrays_s / b.camera_mrays_s,
+                a.bounce_mrays_s / b.bounce_mrays_s,
+                a.shadow_mrays_s / b.shadow_mrays_s,
+                match (a.render_msamples_s, b.render_msamples_s) {
+                    (Some(x), Some(y)) => format!("{:.2}×", x / y),
+                    _ => "-".into(),
+                }
+            );
+        }
+    }
+}

@@ -43,6 +43,10 @@ pub struct BenchArgs {
     /// Also write the results as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Make every mesh deform: a second time step displaced by 1% of the scene's size
+    /// (so both backends trace the same scene with linear motion blur).
+    #[arg(long)]
+    pub motion: bool,
 }
 
 #[derive(Serialize, Default, Clone)]
@@ -132,6 +136,21 @@ pub fn run(a: BenchArgs) -> Result<()> {
     };
     if let Some((w, h)) = a.res {
         scene.set_resolution(w, h);
+    }
+    if a.motion {
+        let shift = scene.geometry.bounds().diagonal() * 0.01;
+        for m in &mut scene.geometry.meshes {
+            let moved: Vec<_> = m.keys[0].iter().map(|p| *p + shift).collect();
+            m.keys.truncate(1);
+            m.keys.push(moved);
+        }
+        for s in &mut scene.shading {
+            if let Some(n) = &mut s.normals {
+                n.truncate(1);
+                let k = n[0].clone();
+                n.push(k);
+            }
+        }
     }
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = if a.threads.is_empty() {

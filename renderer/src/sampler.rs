@@ -5,7 +5,7 @@
 //! bounce: light choice, light point, BSDF lobe, BSDF direction, roulette), so that the
 //! low-discrepancy sampler's consecutive dimensions are the ones that are stratified together.
 
-use crate::sobol::{hash_u64s, sobol_owen};
+use crate::sobol::{hash_u64s, mix_word, SobolPad};
 use glam::Vec2;
 
 /// Which sequence a [`PixelSampler`] draws from.
@@ -37,18 +37,25 @@ impl std::str::FromStr for SamplerKind {
 pub struct PixelSampler {
     kind: SamplerKind,
     pixel_seed: u64,
+    /// Seed of this sample (independent sampler).
+    sample_seed: u64,
     index: u32,
     dim: u32,
+    /// The Sobol pad of the last dimension drawn (dimensions come in runs within a pad).
+    pad: Option<SobolPad>,
 }
 
 impl PixelSampler {
     /// The sampler of sample `index` of pixel `(x, y)` under `seed`.
     pub fn new(kind: SamplerKind, seed: u64, x: u32, y: u32, index: u32) -> PixelSampler {
+        let pixel_seed = hash_u64s(&[seed, x as u64, y as u64]);
         PixelSampler {
             kind,
-            pixel_seed: hash_u64s(&[seed, x as u64, y as u64]),
+            pixel_seed,
+            sample_seed: mix_word(pixel_seed, index as u64),
             index,
             dim: 0,
+            pad: None,
         }
     }
 
@@ -57,9 +64,20 @@ impl PixelSampler {
         let d = self.dim;
         self.dim += 1;
         match self.kind {
-            SamplerKind::Sobol => sobol_owen(self.index, d, self.pixel_seed),
+            SamplerKind::Sobol => {
+                let pad = d / 4;
+                let p = match self.pad {
+                    Some(p) if p.pad() == pad => p,
+                    _ => {
+                        let p = SobolPad::new(self.index, pad, self.pixel_seed);
+                        self.pad = Some(p);
+                        p
+                    }
+                };
+                p.coordinate(d % 4)
+            }
             SamplerKind::Independent => {
-                let h = hash_u64s(&[self.pixel_seed, self.index as u64, d as u64]);
+                let h = mix_word(self.sample_seed, d as u64);
                 // Top 24 bits: exact in f32 and strictly below 1.
                 (h >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
             }

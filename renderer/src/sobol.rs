@@ -175,15 +175,51 @@ pub fn hash_u64s(words: &[u64]) -> u64 {
 /// * Pure function of `(index, dim, seed)`: no global state. Use a distinct
 ///   `seed` per pixel, e.g. `hash_u64s(&[global_seed, pixel_x, pixel_y])`.
 pub fn sobol_owen(index: u32, dim: u32, seed: u64) -> f32 {
-    let pad = dim / PAD_DIMS;
-    let coord = dim % PAD_DIMS;
-    let pad_seed = hash_u64s(&[seed, u64::from(pad)]);
-    let index_seed = (pad_seed >> 32) as u32;
-    let coord_seed = hash_u64s(&[pad_seed, u64::from(coord)]) as u32;
+    SobolPad::new(index, dim / PAD_DIMS, seed).coordinate(dim % PAD_DIMS)
+}
 
-    let shuffled_index = nested_uniform_scramble(index, index_seed);
-    let x = nested_uniform_scramble(sobol(shuffled_index, coord as usize), coord_seed);
-    fixed_to_unit_f32(x)
+/// The per-pad state of [`sobol_owen`]: the pad's seed and the shuffled index, shared by
+/// the pad's four coordinates, so that a sampler drawing consecutive dimensions computes
+/// them once per pad instead of once per dimension.
+#[derive(Clone, Copy, Debug)]
+pub struct SobolPad {
+    pad: u32,
+    pad_seed: u64,
+    shuffled_index: u32,
+}
+
+impl SobolPad {
+    /// Pad `pad` (dimensions `4·pad .. 4·pad+3`) of point `index` for `seed`.
+    pub fn new(index: u32, pad: u32, seed: u64) -> SobolPad {
+        let pad_seed = hash_u64s(&[seed, u64::from(pad)]);
+        let index_seed = (pad_seed >> 32) as u32;
+        SobolPad {
+            pad,
+            pad_seed,
+            shuffled_index: nested_uniform_scramble(index, index_seed),
+        }
+    }
+
+    /// Which pad this is.
+    pub fn pad(&self) -> u32 {
+        self.pad
+    }
+
+    /// Coordinate `coord` (0..4) of the pad, in [0, 1).
+    #[inline]
+    pub fn coordinate(&self, coord: u32) -> f32 {
+        // One mix of the pad seed per coordinate: independent seeds for the 4 scrambles.
+        let coord_seed =
+            mix64(self.pad_seed ^ u64::from(coord + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15)) as u32;
+        let x = nested_uniform_scramble(sobol(self.shuffled_index, coord as usize), coord_seed);
+        fixed_to_unit_f32(x)
+    }
+}
+
+/// One mix of a 64-bit state with a word (a bijection in `w` for fixed `h`), cheaper than
+/// [`hash_u64s`] when `h` is already well mixed.
+pub fn mix_word(h: u64, w: u64) -> u64 {
+    mix64(h ^ w.wrapping_add(1).wrapping_mul(0x9e37_79b9_7f4a_7c15))
 }
 
 #[cfg(test)]

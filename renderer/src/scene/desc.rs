@@ -123,7 +123,7 @@ impl<'de> Deserialize<'de> for RouletteKind {
 #[serde(deny_unknown_fields)]
 pub struct RenderDesc {
     /// Image size `[width, height]` (default 512×512).
-    pub resolution: Option<[Positive<u32>; 2]>,
+    pub resolution: Option<Spanned<[Positive<u32>; 2]>>,
     /// Samples per pixel (default 64).
     pub spp: Option<Positive<u32>>,
     /// Maximum path length in segments, the camera ray included (default 16).

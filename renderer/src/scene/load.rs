@@ -32,6 +32,9 @@ use toml::Spanned;
 /// `ember render` works anywhere.
 pub const BUILTIN_CORNELL_BOX: &str = include_str!("../../../scenes/cornell-box.toml");
 
+/// The largest image side accepted (the film alone would need 48 bytes per pixel).
+pub const MAX_RESOLUTION: u32 = 32768;
+
 /// Embree's limit on time steps per geometry.
 const MAX_TIME_STEPS: usize = 129;
 
@@ -127,6 +130,18 @@ impl Builder<'_> {
         }
         for shape in &desc.shapes {
             self.shape(shape, &desc)?;
+        }
+        if let Some(r) = &desc.render.resolution {
+            let [w, h] = *r.get_ref();
+            if w.0 > MAX_RESOLUTION || h.0 > MAX_RESOLUTION {
+                return Err(self.err(
+                    r.span(),
+                    format!(
+                        "resolution {}x{}: each side must be at most {MAX_RESOLUTION}",
+                        w.0, h.0
+                    ),
+                ));
+            }
         }
         let settings = settings(&desc.render);
         let camera = self.camera(&desc.camera, &settings)?;
@@ -263,6 +278,16 @@ impl Builder<'_> {
 
     fn resolve(&self, file: &Spanned<String>) -> Result<PathBuf, SceneError> {
         let p = self.dir.join(file.get_ref());
+        if p.exists() && !p.is_file() {
+            return Err(self.err(
+                file.span(),
+                format!(
+                    "mesh file `{}` is not a readable file ({})",
+                    file.get_ref(),
+                    p.display()
+                ),
+            ));
+        }
         if !p.is_file() {
             return Err(self.err(
                 file.span(),
@@ -770,9 +795,9 @@ fn glossy(kd: Rgb, ks: Rgb, alpha: f32) -> Bsdf {
 
 fn settings(r: &desc::RenderDesc) -> RenderSettings {
     let d = RenderSettings::default();
-    let (width, height) = r
-        .resolution
-        .map_or((d.width, d.height), |[w, h]| (w.0, h.0));
+    let (width, height) = r.resolution.as_ref().map_or((d.width, d.height), |r| {
+        (r.get_ref()[0].0, r.get_ref()[1].0)
+    });
     RenderSettings {
         width,
         height,

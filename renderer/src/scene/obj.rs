@@ -35,10 +35,11 @@ pub struct ObjFile {
     pub warnings: Vec<String>,
 }
 
-/// Counts the lines tobj has consumed, so its errors can name a line.
+/// Counts the lines tobj has consumed, so its errors can name a line: `lines` complete
+/// lines, and whether a partial one has been started after them.
 struct LineCounter<R> {
     inner: R,
-    lines: Rc<Cell<usize>>,
+    lines: Rc<Cell<(usize, bool)>>,
 }
 
 impl<R: Read> Read for LineCounter<R> {
@@ -53,11 +54,12 @@ impl<R: BufRead> BufRead for LineCounter<R> {
     }
     fn consume(&mut self, amt: usize) {
         if let Ok(buf) = self.inner.fill_buf() {
-            let n = buf[..amt.min(buf.len())]
-                .iter()
-                .filter(|&&b| b == b'\n')
-                .count();
-            self.lines.set(self.lines.get() + n);
+            let used = &buf[..amt.min(buf.len())];
+            if !used.is_empty() {
+                let n = used.iter().filter(|&&b| b == b'\n').count();
+                let (lines, _) = self.lines.get();
+                self.lines.set((lines + n, used.last() != Some(&b'\n')));
+            }
         }
         self.inner.consume(amt)
     }
@@ -82,15 +84,39 @@ fn describe(e: &tobj::LoadError) -> &'static str {
     }
 }
 
+/// What tobj does not check: faces with fewer than 3 vertices (it drops them silently).
+/// Also finds the `mtllib` line, for errors about the material library.
+fn prescan(path: &Path, text: &[u8]) -> Result<Option<usize>, SceneError> {
+    let mut mtllib = None;
+    for (i, line) in text.split(|&b| b == b'\n').enumerate() {
+        let line = String::from_utf8_lossy(line);
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("f") if words.count() < 3 => {
+                return Err(SceneError::at_line(
+                    path,
+                    i + 1,
+                    1,
+                    "a face needs at least 3 vertices",
+                ));
+            }
+            Some("mtllib") if mtllib.is_none() => mtllib = Some(i + 1),
+            _ => {}
+        }
+    }
+    Ok(mtllib)
+}
+
 /// Loads `path`; MTL files are resolved relative to it.
 pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
-    let file = std::fs::File::open(path).map_err(|source| SceneError::Io {
+    let text = std::fs::read(path).map_err(|source| SceneError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let lines = Rc::new(Cell::new(0));
+    let mtllib_line = prescan(path, &text)?;
+    let lines = Rc::new(Cell::new((0, false)));
     let mut reader = LineCounter {
-        inner: BufReader::new(file),
+        inner: BufReader::new(std::io::Cursor::new(text)),
         lines: lines.clone(),
     };
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -115,14 +141,21 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
         }
     });
     let (models, materials) = loaded.map_err(|e| {
-        // The failing line is the one being read when tobj stopped.
-        SceneError::at_line(path, lines.get() + 1, 1, describe(&e))
+        // The failing line is the last one tobj read (complete, or started).
+        let (complete, partial) = lines.get();
+        SceneError::at_line(
+            path,
+            (complete + usize::from(partial)).max(1),
+            1,
+            describe(&e),
+        )
     })?;
     if let Some((mtl, why)) = mtl_error.take() {
-        return Err(SceneError::invalid(
-            path,
-            format!("material library {}: {why}", mtl.display()),
-        ));
+        let message = format!("material library {}: {why}", mtl.display());
+        return Err(match mtllib_line {
+            Some(line) => SceneError::at_line(path, line, 1, message),
+            None => SceneError::invalid(path, message),
+        });
     }
     let materials = materials.map_err(|e| SceneError::invalid(path, format!("materials: {e}")))?;
 

@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# Runs `ember bench` on the benchmark scenes (static, and with every mesh deforming) and
+# prints one markdown table: the README's "Rust BVH" figures. Scenes whose meshes are not
+# present (../shared, or the generated armadillo) are skipped.
+#
+# Usage: scripts/bench-all.sh [OUT_DIR]   (JSON per scene in OUT_DIR, default target/bench)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out="${1:-target/bench}"
+mkdir -p "$out"
+cargo build --release -q
+if [ ! -f target/generated/armadillo-1m.obj ] && [ -f ../shared/scenes/armadillo/armadillo.obj ]; then
+    mkdir -p target/generated
+    python3 scripts/subdivide-obj.py ../shared/scenes/armadillo/armadillo.obj target/generated/armadillo-1m.obj >&2
+fi
+scenes=(
+    "cornell-box/cornell-box-original.toml"
+    "shared/bunny-in-box.toml"
+    "shared/sponza-sky.toml"
+    "shared/conference-lights.toml"
+    "shared/armadillo-1m.toml"
+    "killeroo-moving/killeroo-moving.toml"
+)
+for s in "${scenes[@]}"; do
+    if ! ./target/release/ember check "scenes/$s" >/dev/null 2>&1; then
+        echo "skipping $s (meshes not present)" >&2
+        continue
+    fi
+    name=$(basename "$s" .toml)
+    for motion in "" "--motion"; do
+        tag="$name${motion:+-motion}"
+        echo "== $tag" >&2
+        ./target/release/ember bench "scenes/$s" --res 256x256 $motion --json "$out/$tag.json" > "$out/$tag.md"
+    done
+done
+python3 - "$out" <<'PY'
+import json, pathlib, sys
+rows = []
+for f in sorted(pathlib.Path(sys.argv[1]).glob("*.json")):
+    r = json.loads(f.read_text())
+    b = {x["backend"]: x for x in r["backends"]}
+    if "embree" not in b or "bvh" not in b:
+        continue
+    for e, v in zip(b["embree"]["rates"], b["bvh"]["rates"]):
+        ratio = lambda k: e[k] / v[k] if v[k] else float("nan")
+        rows.append(f"| {f.stem} | {r['triangles']:,} | {e['threads']} | "
+                    f"{b['embree']['build_s']:.3f} / {b['bvh']['build_s']:.3f} | "
+                    f"{e['camera_mrays_s']:.1f} / {v['camera_mrays_s']:.1f} ({ratio('camera_mrays_s'):.2f}×) | "
+                    f"{e['bounce_mrays_s']:.1f} / {v['bounce_mrays_s']:.1f} ({ratio('bounce_mrays_s'):.2f}×) | "
+                    f"{e['shadow_mrays_s']:.1f} / {v['shadow_mrays_s']:.1f} ({ratio('shadow_mrays_s'):.2f}×) | "
+                    f"{e['render_msamples_s']:.2f} / {v['render_msamples_s']:.2f} ({ratio('render_msamples_s'):.2f}×) |")
+print("| scene | triangles | threads | build s (Embree / BVH) | camera Mrays/s | bounce Mrays/s | shadow Mrays/s | render Msamples/s |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|")
+print("\n".join(rows))
+PY

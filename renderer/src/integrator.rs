@@ -132,7 +132,8 @@ pub fn radiance<A: Accel>(
             if let Some(ls) = scene.sample_light(&it, time, u_choice, u_light) {
                 let wi_local = frame.to_local(ls.wi);
                 let f = bsdf.eval(wo_local, wi_local);
-                let transmission = ls.wi.dot(ng_side) * wo_ng < 0.0;
+                // Only a transmissive BSDF may light a point from the other side.
+                let transmission = bsdf.has_transmission() && ls.wi.dot(ng_side) * wo_ng < 0.0;
                 if f != Rgb::ZERO && valid(ls.wi, transmission) {
                     let (shadow, t_max) = match ls.point {
                         LightPoint::Surface(p) => it.sp.spawn_ray_to(&p, time),

@@ -1,0 +1,259 @@
+//! Numerical stability on hard cases, each with a known or differential answer, on both
+//! backends. Every render here must also discard no sample (no NaN, Inf or negative value
+//! reaches the film).
+
+use renderer::accel::bvh::BvhAccel;
+use renderer::accel::embree::{Device, EmbreeAccel};
+use renderer::accel::BuildOptions;
+use renderer::film::Film;
+use renderer::render::{render, RenderControl};
+use renderer::scene::{load_scene_str, Scene, BUILTIN_CORNELL_BOX};
+use renderer::testing::ImageStats;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+const Z_MAX: f64 = 4.5;
+
+fn scene(text: &str) -> Scene {
+    load_scene_str(text, Path::new("hard-case.toml")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Renders on Embree and on the Rust BVH; asserts nothing was discarded.
+fn both(s: &Scene) -> [Film; 2] {
+    let e = EmbreeAccel::build(
+        &Device::new("").unwrap(),
+        &s.geometry,
+        &BuildOptions::default(),
+    )
+    .unwrap();
+    let b = BvhAccel::build(&s.geometry);
+    let (fe, se) = render(s, &e, &RenderControl::default());
+    let (fb, sb) = render(s, &b, &RenderControl::default());
+    assert_eq!((se.discarded, sb.discarded), (0, 0), "non-finite samples");
+    [fe, fb]
+}
+
+fn assert_mean(f: &Film, expected: f64, what: &str) {
+    let s = ImageStats::of(f);
+    // Nearly noiseless estimators (a tiny light seen by NEE) are limited by f32 rounding
+    // of the radiance (≈1e-7 per operation, over ~100 operations): a floor of 1e-5
+    // relative on the standard error.
+    let se = s.standard_error().max(1e-5 * expected.abs()).max(1e-12);
+    let z = (s.mean() - expected) / se;
+    assert!(
+        z.abs() < Z_MAX,
+        "{what}: {} ± {}, expected {expected} (z {z:.2})",
+        s.mean(),
+        s.standard_error()
+    );
+}
+
+/// The Cornell box scaled by `scale` and moved by `offset` (every shape and the camera).
+fn cornell_at(scale: f64, offset: f64) -> Scene {
+    let mut text = BUILTIN_CORNELL_BOX.replace(
+        "type = \"quad\"",
+        &format!("type = \"quad\"\ntransform = {{ scale = {scale}, translate = [{offset}, {offset}, {offset}] }}"),
+    );
+    let p = |x: f64, y: f64, z: f64| {
+        format!(
+            "[{}, {}, {}]",
+            x * scale + offset,
+            y * scale + offset,
+            z * scale + offset
+        )
+    };
+    text = text.replace(
+        "look_from = [0, 1, 3.9]",
+        &format!("look_from = {}", p(0.0, 1.0, 3.9)),
+    );
+    text = text.replace(
+        "look_at = [0, 1, 0]",
+        &format!("look_at = {}", p(0.0, 1.0, 0.0)),
+    );
+    let mut s = scene(&text);
+    s.set_resolution(24, 24);
+    s.settings.spp = 64;
+    s.settings.sampler = renderer::sampler::SamplerKind::Independent;
+    s
+}
+
+#[test]
+fn cornell_box_at_every_scale_and_far_from_the_origin() {
+    let reference = ImageStats::of(&both(&cornell_at(1.0, 0.0))[0]);
+    for (scale, offset) in [(1e-4, 0.0), (1e5, 0.0), (1.0, 1e5)] {
+        for (i, f) in both(&cornell_at(scale, offset)).iter().enumerate() {
+            let z = ImageStats::of(f).z_against(&reference);
+            assert!(
+                z.abs() < Z_MAX,
+                "scale {scale} offset {offset} backend {i}: z {z:.2}"
+            );
+        }
+    }
+}
+
+/// A white plane under a white sky is a furnace: every pixel is 1, however grazing the
+/// view (self-shadowing would darken it).
+#[test]
+fn grazing_views_of_a_furnace_plane() {
+    for angle in [60.0f64, 85.0, 89.0, 89.9] {
+        let elev = (90.0 - angle).to_radians();
+        let (h, d) = (elev.sin(), elev.cos());
+        let s = scene(&format!(
+            r#"
+            version = 1
+            [render]
+            resolution = [16, 8]
+            spp = 32
+            max_depth = 16
+            sampler = "independent"
+            [camera]
+            look_from = [0, {h}, {d}]
+            look_at = [0, 0, 0]
+            fov = 0.5
+            [environment]
+            radiance = [1, 1, 1]
+            [materials.white]
+            type = "diffuse"
+            reflectance = 1
+            [[shapes]]
+            type = "quad"
+            corners = [[-1e4, 0, 1e4], [1e4, 0, 1e4], [1e4, 0, -1e4], [-1e4, 0, -1e4]]
+            material = "white"
+            "#
+        ));
+        for f in both(&s) {
+            assert_mean(&f, 1.0, &format!("plane at {angle}°"));
+        }
+    }
+}
+
+/// Inside a closed unlit sphere (coarse, with interpolated normals that disagree with the
+/// facets) under a bright sky, nothing leaks in: the image is exactly black.
+#[test]
+fn closed_unlit_mesh_with_shading_normals_leaks_nothing() {
+    for flip in [false, true] {
+        let s = scene(&format!(
+            r#"
+            version = 1
+            [render]
+            resolution = [16, 16]
+            spp = 16
+            [camera]
+            look_from = [0.3, -0.2, 0.1]
+            look_at = [1, 0, 0]
+            fov = 120
+            [environment]
+            radiance = [5, 5, 5]
+            [materials.glossy]
+            type = "glossy"
+            diffuse = 0.5
+            specular = 0.3
+            roughness = 0.3
+            [[shapes]]
+            type = "sphere"
+            center = [0, 0, 0]
+            radius = 1
+            subdivisions = 1
+            material = "glossy"
+            flip_normals = {flip}
+            "#
+        ));
+        for (i, f) in both(&s).iter().enumerate() {
+            let lit = f.mean().iter().filter(|p| **p != glam::Vec3::ZERO).count();
+            assert_eq!(
+                lit, 0,
+                "light leaked into {lit} pixels (flip {flip}, backend {i})"
+            );
+        }
+    }
+}
+
+/// Between two parallel emitting mirrors of reflectance r, a ray bounces forever; with
+/// Russian roulette the render terminates and converges to Le·(1 + r + r² + …) = Le/(1-r).
+/// With r = 1 (no loss at all) it still terminates in bounded time.
+#[test]
+fn facing_mirrors_terminate_with_the_geometric_series() {
+    let text = |r: f64| {
+        format!(
+            r#"
+            version = 1
+            [render]
+            resolution = [8, 8]
+            spp = 256
+            max_depth = 100000
+            sampler = "independent"
+            [camera]
+            look_from = [0, 0, 0]
+            look_at = [0, 0, -1]
+            fov = 1
+            [materials.mirror]
+            type = "mirror"
+            reflectance = {r}
+            [[shapes]]
+            type = "quad"
+            corners = [[-100, -100, -1], [100, -100, -1], [100, 100, -1], [-100, 100, -1]]
+            material = "mirror"
+            emission = [1, 1, 1]
+            [[shapes]]
+            type = "quad"
+            corners = [[-100, -100, 1], [-100, 100, 1], [100, 100, 1], [100, -100, 1]]
+            material = "mirror"
+            emission = [1, 1, 1]
+            "#
+        )
+    };
+    for f in both(&scene(&text(0.5))) {
+        assert_mean(&f, 2.0, "mirrors r = 0.5");
+    }
+    let start = Instant::now();
+    let fs = both(&scene(&text(1.0)));
+    assert!(start.elapsed() < Duration::from_secs(30));
+    assert!(fs.iter().all(|f| f.mean().iter().all(|p| p.is_finite())));
+}
+
+/// A tiny, very bright square light (side 2e-3, radiance 1e6): the plane below converges
+/// to the closed-form irradiance, and no sample is non-finite.
+#[test]
+fn tiny_bright_light_converges_to_its_irradiance() {
+    let (half, h, le, rho) = (1e-3f64, 1.0f64, 1e6f64, 0.5f64);
+    let s = scene(&format!(
+        r#"
+        version = 1
+        [render]
+        resolution = [8, 8]
+        spp = 128
+        max_depth = 2
+        sampler = "independent"
+        [camera]
+        look_from = [0, 0.5, 0]
+        look_at = [0, 0, 0]
+        up = [0, 0, -1]
+        fov = 0.2
+        [materials.floor]
+        type = "diffuse"
+        reflectance = {rho}
+        [materials.black]
+        type = "diffuse"
+        reflectance = 0
+        [[shapes]]
+        type = "quad"
+        corners = [[-10, 0, 10], [10, 0, 10], [10, 0, -10], [-10, 0, -10]]
+        material = "floor"
+        [[shapes]]
+        type = "quad"
+        corners = [[-{half}, {h}, -{half}], [{half}, {h}, -{half}], [{half}, {h}, {half}], [-{half}, {h}, {half}]]
+        material = "black"
+        emission = [{le}, {le}, {le}]
+        "#
+    ));
+    // E = π·Le·F with F the form factor to the square (four corner rectangles, Howell C-11).
+    let f = |a: f64, b: f64, c: f64| {
+        let (x, y) = (a / c, b / c);
+        let (sx, sy) = ((1.0 + x * x).sqrt(), (1.0 + y * y).sqrt());
+        (x / sx * (y / sx).atan() + y / sy * (x / sy).atan()) / (2.0 * std::f64::consts::PI)
+    };
+    let expected = rho * le * 4.0 * f(half, half, h);
+    let [fe, fb] = both(&s);
+    assert_mean(&fe, expected, "tiny light (embree)");
+    assert_mean(&fb, expected, "tiny light (bvh)");
+}

@@ -30,7 +30,7 @@ for s in "${scenes[@]}"; do
     for motion in "" "--motion"; do
         tag="$name${motion:+-motion}"
         echo "== $tag" >&2
-        ./target/release/ember bench "scenes/$s" --res 256x256 $motion --json "$out/$tag.json" > "$out/$tag.md"
+        ./target/release/ember bench "scenes/$s" --res 256x256 --runs "${RUNS:-5}" $motion --json "$out/$tag.json" > "$out/$tag.md" || echo "failed: $tag" >&2
     done
 done
 python3 - "$out" <<'PY'

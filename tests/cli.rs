@@ -94,3 +94,96 @@ fn usage_errors_exit_with_2() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("/nonexistent/scene.toml"));
 }
+
+#[test]
+fn diff_and_converge_report_errors_against_a_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).display().to_string();
+    let o = run(&[
+        "render",
+        "--spp",
+        "256",
+        "--res",
+        "16x16",
+        "--sampler",
+        "independent",
+        "--variance",
+        "-q",
+        "-o",
+        &p("ref.exr"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&[
+        "render",
+        "--spp",
+        "4",
+        "--res",
+        "16x16",
+        "--seed",
+        "9",
+        "-q",
+        "-o",
+        &p("a.exr"),
+    ]);
+    assert!(o.status.success());
+    let o = run(&[
+        "diff",
+        &p("a.exr"),
+        &p("ref.exr"),
+        "--error-png",
+        &p("err.png"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("relmse")
+            && out.contains("rmse")
+            && out.contains("mape")
+            && out.contains("mean"),
+        "{out}"
+    );
+    assert!(Path::new(&p("err.png")).exists());
+    // Differing sizes are a usage error.
+    let o = run(&[
+        "render",
+        "--spp",
+        "1",
+        "--res",
+        "8x8",
+        "-q",
+        "-o",
+        &p("small.exr"),
+    ]);
+    assert!(o.status.success());
+    assert_eq!(
+        run(&["diff", &p("small.exr"), &p("ref.exr")]).status.code(),
+        Some(2)
+    );
+
+    let o = run(&[
+        "converge",
+        "--reference",
+        &p("ref.exr"),
+        "--res",
+        "16x16",
+        "--spp-ladder",
+        "1,2,4,8",
+        "--runs",
+        "2",
+        "--vary",
+        "integrator=nee,mis",
+        "-o",
+        &p("conv"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["samples.csv", "summary.csv", "fit.json", "plot.png"] {
+        assert!(dir.path().join("conv").join(f).exists(), "{f}");
+    }
+    let samples = std::fs::read_to_string(dir.path().join("conv/samples.csv")).unwrap();
+    assert_eq!(samples.lines().count(), 1 + 2 * 4 * 2, "{samples}");
+    let fit = std::fs::read_to_string(dir.path().join("conv/fit.json")).unwrap();
+    assert!(
+        fit.contains("integrator=nee") && fit.contains("slope"),
+        "{fit}"
+    );
+}

@@ -5,6 +5,9 @@
 
 mod bench;
 mod check;
+mod converge;
+mod diff;
+mod plot;
 mod render;
 
 use clap::{Parser, Subcommand};
@@ -27,6 +30,10 @@ enum Command {
     Check(check::CheckArgs),
     /// Measure the traversal backends on the path tracer's ray mix.
     Bench(bench::BenchArgs),
+    /// Error metrics of an image against a reference.
+    Diff(diff::DiffArgs),
+    /// Speed against error: render a ladder of spp or time per configuration.
+    Converge(converge::ConvergeArgs),
 }
 
 /// An error that is the user's input (exit code 2) rather than a runtime failure.
@@ -47,6 +54,8 @@ pub fn main() -> ExitCode {
         Command::Render(a) => render::run(a),
         Command::Check(a) => check::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Diff(a) => diff::run(a),
+        Command::Converge(a) => converge::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -315,31 +315,19 @@ pub fn run(a: ConvergeArgs) -> Result<()> {
         .iter()
         .any(|c| c.accel == AccelKind::Bvh)
         .then(|| BvhAccel::build(&scene.geometry));
-    let (mut samples, mut summary) = (Vec::new(), Vec::new());
+    let study = Study {
+        args: &a,
+        reference: &reference,
+        pool: &pool,
+    };
+    let mut results = Results::default();
     for cfg in &configs {
         match (cfg.accel, &bvh) {
-            (AccelKind::Bvh, Some(b)) => run_config(
-                &scene,
-                b,
-                cfg,
-                &a,
-                &reference,
-                &pool,
-                &mut samples,
-                &mut summary,
-            ),
-            _ => run_config(
-                &scene,
-                &embree,
-                cfg,
-                &a,
-                &reference,
-                &pool,
-                &mut samples,
-                &mut summary,
-            ),
+            (AccelKind::Bvh, Some(b)) => run_config(&scene, b, cfg, &study, &mut results),
+            _ => run_config(&scene, &embree, cfg, &study, &mut results),
         }
     }
+    let Results { samples, summary } = results;
     let fits: Vec<ConfigFit> = configs
         .iter()
         .map(|c| {

@@ -83,22 +83,37 @@ fn rays(n: usize, center: Vec3, radius: f32, seed: u64) -> Vec<(Ray, f32)> {
         .collect()
 }
 
-fn same_hit(ray: &Ray, a: &Option<Hit>, b: &Option<Hit>) -> Result<(), String> {
+/// |cos| between the ray and the hit triangle's world-space plane normal: rounding errors of t and the barycentrics grow as 1/|cos| at grazing angles.
+fn grazing_cos(g: &SceneGeometry, ray: &Ray, h: &Hit) -> f32 {
+    let mut tri = g.meshes[h.mesh as usize].triangle_at(h.prim, ray.clamped_time());
+    if let Some(i) = h.instance {
+        let m = g.instances[i as usize]
+            .transform_at(ray.clamped_time())
+            .matrix();
+        tri = tri.map(|p| m.transform_point3(p));
+    }
+    let [p0, p1, p2] = tri;
+    let n = (p1 - p0).cross(p2 - p0).normalize_or_zero();
+    n.dot(ray.d.normalize()).abs().max(1e-3)
+}
+
+fn same_hit(g: &SceneGeometry, ray: &Ray, a: &Option<Hit>, b: &Option<Hit>) -> Result<(), String> {
     match (a, b) {
         (None, None) => Ok(()),
         (Some(x), Some(y)) => {
+            let cos = grazing_cos(g, ray, x);
             let tol = t_tolerance(
                 ray,
                 x.t.max(y.t),
                 x.instance.is_some() || y.instance.is_some(),
-            );
+            ) / cos;
             if (x.t - y.t).abs() > tol {
                 return Err(format!("t differs: {x:?} vs {y:?}"));
             }
             // Same primitive, or a tie (a different one at the same distance).
             if (x.mesh, x.prim, x.instance) == (y.mesh, y.prim, y.instance) {
                 let bar = (x.b1 - y.b1).abs().max((x.b2 - y.b2).abs());
-                if bar > 1e-4 {
+                if bar > 1e-4 / cos {
                     return Err(format!("barycentrics differ: {x:?} vs {y:?}"));
                 }
             }
@@ -131,11 +146,32 @@ fn compare(g: &SceneGeometry, rays: &[(Ray, f32)], brute_every: usize) -> (usize
             "bvh occlusion {ray:?}"
         );
         hits += e.is_some() as usize;
-        if let Err(msg) = same_hit(ray, &e, &b) {
+        if let Err(msg) = same_hit(g, ray, &e, &b) {
+            // Two watertight tests may disagree only for rays through an edge (each is
+            // watertight, with its own edge rule): the hit that the other misses must lie
+            // on an edge of its triangle.
+            let on_edge =
+                |h: &Option<Hit>| h.is_some_and(|h| h.b1.min(h.b2).min(1.0 - h.b1 - h.b2) < 1e-3);
+            let nearer = match (&e, &b) {
+                (Some(x), Some(y)) => {
+                    if x.t < y.t {
+                        &e
+                    } else {
+                        &b
+                    }
+                }
+                (Some(_), None) => &e,
+                _ => &b,
+            };
+            assert!(
+                on_edge(nearer),
+                "embree vs bvh, ray {i}: {msg}; brute force: {:?}",
+                brute.intersect(ray, *t_max)
+            );
             edge_cases += 1;
             assert!(
-                edge_cases <= rays.len() / 10_000 + 2,
-                "embree vs bvh, ray {i}: {msg}"
+                edge_cases <= rays.len() / 100 + 2,
+                "too many edge disagreements ({edge_cases}): {msg}"
             );
         }
         if i % brute_every == 0 {
@@ -188,6 +224,35 @@ fn huge_and_tiny_coordinates() {
         };
         compare(&g, &rays(20_000, offset, scale, 5), 20);
     }
+}
+
+/// Rays along the axes (direction components exactly 0) and through axis-aligned
+/// triangles: obvhs mishandles zero components unless the backend nudges them.
+#[test]
+fn axis_aligned_rays_and_triangles() {
+    let mut r = Rng::new(21);
+    let mut m = soup(800, 1.0, Vec3::ZERO, 0.3, 22);
+    // Flatten every other triangle onto an axis plane.
+    for t in (0..m.indices.len()).step_by(2) {
+        let axis = t % 3;
+        let c = m.keys[0][m.indices[t][0] as usize][axis];
+        for &i in &m.indices[t] {
+            m.keys[0][i as usize][axis] = c;
+        }
+    }
+    let g = SceneGeometry {
+        meshes: vec![m],
+        instances: vec![],
+    };
+    let axes = [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z];
+    let rays: Vec<(Ray, f32)> = (0..30_000)
+        .map(|i| {
+            let d = axes[i % 6] * (0.5 + r.f());
+            let o = (r.v() * 2.0 - 1.0) - d.normalize() * 1.5;
+            (Ray::new(o, d, 0.5), f32::INFINITY)
+        })
+        .collect();
+    compare(&g, &rays, 10);
 }
 
 #[test]

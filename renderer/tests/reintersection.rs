@@ -55,6 +55,23 @@ fn check<A: Accel>(name: &str, build: impl Fn(&SceneGeometry) -> A) {
             let p_error =
                 gamma(7) * ((b0 * tri[0]).abs() + (b1 * tri[1]).abs() + (b2 * tri[2]).abs());
             let sp = SurfacePoint { p, p_error, n };
+            // The backend does see the triangle: a ray from off the surface towards p hits
+            // (for triangles resolved by f32 at their distance from the origin).
+            let shortest = (0..3)
+                .map(|k| (tri[k] - tri[(k + 1) % 3]).length())
+                .fold(f32::INFINITY, f32::min);
+            let area = 0.5 * (tri[1] - tri[0]).cross(tri[2] - tri[0]).length();
+            let resolved = shortest > 1e-4 * p.abs().max_element()
+                && area > 0.01 * shortest * shortest
+                && b0.min(b1).min(b2) > 0.01;
+            let above = p + n * scale;
+            assert!(
+                !resolved
+                    || accel
+                        .intersect(&Ray::new(above, p - above, 0.5), 2.0)
+                        .is_some(),
+                "{name}: trial {trial}: triangle not found"
+            );
             let d = sample_uniform_sphere(r.next_2d());
             let ray: Ray = sp.spawn_ray(d, 0.5);
             let hit: Option<Hit> = accel.intersect(&ray, f32::INFINITY);

@@ -34,7 +34,15 @@ const ORIGIN_SHIFT: f32 = 2e-4;
 /// `ray`'s `t` to traversal distance: `t' = t·len + ORIGIN_SHIFT`.
 fn traversal_ray(ray: &Ray, t_max: f32) -> (obvhs::ray::Ray, f32) {
     let len = ray.d.length();
-    let dir = ray.d / len;
+    let mut dir = ray.d / len;
+    // obvhs' node test misses boxes for a direction component of exactly zero (its
+    // reciprocal is clamped to ±1/ε and the slab arithmetic loses the hit); a component
+    // of ±1e-20 is the same ray to within rounding and traverses correctly.
+    for i in 0..3 {
+        if dir[i] == 0.0 {
+            dir[i] = 1e-20f32.copysign(dir[i]);
+        }
+    }
     let o = ray.o - dir * ORIGIN_SHIFT;
     (
         obvhs::ray::Ray::new(
@@ -69,21 +77,50 @@ fn to_obvhs(b: Aabb) -> obvhs::aabb::Aabb {
     obvhs::aabb::Aabb::new(Vec3A::from(b.min), Vec3A::from(b.max))
 }
 
+/// A primitive's box padded by a few ulps on every side: an axis-aligned triangle has a
+/// flat box, which the slab test can miss by one rounding.
+fn padded(b: Aabb) -> Aabb {
+    let pad = |v: Vec3| v.abs() * (4.0 * f32::EPSILON) + Vec3::splat(f32::MIN_POSITIVE);
+    Aabb {
+        min: b.min - pad(b.min),
+        max: b.max + pad(b.max),
+    }
+}
+
+/// Bounds of a triangle over the time interval `[t0, t1]`: the triangle at both ends and
+/// at every key strictly inside (exact for linear motion between keys).
+fn swept_bounds(mesh: &TriangleMesh, prim: u32, (t0, t1): (f32, f32)) -> Aabb {
+    let mut b = Aabb::EMPTY;
+    for p in mesh
+        .triangle_at(prim, t0)
+        .into_iter()
+        .chain(mesh.triangle_at(prim, t1))
+    {
+        b = b.grow(p);
+    }
+    let n = mesh.keys.len();
+    if n > 1 {
+        let (r0, r1) = mesh.time_range;
+        let idx = mesh.indices[prim as usize];
+        for (k, key) in mesh.keys.iter().enumerate() {
+            let tk = r0 + (r1 - r0) * k as f32 / (n - 1) as f32;
+            if tk > t0 && tk < t1 {
+                for &i in &idx {
+                    b = b.grow(key[i as usize]);
+                }
+            }
+        }
+    }
+    b
+}
+
 impl Blas {
-    /// Builds over the given `(mesh, triangle)` references.
-    fn build(meshes: &[TriangleMesh], prims: Vec<(u32, u32)>) -> Blas {
+    /// Builds over the given `(mesh, triangle)` references, bounding each over the time
+    /// interval `span` (the whole shutter: the union over all time steps).
+    fn build(meshes: &[TriangleMesh], prims: Vec<(u32, u32)>, span: (f32, f32)) -> Blas {
         let bounds: Vec<PrimBounds> = prims
             .iter()
-            .map(|&(m, p)| {
-                let mesh = &meshes[m as usize];
-                let idx = mesh.indices[p as usize];
-                let b = mesh
-                    .keys
-                    .iter()
-                    .flat_map(|k| idx.iter().map(move |&i| k[i as usize]))
-                    .fold(Aabb::EMPTY, Aabb::grow);
-                PrimBounds(to_obvhs(b))
-            })
+            .map(|&(m, p)| PrimBounds(to_obvhs(padded(swept_bounds(&meshes[m as usize], p, span)))))
             .collect();
         let bvh = if bounds.is_empty() {
             CwBvh::default()
@@ -186,24 +223,56 @@ struct InstanceAccel {
 }
 
 /// The pure-Rust accelerator.
+///
+/// World-space triangles are split in two: static ones in one BVH, and moving (or
+/// time-limited) ones in one BVH per time slice of the shutter, each bounding its
+/// triangles over its slice only. Bounds over the whole shutter would make a fast-moving
+/// triangle's box cover its whole path and the BVH degrade to a near-linear search (the
+/// killeroo pair traced 45× slower than Embree that way); slices keep boxes tight at the
+/// cost of one BVH per slice for the moving triangles.
 pub struct BvhAccel {
     geometry: SceneGeometry,
     world: Blas,
+    moving: Vec<Blas>,
     instances: Vec<InstanceAccel>,
+}
+
+/// Time slices for moving geometry: four per key interval, at most 16.
+fn slice_count(geometry: &SceneGeometry) -> usize {
+    let keys = geometry
+        .meshes
+        .iter()
+        .map(|m| m.keys.len())
+        .max()
+        .unwrap_or(1);
+    (4 * keys.saturating_sub(1)).clamp(2, 16)
 }
 
 impl BvhAccel {
     /// Builds the BVHs (in parallel with rayon).
     pub fn build(geometry: &SceneGeometry) -> BvhAccel {
         let instanced = geometry.instanced_mask();
-        let prims: Vec<(u32, u32)> = geometry
+        let timed = |m: &TriangleMesh| m.is_deforming() || m.time_range != (0.0, 1.0);
+        type Prims = Vec<(u32, u32)>;
+        let (moving_prims, static_prims): (Prims, Prims) = geometry
             .meshes
             .iter()
             .enumerate()
             .filter(|(m, _)| !instanced[*m])
             .flat_map(|(m, mesh)| (0..mesh.indices.len() as u32).map(move |p| (m as u32, p)))
-            .collect();
-        let world = Blas::build(&geometry.meshes, prims);
+            .partition(|&(m, _)| timed(&geometry.meshes[m as usize]));
+        let world = Blas::build(&geometry.meshes, static_prims, (0.0, 1.0));
+        let moving = if moving_prims.is_empty() {
+            Vec::new()
+        } else {
+            let n = slice_count(geometry);
+            (0..n)
+                .map(|i| {
+                    let span = (i as f32 / n as f32, (i + 1) as f32 / n as f32);
+                    Blas::build(&geometry.meshes, moving_prims.clone(), span)
+                })
+                .collect()
+        };
         let instances = geometry
             .instances
             .iter()
@@ -214,7 +283,7 @@ impl BvhAccel {
                     .collect();
                 let fixed = inst.keys.windows(2).all(|w| w[0] == w[1]);
                 InstanceAccel {
-                    blas: Blas::build(&geometry.meshes, prims),
+                    blas: Blas::build(&geometry.meshes, prims, (0.0, 1.0)),
                     bounds: to_obvhs(geometry.instance_bounds(inst)),
                     fixed_inverse: fixed.then(|| inst.keys[0].matrix().inverse()),
                     instance: inst.clone(),
@@ -224,6 +293,7 @@ impl BvhAccel {
         BvhAccel {
             geometry: geometry.clone(),
             world,
+            moving,
             instances,
         }
     }
@@ -236,7 +306,15 @@ impl BvhAccel {
                 + b.refs.len() * 8
                 + b.tris.len() * 36
         };
-        blas(&self.world) + self.instances.iter().map(|i| blas(&i.blas)).sum::<usize>()
+        blas(&self.world)
+            + self.moving.iter().map(blas).sum::<usize>()
+            + self.instances.iter().map(|i| blas(&i.blas)).sum::<usize>()
+    }
+
+    /// The BVH of moving triangles for `time`, if there are any.
+    fn moving_at(&self, time: f32) -> Option<&Blas> {
+        let n = self.moving.len();
+        (n > 0).then(|| &self.moving[((time * n as f32) as usize).min(n - 1)])
     }
 
     fn to_object(inst: &InstanceAccel, ray: &Ray, time: f32) -> Ray {
@@ -269,17 +347,21 @@ impl Accel for BvhAccel {
         }
         let time = ray.clamped_time();
         let meshes = &self.geometry.meshes;
-        let mut best = self
-            .world
-            .intersect(meshes, ray, time, t_max)
-            .map(|(t, m, p, b1, b2)| Hit {
-                t,
-                mesh: m,
-                prim: p,
-                b1,
-                b2,
-                instance: None,
-            });
+        let to_hit = |(t, m, p, b1, b2): (f32, u32, u32, f32, f32)| Hit {
+            t,
+            mesh: m,
+            prim: p,
+            b1,
+            b2,
+            instance: None,
+        };
+        let mut best = self.world.intersect(meshes, ray, time, t_max).map(to_hit);
+        if let Some(blas) = self.moving_at(time) {
+            let limit = best.map_or(t_max, |h| h.t);
+            if let Some(h) = blas.intersect(meshes, ray, time, limit) {
+                best = Some(to_hit(h));
+            }
+        }
         for (i, inst) in self.instances.iter().enumerate() {
             let limit = best.map_or(t_max, |h| h.t);
             if !Self::hits_box(&inst.bounds, ray, limit) {
@@ -306,7 +388,11 @@ impl Accel for BvhAccel {
         }
         let time = ray.clamped_time();
         let meshes = &self.geometry.meshes;
-        if self.world.occluded(meshes, ray, time, t_max) {
+        if self.world.occluded(meshes, ray, time, t_max)
+            || self
+                .moving_at(time)
+                .is_some_and(|b| b.occluded(meshes, ray, time, t_max))
+        {
             return true;
         }
         self.instances.iter().any(|inst| {

@@ -19,6 +19,7 @@ scenes=(
     "shared/sponza-sky.toml"
     "shared/conference-lights.toml"
     "shared/armadillo-1m.toml"
+    "killeroo-moving/killeroo-frozen.toml"
     "killeroo-moving/killeroo-moving.toml"
 )
 for s in "${scenes[@]}"; do
@@ -27,7 +28,10 @@ for s in "${scenes[@]}"; do
         continue
     fi
     name=$(basename "$s" .toml)
-    for motion in "" "--motion"; do
+    modes=("" "--motion")
+    # The killeroo scenes are the authored static/moving pair: no synthetic motion.
+    case "$name" in killeroo-*) modes=("") ;; esac
+    for motion in "${modes[@]}"; do
         tag="$name${motion:+-motion}"
         echo "== $tag" >&2
         ./target/release/ember bench "scenes/$s" --res 256x256 --runs "${RUNS:-5}" $motion --json "$out/$tag.json" > "$out/$tag.md" || echo "failed: $tag" >&2

@@ -187,3 +187,26 @@ fn diff_and_converge_report_errors_against_a_reference() {
         "{fit}"
     );
 }
+
+#[test]
+fn a_scene_too_large_for_the_memory_is_refused_before_building() {
+    let o = run(&[
+        "render",
+        "--res",
+        "64x64",
+        "--spp",
+        "1",
+        "-q",
+        "--memory-limit",
+        "1000",
+        "-o",
+        "never.exr",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("needs an estimated") && e.contains("36 triangles"),
+        "{e}"
+    );
+    assert!(!Path::new("never.exr").exists());
+}

@@ -49,6 +49,9 @@ pub struct ConvergeArgs {
     /// sampler=independent,sobol | accel=embree,bvh.
     #[arg(long)]
     pub vary: Option<String>,
+    /// Sampler of every configuration (unless `--vary sampler=...`).
+    #[arg(long)]
+    pub sampler: Option<SamplerKind>,
     /// Resolution (must match the reference), WxH.
     #[arg(long, value_parser = crate::render::parse_resolution)]
     pub res: Option<(u32, u32)>,
@@ -291,6 +294,9 @@ pub fn run(a: ConvergeArgs) -> Result<()> {
     };
     if let Some((w, h)) = a.res {
         scene.set_resolution(w, h);
+    }
+    if let Some(k) = a.sampler {
+        scene.settings.sampler = k;
     }
     let reference = read_exr(&a.reference).map_err(|e| UsageError(e.to_string()))?;
     if (reference.width, reference.height) != (scene.settings.width, scene.settings.height) {

@@ -61,6 +61,10 @@ pub struct RenderArgs {
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
+    /// Refuse scenes whose build and film are estimated to need more than this many bytes
+    /// (default: the memory the system has available).
+    #[arg(long)]
+    pub memory_limit: Option<u64>,
     /// Ray traversal backend.
     #[arg(long, value_enum, default_value_t = AccelKind::Embree)]
     pub accel: AccelKind,
@@ -149,6 +153,35 @@ fn default_output(scene: &Option<PathBuf>) -> PathBuf {
     PathBuf::from(format!("{stem}.exr"))
 }
 
+/// Refuses a scene too large for the machine, before building anything.
+pub fn check_memory(scene: &Scene, limit: Option<u64>) -> Result<()> {
+    let Some(limit) = limit.or_else(renderer::bench::available_memory) else {
+        return Ok(());
+    };
+    let need = scene.memory_estimate();
+    if need > limit {
+        let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+        let steps = scene
+            .geometry
+            .meshes
+            .iter()
+            .map(|m| m.keys.len())
+            .max()
+            .unwrap_or(1);
+        anyhow::bail!(
+            "the scene needs an estimated {:.2} GiB to build and render ({} triangles, up to {} time steps, {}x{} film), \
+             but only {:.2} GiB are available (--memory-limit); reduce the mesh, the motion keys or the resolution",
+            gib(need),
+            scene.geometry.triangle_count(),
+            steps,
+            scene.settings.width,
+            scene.settings.height,
+            gib(limit)
+        );
+    }
+    Ok(())
+}
+
 /// Runs `ember render`.
 pub fn run(a: RenderArgs) -> Result<()> {
     let output = a.output.clone().unwrap_or_else(|| default_output(&a.scene));
@@ -177,6 +210,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     let load_time = t0.elapsed();
+    check_memory(&scene, a.memory_limit)?;
 
     let threads = a.threads.unwrap_or(0);
     let pool = rayon::ThreadPoolBuilder::new()

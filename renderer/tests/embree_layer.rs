@@ -294,3 +294,22 @@ fn geometry_exists_only_in_its_time_range() {
         }
     }
 }
+
+/// Errors Embree itself reports (through the error callback) come back as `Err` with
+/// Embree's code and message, not as an abort.
+#[test]
+fn embree_errors_surface_as_errors() {
+    let mut m = mesh(vec![unit_triangle(), unit_triangle()], vec![[0, 1, 2]]);
+    m.time_range = (0.7, 0.3);
+    let r = EmbreeAccel::build(
+        &Device::new("").unwrap(),
+        &SceneGeometry {
+            meshes: vec![m],
+            instances: vec![],
+        },
+        &BuildOptions::default(),
+    );
+    let e = r.err().expect("an inverted time range is an Embree error");
+    assert!(e.code.starts_with("RTC_ERROR"), "{e}");
+    assert!(!e.message.is_empty(), "{e}");
+}

@@ -234,6 +234,23 @@ impl Scene {
         self.camera.set_resolution(width, height);
     }
 
+    /// Estimated bytes that building the acceleration structure and rendering still need
+    /// (the loaded meshes are already in memory): the accelerator's copy of the vertices
+    /// and indices, its BVH (about 64 bytes per triangle and time step, Embree's and the
+    /// Rust BVH's order of magnitude, the motion-blur BVHs included), and the film
+    /// (48 bytes per pixel). Used to refuse a scene too large for the machine before
+    /// building it.
+    pub fn memory_estimate(&self) -> u64 {
+        let mut bytes = 0u64;
+        for m in &self.geometry.meshes {
+            let verts = m.keys.first().map_or(0, Vec::len) as u64;
+            let steps = m.keys.len() as u64;
+            let tris = m.indices.len() as u64;
+            bytes += steps * verts * 16 + tris * 12 + tris * steps * 64;
+        }
+        bytes + self.settings.width as u64 * self.settings.height as u64 * 48
+    }
+
     /// Whether anything moves (geometry or camera).
     pub fn has_motion(&self) -> bool {
         self.camera.is_moving()

@@ -4,20 +4,9 @@
 //! never a panic.
 
 use std::path::PathBuf;
-use std::process::Command;
 
-fn ember() -> Command {
-    let exe = env!("CARGO_BIN_EXE_ember");
-    match std::env::var("CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUNNER").ok() {
-        Some(r) => {
-            let mut parts = r.split_whitespace();
-            let mut c = Command::new(parts.next().expect("runner is not empty"));
-            c.args(parts).arg(exe);
-            c
-        }
-        None => Command::new(exe),
-    }
-}
+mod common;
+use common::ember;
 
 fn field<'a>(header: &'a str, key: &str) -> Option<&'a str> {
     let start = header.find(&format!("{key}="))? + key.len() + 1;

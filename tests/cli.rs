@@ -1,22 +1,10 @@
 //! End-to-end tests of the `ember` binary: exit codes, messages, and output files.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-/// The built binary, run through the cargo target runner when one is configured (the
-/// Embree 4 check runs binaries through a private dynamic loader).
-fn ember() -> Command {
-    let exe = env!("CARGO_BIN_EXE_ember");
-    let runner = std::env::var("CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUNNER").ok();
-    match runner.as_deref().map(str::split_whitespace) {
-        Some(mut parts) => {
-            let mut c = Command::new(parts.next().expect("runner is not empty"));
-            c.args(parts).arg(exe);
-            c
-        }
-        None => Command::new(exe),
-    }
-}
+mod common;
+use common::ember;
 
 fn run(args: &[&str]) -> Output {
     ember().args(args).output().expect("ember runs")

@@ -2,20 +2,10 @@
 //! with its true spp in the metadata; no temporary file is left behind.
 
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 
-fn ember() -> Command {
-    let exe = env!("CARGO_BIN_EXE_ember");
-    match std::env::var("CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUNNER").ok() {
-        Some(r) => {
-            let mut parts = r.split_whitespace();
-            let mut c = Command::new(parts.next().expect("runner is not empty"));
-            c.args(parts).arg(exe);
-            c
-        }
-        None => Command::new(exe),
-    }
-}
+mod common;
+use common::ember;
+use std::time::{Duration, Instant};
 
 fn spp_of(path: &std::path::Path) -> (u32, String) {
     let img = renderer::film::read_exr(path).unwrap();

@@ -10,7 +10,7 @@ use renderer::accel::embree::{Device, EmbreeAccel};
 use renderer::accel::{Accel, BuildOptions};
 use renderer::bench::{median, record_ray_mix, resident_memory, trace_rate, Query, RayMix};
 use renderer::render::{render, RenderControl};
-use renderer::scene::{builtin_cornell_box, load_scene, Scene};
+use renderer::scene::Scene;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -130,13 +130,7 @@ fn measure(built: &Built, scene: &Scene, mix: &RayMix, spp: u32) -> Rates {
 
 /// Runs `ember bench`.
 pub fn run(a: BenchArgs) -> Result<()> {
-    let mut scene = match &a.scene {
-        Some(p) => load_scene(p).with_context(|| format!("loading scene {}", p.display()))?,
-        None => builtin_cornell_box()?,
-    };
-    if let Some((w, h)) = a.res {
-        scene.set_resolution(w, h);
-    }
+    let mut scene = crate::render::load_scene_arg(&a.scene, a.res)?;
     if a.motion {
         let shift = scene.geometry.bounds().diagonal() * 0.01;
         for m in &mut scene.geometry.meshes {

@@ -22,7 +22,7 @@ use renderer::film::{read_exr, RgbImage};
 use renderer::metrics::{compare_pixels, fit_line, LineFit, REL_EPSILON};
 use renderer::render::{render, RenderControl};
 use renderer::sampler::SamplerKind;
-use renderer::scene::{builtin_cornell_box, load_scene, IntegratorKind, RouletteKind, Scene};
+use renderer::scene::{IntegratorKind, RouletteKind, Scene};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -288,13 +288,7 @@ fn csv<T: Serialize>(rows: &[T]) -> Result<String> {
 
 /// Runs `ember converge`.
 pub fn run(a: ConvergeArgs) -> Result<()> {
-    let mut scene = match &a.scene {
-        Some(p) => load_scene(p).with_context(|| format!("loading {}", p.display()))?,
-        None => builtin_cornell_box()?,
-    };
-    if let Some((w, h)) = a.res {
-        scene.set_resolution(w, h);
-    }
+    let mut scene = crate::render::load_scene_arg(&a.scene, a.res)?;
     if let Some(k) = a.sampler {
         scene.settings.sampler = k;
     }

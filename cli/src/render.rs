@@ -97,6 +97,19 @@ pub(crate) fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
     }
 }
 
+/// Loads the scene named on the command line, or the built-in Cornell box, at the
+/// requested resolution.
+pub(crate) fn load_scene_arg(scene: &Option<PathBuf>, res: Option<(u32, u32)>) -> Result<Scene> {
+    let mut s = match scene {
+        Some(p) => load_scene(p).with_context(|| format!("loading scene {}", p.display()))?,
+        None => builtin_cornell_box().context("loading the built-in Cornell box")?,
+    };
+    if let Some((w, h)) = res {
+        s.set_resolution(w, h);
+    }
+    Ok(s)
+}
+
 /// Applies the CLI overrides to the scene's settings.
 fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
     let s = &mut scene.settings;
@@ -201,10 +214,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         }
     }
     let t0 = Instant::now();
-    let mut scene = match &a.scene {
-        Some(p) => load_scene(p).with_context(|| format!("loading scene {}", p.display()))?,
-        None => builtin_cornell_box().context("loading the built-in Cornell box")?,
-    };
+    let mut scene = load_scene_arg(&a.scene, None)?;
     apply_overrides(&mut scene, &a)?;
     for w in &scene.info.warnings {
         eprintln!("warning: {w}");

@@ -348,7 +348,6 @@ fn shared_scenes_when_present() {
 /// difference then propagates through that pixel's sample).
 #[test]
 fn renders_agree_between_backends() {
-    use renderer::render::{render, RenderControl};
     use renderer::testing::ImageStats;
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes");
     for file in [
@@ -360,15 +359,7 @@ fn renders_agree_between_backends() {
         s.set_resolution(32, 32);
         s.settings.spp = 16;
         s.settings.sampler = SamplerKind::Independent;
-        let e = EmbreeAccel::build(
-            &Device::new("").unwrap(),
-            &s.geometry,
-            &BuildOptions::default(),
-        )
-        .unwrap();
-        let b = BvhAccel::build(&s.geometry);
-        let (fe, _) = render(&s, &e, &RenderControl::default());
-        let (fb, _) = render(&s, &b, &RenderControl::default());
+        let [fe, fb] = common::render_both(&s);
         let (me, mb) = (fe.mean(), fb.mean());
         // Hit points differ in their last bits (the two triangle tests round differently),
         // so most pixels differ in their last bits too; a pixel whose path took another

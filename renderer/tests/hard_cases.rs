@@ -2,13 +2,11 @@
 //! backends. Every render here must also discard no sample (no NaN, Inf or negative value
 //! reaches the film).
 
-use renderer::accel::bvh::BvhAccel;
-use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::BuildOptions;
+mod common;
+
 use renderer::film::Film;
-use renderer::render::{render, RenderControl};
 use renderer::scene::{load_scene_str, Scene, BUILTIN_CORNELL_BOX};
-use renderer::testing::ImageStats;
+use renderer::testing::{square_light_irradiance, square_light_scene, ImageStats};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -18,19 +16,8 @@ fn scene(text: &str) -> Scene {
     load_scene_str(text, Path::new("hard-case.toml")).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Renders on Embree and on the Rust BVH; asserts nothing was discarded.
 fn both(s: &Scene) -> [Film; 2] {
-    let e = EmbreeAccel::build(
-        &Device::new("").unwrap(),
-        &s.geometry,
-        &BuildOptions::default(),
-    )
-    .unwrap();
-    let b = BvhAccel::build(&s.geometry);
-    let (fe, se) = render(s, &e, &RenderControl::default());
-    let (fb, sb) = render(s, &b, &RenderControl::default());
-    assert_eq!((se.discarded, sb.discarded), (0, 0), "non-finite samples");
-    [fe, fb]
+    common::render_both(s)
 }
 
 fn assert_mean(f: &Film, expected: f64, what: &str) {
@@ -215,44 +202,9 @@ fn facing_mirrors_terminate_with_the_geometric_series() {
 /// to the closed-form irradiance, and no sample is non-finite.
 #[test]
 fn tiny_bright_light_converges_to_its_irradiance() {
-    let (half, h, le, rho) = (1e-3f64, 1.0f64, 1e6f64, 0.5f64);
-    let s = scene(&format!(
-        r#"
-        version = 1
-        [render]
-        resolution = [8, 8]
-        spp = 128
-        max_depth = 2
-        sampler = "independent"
-        [camera]
-        look_from = [0, 0.5, 0]
-        look_at = [0, 0, 0]
-        up = [0, 0, -1]
-        fov = 0.2
-        [materials.floor]
-        type = "diffuse"
-        reflectance = {rho}
-        [materials.black]
-        type = "diffuse"
-        reflectance = 0
-        [[shapes]]
-        type = "quad"
-        corners = [[-10, 0, 10], [10, 0, 10], [10, 0, -10], [-10, 0, -10]]
-        material = "floor"
-        [[shapes]]
-        type = "quad"
-        corners = [[-{half}, {h}, -{half}], [{half}, {h}, -{half}], [{half}, {h}, {half}], [-{half}, {h}, {half}]]
-        material = "black"
-        emission = [{le}, {le}, {le}]
-        "#
-    ));
-    // E = π·Le·F with F the form factor to the square (four corner rectangles, Howell C-11).
-    let f = |a: f64, b: f64, c: f64| {
-        let (x, y) = (a / c, b / c);
-        let (sx, sy) = ((1.0 + x * x).sqrt(), (1.0 + y * y).sqrt());
-        (x / sx * (y / sx).atan() + y / sy * (x / sy).atan()) / (2.0 * std::f64::consts::PI)
-    };
-    let expected = rho * le * 4.0 * f(half, half, h);
+    let (half, h, le, rho) = (1e-3, 1.0, 1e6, 0.5);
+    let s = scene(&square_light_scene(half, h, le, rho, 128));
+    let expected = rho * square_light_irradiance(half, h, le) / std::f64::consts::PI;
     let [fe, fb] = both(&s);
     assert_mean(&fe, expected, "tiny light (embree)");
     assert_mean(&fb, expected, "tiny light (bvh)");

@@ -6,7 +6,7 @@ mod common;
 
 use common::{render_scene, scene};
 use renderer::scene::IntegratorKind;
-use renderer::testing::ImageStats;
+use renderer::testing::{square_light_irradiance, square_light_scene, ImageStats};
 
 /// |z| above this fails; with ~20 z-tests in this file, a correct renderer fails one by
 /// chance with probability ≈ 20·6e-5 ≈ 1e-3 (two-sided normal tail at 4).
@@ -139,51 +139,13 @@ fn closed_emitting_sphere() {
     }
 }
 
-/// Form factor from a point to a parallel a×b rectangle at distance c with a corner
-/// straight above the point (Howell's catalogue, C-11).
-fn corner_form_factor(a: f64, b: f64, c: f64) -> f64 {
-    let (x, y) = (a / c, b / c);
-    let (sx, sy) = ((1.0 + x * x).sqrt(), (1.0 + y * y).sqrt());
-    (x / sx * (y / sx).atan() + y / sy * (x / sy).atan()) / (2.0 * std::f64::consts::PI)
-}
-
 /// A diffuse floor under a square light: the point below the light's centre has
 /// irradiance E = π·Le·F (four corner rectangles), so radiance ρ·E/π.
 #[test]
 fn plane_under_square_light() {
-    let (half, h, le, rho) = (0.5f64, 1.0f64, 4.0f64, 0.8f64);
-    let mut s = scene(&format!(
-        r#"
-        version = 1
-        [render]
-        resolution = [8, 8]
-        spp = 256
-        max_depth = 2
-        sampler = "independent"
-        [camera]
-        look_from = [0, 0.5, 0]
-        look_at = [0, 0, 0]
-        up = [0, 0, -1]
-        fov = 0.2
-        [materials.floor]
-        type = "diffuse"
-        reflectance = {rho}
-        [materials.black]
-        type = "diffuse"
-        reflectance = 0
-        [[shapes]]
-        type = "quad"
-        corners = [[-10, 0, 10], [10, 0, 10], [10, 0, -10], [-10, 0, -10]]
-        material = "floor"
-        [[shapes]]
-        type = "quad"
-        corners = [[-{half}, {h}, -{half}], [{half}, {h}, -{half}], [{half}, {h}, {half}], [-{half}, {h}, {half}]]
-        material = "black"
-        emission = [{le}, {le}, {le}]
-        "#
-    ));
-    let e = std::f64::consts::PI * le * 4.0 * corner_form_factor(half, half, h);
-    let expected = rho * e / std::f64::consts::PI;
+    let (half, h, le, rho) = (0.5, 1.0, 4.0, 0.8);
+    let mut s = scene(&square_light_scene(half, h, le, rho, 256));
+    let expected = rho * square_light_irradiance(half, h, le) / std::f64::consts::PI;
     for integrator in INTEGRATORS {
         s.settings.integrator = integrator;
         let (film, _) = render_scene(&s);

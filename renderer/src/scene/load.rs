@@ -594,20 +594,10 @@ impl Builder<'_> {
             }
             None => None,
         };
-        let time_range = match &s.time_range {
-            Some(r) => {
-                let [a, b] = *r.get_ref();
-                if !(0.0..=1.0).contains(&a) || !(0.0..=1.0).contains(&b) || !(a <= b) {
-                    return Err(self.err(
-                        r.span(),
-                        "time_range must be [start, end] with 0 <= start <= end <= 1",
-                    ));
-                }
-                self.features.insert("geometry time range".into());
-                (a, b)
-            }
-            None => (0.0, 1.0),
-        };
+        let time_range = self.time_interval(&s.time_range, "time_range must be [start, end]")?;
+        if time_range != (0.0, 1.0) {
+            self.features.insert("geometry time range".into());
+        }
         let rigid = motion
             .as_ref()
             .is_some_and(|k| k.windows(2).any(|w| w[0] != w[1]));
@@ -669,6 +659,23 @@ impl Builder<'_> {
             }
         }
         Ok(())
+    }
+
+    /// A `[start, end]` sub-interval of the normalised time [0, 1] (default: all of it).
+    fn time_interval(
+        &self,
+        v: &Option<Spanned<[f32; 2]>>,
+        what: &str,
+    ) -> Result<(f32, f32), SceneError> {
+        let Some(r) = v else { return Ok((0.0, 1.0)) };
+        let [a, b] = *r.get_ref();
+        if !(0.0..=1.0).contains(&a) || !(0.0..=1.0).contains(&b) || !(a <= b) {
+            return Err(self.err(
+                r.span(),
+                format!("{what}, both in [0, 1] and in order; got [{a}, {b}]"),
+            ));
+        }
+        Ok((a, b))
     }
 
     fn trs(&self, t: &TransformDesc) -> Result<Trs, SceneError> {
@@ -743,19 +750,7 @@ impl Builder<'_> {
             Some(f) => *f.get_ref(),
             None => 40.0,
         };
-        let shutter = match &c.shutter {
-            Some(s) => {
-                let [a, b] = *s.get_ref();
-                if !(0.0..=1.0).contains(&a) || !(0.0..=1.0).contains(&b) || !(a <= b) {
-                    return Err(self.err(
-                        s.span(),
-                        "shutter must be [open, close] with 0 <= open <= close <= 1",
-                    ));
-                }
-                (a, b)
-            }
-            None => (0.0, 1.0),
-        };
+        let shutter = self.time_interval(&c.shutter, "shutter must be [open, close]")?;
         let lens_radius = c.lens_radius.map_or(0.0, |r| r.0);
         if lens_radius > 0.0 {
             self.features.insert("thin lens".into());

@@ -47,3 +47,51 @@ impl ImageStats {
         (self.mean() - other.mean()) / se.max(1e-30)
     }
 }
+
+/// Irradiance at the point straight below the centre of a square Lambertian emitter of
+/// half-side `half`, radiance `le`, at height `h`, parallel to the receiver:
+/// E = π·Le·F, F the form factor of four corner rectangles (Howell's catalogue, C-11).
+pub fn square_light_irradiance(half: f64, h: f64, le: f64) -> f64 {
+    let (x, y) = (half / h, half / h);
+    let (sx, sy) = ((1.0 + x * x).sqrt(), (1.0 + y * y).sqrt());
+    let corner =
+        (x / sx * (y / sx).atan() + y / sy * (x / sy).atan()) / (2.0 * std::f64::consts::PI);
+    std::f64::consts::PI * le * 4.0 * corner
+}
+
+/// The scene text of a diffuse floor (albedo `rho`) under a square emitter (half-side
+/// `half`, height `h`, radiance `le`), seen straight down through a narrow camera: the
+/// pixels show radiance ρ·E/π (see [`square_light_irradiance`]).
+pub fn square_light_scene(half: f64, h: f64, le: f64, rho: f64, spp: u32) -> String {
+    format!(
+        r#"
+        version = 1
+        [render]
+        resolution = [8, 8]
+        spp = {spp}
+        max_depth = 2
+        sampler = "independent"
+        [camera]
+        look_from = [0, {cam}, 0]
+        look_at = [0, 0, 0]
+        up = [0, 0, -1]
+        fov = 0.2
+        [materials.floor]
+        type = "diffuse"
+        reflectance = {rho}
+        [materials.black]
+        type = "diffuse"
+        reflectance = 0
+        [[shapes]]
+        type = "quad"
+        corners = [[-10, 0, 10], [10, 0, 10], [10, 0, -10], [-10, 0, -10]]
+        material = "floor"
+        [[shapes]]
+        type = "quad"
+        corners = [[-{half}, {h}, -{half}], [{half}, {h}, -{half}], [{half}, {h}, {half}], [-{half}, {h}, {half}]]
+        material = "black"
+        emission = [{le}, {le}, {le}]
+        "#,
+        cam = 0.5 * h
+    )
+}

@@ -27,6 +27,16 @@ pub fn render_scene(scene: &Scene) -> (Film, RenderStats) {
     render(scene, &accel, &RenderControl::default())
 }
 
+/// Renders on Embree and on the Rust BVH; asserts that no sample was discarded.
+pub fn render_both(scene: &Scene) -> [Film; 2] {
+    let e = embree(scene);
+    let b = renderer::accel::bvh::BvhAccel::build(&scene.geometry);
+    let (fe, se) = render(scene, &e, &RenderControl::default());
+    let (fb, sb) = render(scene, &b, &RenderControl::default());
+    assert_eq!((se.discarded, sb.discarded), (0, 0), "non-finite samples");
+    [fe, fb]
+}
+
 /// Renders on a pool of `threads` threads.
 pub fn render_threads(scene: &Scene, threads: usize) -> (Film, RenderStats) {
     let pool = rayon::ThreadPoolBuilder::new()

@@ -13,6 +13,10 @@ emitters, and each quad as a two-triangle OBJ that Mitsuba loads), then:
 2. alternates the renderers over several runs and reports median camera samples per
    second, and the ratio, for each thread count and Mitsuba variant.
 
+Mitsuba's LLVM variants need an LLVM newer than Debian 12's default 14/15 (drjit emits IR
+that LLVM 14 cannot select): `apt-get install libllvm19`; the script points
+DRJIT_LIBLLVM_PATH at the newest libLLVM it finds.
+
 Usage (from the repository root; creates target/mitsuba-venv with `pip install mitsuba`):
     scripts/compare-mitsuba.py [--runs 5] [--threads 1,2] [--variants llvm_ad_rgb,scalar_rgb]
 """
@@ -31,8 +35,20 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 VENV = ROOT / "target" / "mitsuba-venv"
 
 
+def newest_libllvm():
+    """The newest system libLLVM (drjit needs LLVM >= 16 for its IR)."""
+    for v in (20, 19, 18, 17, 16):
+        for name in (f"libLLVM.so.{v}.1", f"libLLVM-{v}.so", f"libLLVM-{v}.so.1"):
+            p = pathlib.Path("/usr/lib/x86_64-linux-gnu") / name
+            if p.exists():
+                return str(p)
+    return None
+
+
 def ensure_venv():
     """Re-executes this script inside a virtual environment that has Mitsuba."""
+    if "DRJIT_LIBLLVM_PATH" not in os.environ and newest_libllvm():
+        os.environ["DRJIT_LIBLLVM_PATH"] = newest_libllvm()
     if os.environ.get("EMBER_MITSUBA_VENV") == "1":
         return
     py = VENV / "bin" / "python"
@@ -112,6 +128,7 @@ def main():
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--res", default="256x256")
     ap.add_argument("--max-depth", type=int, default=8)
+    ap.add_argument("--ref-spp", type=int, default=2048)
     ap.add_argument("--json")
     a = ap.parse_args()
     ensure_venv()
@@ -132,8 +149,8 @@ def main():
         img, var, meta = read_exr(out)
         return img, var, float(meta["ember.render_time_s"])
 
-    print(f"reference: Ember, {a.res}, 8192 spp", file=sys.stderr)
-    ref, ref_var, _ = run_ember(8192, 2, 12345, tmp / "ref.exr", variance=True)
+    print(f"reference: Ember, {a.res}, {a.ref_spp} spp", file=sys.stderr)
+    ref, ref_var, _ = run_ember(a.ref_spp, 2, 12345, tmp / "ref.exr", variance=True)
 
     def render_mitsuba(variant, threads, seed):
         mi.set_variant(variant)

@@ -12,10 +12,11 @@ use glam::Vec2;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SamplerKind {
-    /// Independent uniform numbers (a hash of the sample's coordinates).
+    /// Independent uniform numbers (a hash of the sample's coordinates). The default: it
+    /// won the efficiency study on the geometric mean over the shipped scenes (README).
+    #[default]
     Independent,
     /// Owen-scrambled Sobol points (Burley 2020), scrambled per pixel.
-    #[default]
     Sobol,
 }
 

@@ -132,7 +132,7 @@ pub struct RenderDesc {
     pub seed: Option<u64>,
     /// Estimator (default `mis`).
     pub integrator: Option<IntegratorKind>,
-    /// Sample sequence (default `sobol`).
+    /// Sample sequence (default `independent`).
     pub sampler: Option<crate::sampler::SamplerKind>,
     /// Russian roulette: `"off"`, `"throughput"` (default), or a survival probability.
     pub roulette: Option<RouletteKind>,

@@ -129,7 +129,7 @@ impl Builder<'_> {
             self.add_material(name.clone(), bsdf);
         }
         for shape in &desc.shapes {
-            self.shape(shape, &desc)?;
+            self.shape(shape)?;
         }
         if let Some(r) = &desc.render.resolution {
             let [w, h] = *r.get_ref();
@@ -357,8 +357,7 @@ impl Builder<'_> {
         Ok(())
     }
 
-    fn shape(&mut self, s: &ShapeDesc, desc: &SceneDesc) -> Result<(), SceneError> {
-        let _ = desc;
+    fn shape(&mut self, s: &ShapeDesc) -> Result<(), SceneError> {
         let span = |o: &Option<Spanned<_>>| o.as_ref().map(|x: &Spanned<_>| x.span());
         let mesh_keys = [
             ("file", s.file.as_ref().map(Spanned::span)),

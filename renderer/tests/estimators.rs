@@ -38,18 +38,7 @@ fn assert_agree(a: &Scene, b: &Scene, what: &str) {
     let z_block = 4.4;
     for by in 0..h / block {
         for bx in 0..w / block {
-            let pick = |s: &ImageStats| {
-                let (mut m, mut v) = (0.0, 0.0);
-                for y in by * block..(by + 1) * block {
-                    for x in bx * block..(bx + 1) * block {
-                        let i = (y * w + x) as usize;
-                        m += s.pixel_mean[i];
-                        v += s.pixel_var[i];
-                    }
-                }
-                let n = (block * block) as f64;
-                (m / n, v / (n * n))
-            };
+            let pick = |s: &ImageStats| s.region(w, |x, y| x / block == bx && y / block == by);
             let ((ma, va), (mb, vb)) = (pick(&sa), pick(&sb));
             let z = (ma - mb) / (va + vb).sqrt().max(1e-12);
             assert!(

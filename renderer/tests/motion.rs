@@ -313,20 +313,7 @@ fn moving_area_light_is_sampled_where_it_is() {
     );
     // Left and right halves agree too (a light sampled at the wrong time would shift
     // light from one side to the other).
-    let half = |s: &ImageStats, left: bool| {
-        let (w, h) = (24usize, 16usize);
-        let (mut m, mut v) = (0.0, 0.0);
-        for y in 0..h {
-            for x in 0..w {
-                if (x < w / 2) == left {
-                    m += s.pixel_mean[y * w + x];
-                    v += s.pixel_var[y * w + x];
-                }
-            }
-        }
-        let n = (w * h / 2) as f64;
-        (m / n, v / (n * n))
-    };
+    let half = |s: &ImageStats, left: bool| s.region(24, |x, _| (x < 12) == left);
     for left in [true, false] {
         let ((a, va), (b, vb)) = (half(&sn, left), half(&sb, left));
         assert!(

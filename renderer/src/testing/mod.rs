@@ -41,6 +41,22 @@ impl ImageStats {
         (self.pixel_var.iter().sum::<f64>()).sqrt() / n
     }
 
+    /// Mean over the pixels `(x, y)` of an image `width` wide for which `inside` holds,
+    /// and the variance of that mean.
+    pub fn region(&self, width: u32, inside: impl Fn(u32, u32) -> bool) -> (f64, f64) {
+        let (mut m, mut v, mut n) = (0.0, 0.0, 0usize);
+        for (i, (pm, pv)) in self.pixel_mean.iter().zip(&self.pixel_var).enumerate() {
+            let (x, y) = (i as u32 % width, i as u32 / width);
+            if inside(x, y) {
+                m += pm;
+                v += pv;
+                n += 1;
+            }
+        }
+        let n = n.max(1) as f64;
+        (m / n, v / (n * n))
+    }
+
     /// z-score of the difference of two images' means.
     pub fn z_against(&self, other: &ImageStats) -> f64 {
         let se = (self.standard_error().powi(2) + other.standard_error().powi(2)).sqrt();

@@ -9,7 +9,7 @@ use renderer::accel::bvh::BvhAccel;
 use renderer::accel::embree::{Device, EmbreeAccel};
 use renderer::accel::{Accel, BuildOptions};
 use renderer::bench::{median, record_ray_mix, resident_memory, trace_rate, Query, RayMix};
-use renderer::render::{render, RenderControl};
+use renderer::render::RenderControl;
 use renderer::scene::Scene;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -104,16 +104,16 @@ fn build(kind: AccelKind, scene: &Scene) -> Result<(Built, f64, f64)> {
     Ok((built, secs, mib))
 }
 
-fn rates<A: Accel>(accel: &A, scene: &Scene, mix: &RayMix, render_spp: u32) -> Rates {
+/// Ray rates on the mix, and (when `render` is set) the full render of `scene` at its own
+/// settings (whose spp `run` sets to `--render-spp` once, rather than per measurement).
+fn rates<A: Accel>(accel: &A, scene: &Scene, mix: &RayMix, render: bool) -> Rates {
     Rates {
         threads: rayon::current_num_threads(),
         camera_mrays_s: trace_rate(accel, &mix.camera, Query::Intersect) / 1e6,
         bounce_mrays_s: trace_rate(accel, &mix.bounce, Query::Intersect) / 1e6,
         shadow_mrays_s: trace_rate(accel, &mix.shadow, Query::Occluded) / 1e6,
-        render_msamples_s: (render_spp > 0).then(|| {
-            let mut s = scene.clone();
-            s.settings.spp = render_spp;
-            render(&s, accel, &RenderControl::default())
+        render_msamples_s: render.then(|| {
+            renderer::render::render(scene, accel, &RenderControl::default())
                 .1
                 .samples_per_second()
                 / 1e6
@@ -121,10 +121,10 @@ fn rates<A: Accel>(accel: &A, scene: &Scene, mix: &RayMix, render_spp: u32) -> R
     }
 }
 
-fn measure(built: &Built, scene: &Scene, mix: &RayMix, spp: u32) -> Rates {
+fn measure(built: &Built, scene: &Scene, mix: &RayMix, render: bool) -> Rates {
     match built {
-        Built::Embree(a) => rates(a, scene, mix, spp),
-        Built::Bvh(a) => rates(a, scene, mix, spp),
+        Built::Embree(a) => rates(a, scene, mix, render),
+        Built::Bvh(a) => rates(a, scene, mix, render),
     }
 }
 
@@ -163,6 +163,8 @@ pub fn run(a: BenchArgs) -> Result<()> {
         Built::Embree(e) => record_ray_mix(&scene, e, a.rays),
         Built::Bvh(b) => record_ray_mix(&scene, b, a.rays),
     };
+    let render = a.render_spp > 0;
+    scene.settings.spp = a.render_spp.max(1);
     eprintln!(
         "{}: {} triangles{}; ray mix: {} camera, {} bounce, {} shadow rays; {} runs each",
         a.scene
@@ -193,7 +195,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         let mut runs: Vec<Vec<Rates>> = vec![Vec::new(); built.len()];
         for _ in 0..a.runs.max(1) {
             for (i, (_, b, _, _)) in built.iter().enumerate() {
-                runs[i].push(pool.install(|| measure(b, &scene, &mix, a.render_spp)));
+                runs[i].push(pool.install(|| measure(b, &scene, &mix, render)));
             }
         }
         for (i, r) in runs.into_iter().enumerate() {

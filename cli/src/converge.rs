@@ -202,12 +202,13 @@ fn run_config<A: Accel>(scene: &Scene, accel: &A, cfg: &Config, study: &Study, o
             .map(|&t| (u32::MAX / 2, Some(t)))
             .collect()
     };
+    // One copy of the scene per configuration; runs only change its settings.
+    let mut s = scene.clone();
+    (cfg.apply)(&mut s, &cfg.value);
     for (step, (spp, time)) in steps.into_iter().enumerate() {
         let mut images = Vec::new();
         let mut rows = Vec::new();
         for run in 0..a.runs.max(1) {
-            let mut s = scene.clone();
-            (cfg.apply)(&mut s, &cfg.value);
             s.settings.spp = spp;
             // Independent seeds per run and step.
             s.settings.seed = 1_000_003 * run as u64 + 7919 * step as u64 + 17;

@@ -105,11 +105,6 @@ impl Camera {
         self.poses.windows(2).any(|w| w[0] != w[1])
     }
 
-    /// The shutter interval (open, close) in normalised scene time.
-    pub fn shutter(&self) -> (f32, f32) {
-        self.shutter
-    }
-
     /// The ray time for a uniform `u`: uniform over the shutter; open == close gives that
     /// instant exactly.
     pub fn time(&self, u: f32) -> f32 {

@@ -156,7 +156,7 @@ impl Scene {
     }
 
     /// Solid-angle density with which [`Scene::sample_light`] from `from` would have
-    /// produced the emitter point `it` (reached by a ray in direction `wi`).
+    /// produced the emitter point `it` (reached from `from` by BSDF sampling).
     pub fn light_pdf(&self, from: &SurfacePoint, it: &Interaction, time: f32) -> f32 {
         let s = &self.shading[it.mesh as usize];
         if s.emission.is_none() {

@@ -157,11 +157,6 @@ impl AliasTable {
         AliasTable { prob, alias, pmf }
     }
 
-    /// Number of entries (0 for an empty table).
-    pub fn len(&self) -> usize {
-        self.pmf.len()
-    }
-
     /// Whether the table has no entries with positive weight.
     pub fn is_empty(&self) -> bool {
         self.pmf.is_empty()

@@ -97,11 +97,6 @@ impl PixelSampler {
     pub fn set_dimension(&mut self, dim: u32) {
         self.dim = dim;
     }
-
-    /// Dimensions consumed so far.
-    pub fn dimension(&self) -> u32 {
-        self.dim
-    }
 }
 
 #[cfg(test)]

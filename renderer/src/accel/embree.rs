@@ -500,17 +500,6 @@ impl EmbreeAccel {
         self.device.version()
     }
 
-    /// World bounds of the committed scene as Embree computed them.
-    pub fn bounds(&self) -> crate::geometry::Aabb {
-        let mut b = sys::RTCBounds::default();
-        // SAFETY: committed scene, `b` is a valid out-pointer (16-byte aligned by bindgen).
-        unsafe { sys::rtcGetSceneBounds(self.top.raw, &mut b) };
-        crate::geometry::Aabb {
-            min: glam::Vec3::new(b.lower_x, b.lower_y, b.lower_z),
-            max: glam::Vec3::new(b.upper_x, b.upper_y, b.upper_z),
-        }
-    }
-
     fn ray(ray: &Ray, t_max: f32) -> sys::RTCRay {
         sys::RTCRay {
             org_x: ray.o.x,

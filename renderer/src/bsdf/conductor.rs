@@ -10,7 +10,7 @@
 
 use super::fresnel::schlick;
 use super::BsdfSample;
-use crate::math::{sample_disk_concentric, Rgb};
+use crate::math::{reflect, sample_disk_concentric, Rgb};
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
@@ -111,7 +111,7 @@ impl RoughConductor {
         let nh = t1 * p.x + t2 * p.y + wh * pz;
         // Unstretch.
         let wm = Vec3::new(self.alpha * nh.x, self.alpha * nh.y, nh.z.max(1e-6)).normalize();
-        let wi = -wo + 2.0 * wo.dot(wm) * wm;
+        let wi = reflect(wo, wm);
         if wi.z <= 0.0 {
             return None;
         }

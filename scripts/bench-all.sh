@@ -9,9 +9,9 @@ cd "$(dirname "$0")/.."
 out="${1:-target/bench}"
 mkdir -p "$out"
 cargo build --release -q
-if [ ! -f target/generated/armadillo-1m.obj ] && [ -f ../shared/scenes/armadillo/armadillo.obj ]; then
+if [ ! -f target/generated/armadillo-1m.ply ] && [ -f ../shared/scenes/armadillo/armadillo.obj ]; then
     mkdir -p target/generated
-    python3 scripts/subdivide-obj.py ../shared/scenes/armadillo/armadillo.obj target/generated/armadillo-1m.obj >&2
+    python3 scripts/subdivide-obj.py ../shared/scenes/armadillo/armadillo.obj target/generated/armadillo-1m.ply >&2
 fi
 scenes=(
     "cornell-box/cornell-box-original.toml"

@@ -2,8 +2,12 @@
 """1:4 midpoint subdivision of a triangle OBJ (positions only), for the >=1M-triangle
 benchmark mesh: the Stanford armadillo (345,944 triangles) subdivided once gives 1,383,776.
 
-Usage: scripts/subdivide-obj.py IN.obj OUT.obj
-The output is written next to nothing else; it is generated, never committed."""
+Usage: scripts/subdivide-obj.py IN.obj OUT.{obj,ply}
+OUT.ply is binary little-endian PLY (float positions, int indices): the format to use for
+large meshes, which Ember reads without parsing text. The output is generated, never
+committed."""
+import os
+import struct
 import sys
 
 
@@ -33,12 +37,25 @@ def main(src, dst):
         ab, bc, ca = midpoint(a, b), midpoint(b, c), midpoint(c, a)
         out += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
     tmp = dst + ".tmp"
-    with open(tmp, "w") as f:
-        f.write(f"# {src} subdivided 1:4 ({len(out)} triangles) by scripts/subdivide-obj.py\n")
-        f.write("".join(f"v {x:.6g} {y:.6g} {z:.6g}\n" for x, y, z in verts))
-        f.write("".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in out))
-    import os
-
+    if dst.endswith(".ply"):
+        with open(tmp, "wb") as f:
+            f.write(
+                (
+                    "ply\nformat binary_little_endian 1.0\n"
+                    f"comment {src} subdivided 1:4 by scripts/subdivide-obj.py\n"
+                    f"element vertex {len(verts)}\n"
+                    "property float x\nproperty float y\nproperty float z\n"
+                    f"element face {len(out)}\n"
+                    "property list uchar int vertex_indices\nend_header\n"
+                ).encode()
+            )
+            f.write(b"".join(struct.pack("<3f", *v) for v in verts))
+            f.write(b"".join(struct.pack("<B3i", 3, *t) for t in out))
+    else:
+        with open(tmp, "w") as f:
+            f.write(f"# {src} subdivided 1:4 ({len(out)} triangles) by scripts/subdivide-obj.py\n")
+            f.write("".join(f"v {x:.6g} {y:.6g} {z:.6g}\n" for x, y, z in verts))
+            f.write("".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in out))
     os.replace(tmp, dst)
     print(f"{dst}: {len(verts)} vertices, {len(out)} triangles")
 

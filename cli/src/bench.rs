@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use renderer::accel::bvh::BvhAccel;
 use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::{Accel, BuildOptions};
+use renderer::accel::{Accel, BuildOptions, BuildQuality};
 use renderer::bench::{median, record_ray_mix, resident_memory, trace_rate, Query, RayMix};
 use renderer::render::RenderControl;
 use renderer::scene::Scene;
@@ -47,6 +47,12 @@ pub struct BenchArgs {
     /// (so both backends trace the same scene with linear motion blur).
     #[arg(long)]
     pub motion: bool,
+    /// Embree build quality: low, medium or high
+    #[arg(long, default_value = "medium")]
+    pub build_quality: renderer::accel::BuildQuality,
+    /// Trace the ray mix with the backends' batch queries (Embree: 16-ray packets)
+    #[arg(long)]
+    pub batched: bool,
 }
 
 #[derive(Serialize, Default, Clone)]
@@ -56,6 +62,28 @@ struct Rates {
     bounce_mrays_s: f64,
     shadow_mrays_s: f64,
     render_msamples_s: Option<f64>,
+    /// Raw traversal time of one camera sample's rays (its camera ray and the mix's
+    /// average numbers of bounce and shadow rays per camera ray), in µs.
+    traversal_us_per_sample: f64,
+    /// Full render time per camera sample, in µs.
+    render_us_per_sample: Option<f64>,
+    /// Share of the render's time that raw traversal accounts for: the path tracer's rays/s
+    /// as a fraction of raw traversal's on the same mix.
+    traversal_share: Option<f64>,
+}
+
+impl Rates {
+    /// Fills the per-sample breakdown from the medians and the mix's composition.
+    fn derive_shares(&mut self, mix: &RayMix) {
+        let per_camera = |n: usize| n as f64 / mix.camera.len().max(1) as f64;
+        self.traversal_us_per_sample = 1.0 / self.camera_mrays_s
+            + per_camera(mix.bounce.len()) / self.bounce_mrays_s
+            + per_camera(mix.shadow.len()) / self.shadow_mrays_s;
+        self.render_us_per_sample = self.render_msamples_s.map(|r| 1.0 / r);
+        self.traversal_share = self
+            .render_us_per_sample
+            .map(|r| self.traversal_us_per_sample / r);
+    }
 }
 
 #[derive(Serialize, Clone)]
@@ -81,7 +109,7 @@ enum Built {
     Bvh(BvhAccel),
 }
 
-fn build(kind: AccelKind, scene: &Scene) -> Result<(Built, f64, f64)> {
+fn build(kind: AccelKind, scene: &Scene, quality: BuildQuality) -> Result<(Built, f64, f64)> {
     let rss0 = resident_memory().unwrap_or(0);
     let t = Instant::now();
     let built = match kind {
@@ -90,7 +118,10 @@ fn build(kind: AccelKind, scene: &Scene) -> Result<(Built, f64, f64)> {
             Built::Embree(EmbreeAccel::build(
                 &device,
                 &scene.geometry,
-                &BuildOptions::default(),
+                &BuildOptions {
+                    quality,
+                    ..BuildOptions::default()
+                },
             )?)
         }
         AccelKind::Bvh => Built::Bvh(BvhAccel::build(&scene.geometry)),
@@ -106,25 +137,26 @@ fn build(kind: AccelKind, scene: &Scene) -> Result<(Built, f64, f64)> {
 
 /// Ray rates on the mix, and (when `render` is set) the full render of `scene` at its own
 /// settings (whose spp `run` sets to `--render-spp` once, rather than per measurement).
-fn rates<A: Accel>(accel: &A, scene: &Scene, mix: &RayMix, render: bool) -> Rates {
+fn rates<A: Accel>(accel: &A, scene: &Scene, mix: &RayMix, render: bool, batched: bool) -> Rates {
     Rates {
         threads: rayon::current_num_threads(),
-        camera_mrays_s: trace_rate(accel, &mix.camera, Query::Intersect) / 1e6,
-        bounce_mrays_s: trace_rate(accel, &mix.bounce, Query::Intersect) / 1e6,
-        shadow_mrays_s: trace_rate(accel, &mix.shadow, Query::Occluded) / 1e6,
+        camera_mrays_s: trace_rate(accel, &mix.camera, Query::Intersect, batched) / 1e6,
+        bounce_mrays_s: trace_rate(accel, &mix.bounce, Query::Intersect, batched) / 1e6,
+        shadow_mrays_s: trace_rate(accel, &mix.shadow, Query::Occluded, batched) / 1e6,
         render_msamples_s: render.then(|| {
             renderer::render::render(scene, accel, &RenderControl::default())
                 .1
                 .samples_per_second()
                 / 1e6
         }),
+        ..Rates::default()
     }
 }
 
-fn measure(built: &Built, scene: &Scene, mix: &RayMix, render: bool) -> Rates {
+fn measure(built: &Built, scene: &Scene, mix: &RayMix, render: bool, batched: bool) -> Rates {
     match built {
-        Built::Embree(a) => rates(a, scene, mix, render),
-        Built::Bvh(a) => rates(a, scene, mix, render),
+        Built::Embree(a) => rates(a, scene, mix, render, batched),
+        Built::Bvh(a) => rates(a, scene, mix, render, batched),
     }
 }
 
@@ -154,7 +186,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     };
     let mut built = Vec::new();
     for &kind in &a.accel {
-        let (b, secs, mib) = build(kind, &scene)?;
+        let (b, secs, mib) = build(kind, &scene, a.build_quality)?;
         built.push((kind, b, secs, mib));
     }
     // The ray mix comes from the first backend (the rays are the renderer's, not the
@@ -195,7 +227,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         let mut runs: Vec<Vec<Rates>> = vec![Vec::new(); built.len()];
         for _ in 0..a.runs.max(1) {
             for (i, (_, b, _, _)) in built.iter().enumerate() {
-                runs[i].push(pool.install(|| measure(b, &scene, &mix, render)));
+                runs[i].push(pool.install(|| measure(b, &scene, &mix, render, a.batched)));
             }
         }
         for (i, r) in runs.into_iter().enumerate() {
@@ -208,10 +240,15 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 render_msamples_s: r[0]
                     .render_msamples_s
                     .map(|_| med(|r| r.render_msamples_s.unwrap_or(f64::NAN))),
+                ..Rates::default()
             });
+            if let Some(x) = results[i].rates.last_mut() {
+                x.derive_shares(&mix);
+            }
         }
     }
     print_table(&results);
+    print_breakdown(&results);
     if let Some(path) = &a.json {
         let report = Report {
             scene: a
@@ -267,6 +304,33 @@ fn print_table(results: &[BackendResult]) {
                     _ => "-".into(),
                 }
             );
+        }
+    }
+}
+
+/// Where the render's time goes: raw traversal of its rays against everything else.
+fn print_breakdown(results: &[BackendResult]) {
+    if results
+        .iter()
+        .any(|r| r.rates.iter().any(|x| x.render_us_per_sample.is_some()))
+    {
+        println!();
+        println!("| backend | threads | render (µs/sample) | raw traversal (µs/sample) | shading, sampling, film (µs/sample) | traversal share |");
+        println!("|---|---:|---:|---:|---:|---:|");
+        for r in results {
+            for x in &r.rates {
+                if let (Some(total), Some(share)) = (x.render_us_per_sample, x.traversal_share) {
+                    println!(
+                        "| {} | {} | {:.3} | {:.3} | {:.3} | {:.0} % |",
+                        r.backend,
+                        x.threads,
+                        total,
+                        x.traversal_us_per_sample,
+                        total - x.traversal_us_per_sample,
+                        100.0 * share
+                    );
+                }
+            }
         }
     }
 }

@@ -240,43 +240,50 @@ pub fn run(a: RenderArgs) -> Result<()> {
                 .install(|| EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()))
                 .context("building the Embree scene")?;
             let label = format!("Embree {}", accel.embree_version());
-            finish(
-                &scene,
-                &accel,
-                &pool,
-                &a,
-                &output,
-                load_time,
-                t1.elapsed(),
-                &label,
-            )
+            let phases = Phases {
+                load: load_time,
+                build: t1.elapsed(),
+                accel_bytes: device.allocated_bytes(),
+            };
+            finish(&scene, &accel, &pool, &a, &output, &phases, &label)
         }
         AccelKind::Bvh => {
             let accel = pool.install(|| BvhAccel::build(&scene.geometry));
+            let phases = Phases {
+                load: load_time,
+                build: t1.elapsed(),
+                accel_bytes: accel.memory_bytes() as u64,
+            };
             finish(
                 &scene,
                 &accel,
                 &pool,
                 &a,
                 &output,
-                load_time,
-                t1.elapsed(),
+                &phases,
                 "Rust BVH (obvhs)",
             )
         }
     }
 }
 
+/// What happened before rendering, for the report.
+struct Phases {
+    load: Duration,
+    build: Duration,
+    /// Bytes the built accelerator holds (Embree: its memory monitor's count, which
+    /// includes its copy of the vertices and indices).
+    accel_bytes: u64,
+}
+
 /// Renders on a built accelerator, writes the image and reports.
-#[allow(clippy::too_many_arguments)]
 fn finish<A: Accel>(
     scene: &Scene,
     accel: &A,
     pool: &rayon::ThreadPool,
     a: &RenderArgs,
     output: &std::path::Path,
-    load_time: Duration,
-    build_time: Duration,
+    phases: &Phases,
     accel_label: &str,
 ) -> Result<()> {
     let s = &scene.settings;
@@ -297,7 +304,7 @@ fn finish<A: Accel>(
     let meta = metadata(scene, a, &stats, &film, accel_label);
     write_image(&film, output, &meta, scene.settings.exposure, a.variance)
         .with_context(|| format!("writing {}", output.display()))?;
-    report(output, load_time, build_time, &stats, film.spp());
+    report(output, scene, phases, &stats, film.spp());
     Ok(())
 }
 
@@ -385,17 +392,12 @@ fn metadata(
     .collect()
 }
 
-fn report(
-    output: &std::path::Path,
-    load: Duration,
-    build: Duration,
-    stats: &RenderStats,
-    spp: u32,
-) {
+fn report(output: &std::path::Path, scene: &Scene, phases: &Phases, stats: &RenderStats, spp: u32) {
+    let (load, build) = (phases.load, phases.build);
     let rays = stats.rays.intersect + stats.rays.shadow;
     eprintln!(
         "wrote {} ({} spp{})\n\
-         time: load {:.3} s, build {:.3} s, render {:.3} s\n\
+         time: load {:.3} s, build {:.3} s, render {:.3} s (first pixel {:.3} s after the scene file was opened)\n\
          rays: {} ({} closest-hit, {} shadow), {:.2} M rays/s, {:.3} M samples/s",
         output.display(),
         spp,
@@ -407,6 +409,7 @@ fn report(
         load.as_secs_f64(),
         build.as_secs_f64(),
         stats.time.as_secs_f64(),
+        (load + build + stats.first_tile).as_secs_f64(),
         rays,
         stats.rays.intersect,
         stats.rays.shadow,
@@ -414,7 +417,15 @@ fn report(
         stats.samples_per_second() / 1e6,
     );
     if let Some(m) = renderer::bench::peak_memory() {
-        eprintln!("peak memory: {:.1} MiB", m as f64 / (1 << 20) as f64);
+        let mib = |b: u64| b as f64 / (1 << 20) as f64;
+        let data = scene.mesh_bytes() + phases.accel_bytes;
+        eprintln!(
+            "peak memory: {:.1} MiB = {:.2}× the scene's meshes ({:.1} MiB) + accelerator ({:.1} MiB)",
+            mib(m),
+            m as f64 / data.max(1) as f64,
+            mib(scene.mesh_bytes()),
+            mib(phases.accel_bytes),
+        );
     }
     if stats.discarded > 0 {
         eprintln!(

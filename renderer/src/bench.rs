@@ -95,26 +95,43 @@ pub enum Query {
 }
 
 /// Traces `rays` once on the current rayon pool; returns rays per second. Rays are split
-/// into chunks of consecutive rays (keeping camera rays coherent within a chunk).
-pub fn trace_rate<A: Accel>(accel: &A, rays: &[QueryRay], query: Query) -> f64 {
+/// into chunks of consecutive rays (keeping camera rays coherent within a chunk);
+/// `batched` traces each chunk with the backend's batch query (Embree: 16-ray packets)
+/// instead of one ray at a time.
+pub fn trace_rate<A: Accel>(accel: &A, rays: &[QueryRay], query: Query, batched: bool) -> f64 {
     let start = Instant::now();
     let hits: usize = rays
         .par_chunks(256)
         .map(|chunk| {
-            chunk
-                .iter()
-                .filter(|(r, t)| match query {
-                    Query::Intersect => accel.intersect(r, *t).is_some(),
-                    Query::Occluded => accel.occluded(r, *t),
-                })
-                .count()
+            if batched {
+                match query {
+                    Query::Intersect => {
+                        let mut out = vec![None; chunk.len()];
+                        accel.intersect_batch(chunk, &mut out);
+                        out.iter().filter(|h| h.is_some()).count()
+                    }
+                    Query::Occluded => {
+                        let mut out = vec![false; chunk.len()];
+                        accel.occluded_batch(chunk, &mut out);
+                        out.iter().filter(|&&o| o).count()
+                    }
+                }
+            } else {
+                chunk
+                    .iter()
+                    .filter(|(r, t)| match query {
+                        Query::Intersect => accel.intersect(r, *t).is_some(),
+                        Query::Occluded => accel.occluded(r, *t),
+                    })
+                    .count()
+            }
         })
         .sum();
     std::hint::black_box(hits);
     rays.len() as f64 / start.elapsed().as_secs_f64().max(1e-9)
 }
 
-/// The median of some measurements.
+/// The median of `v` (NaN when empty).
 pub fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;

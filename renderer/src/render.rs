@@ -40,6 +40,8 @@ pub struct RenderControl<'a> {
 pub struct RenderStats {
     /// Wall time of the sampling loop.
     pub time: Duration,
+    /// When the first tile (hence the first pixel) was finished, from the loop's start.
+    pub first_tile: Duration,
     /// Rays traced.
     pub rays: RayCounts,
     /// Camera samples taken (pixels × spp).
@@ -169,6 +171,7 @@ pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (F
     let pixels = w as u64 * h as u64;
     let planned = pixels * total as u64;
     let done = AtomicU64::new(0);
+    let first_tile = std::sync::OnceLock::new();
     let start = Instant::now();
     let mut pass_spp = 1u32;
     while film.spp() < total {
@@ -179,6 +182,7 @@ pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (F
             .par_iter()
             .map(|t| {
                 let r = render_tile(scene, accel, &film, t, first, count);
+                first_tile.get_or_init(|| start.elapsed());
                 let d = done.fetch_add(
                     ((t.x1 - t.x0) * (t.y1 - t.y0) * count) as u64,
                     Ordering::Relaxed,
@@ -222,5 +226,6 @@ pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (F
         pass_spp = ((target / per_spp.max(1e-9)) as u32).clamp(1, 1 << 16);
     }
     stats.time = start.elapsed();
+    stats.first_tile = first_tile.get().copied().unwrap_or(stats.time);
     (film, stats)
 }

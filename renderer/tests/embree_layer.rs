@@ -313,3 +313,89 @@ fn embree_errors_surface_as_errors() {
     assert!(e.code.starts_with("RTC_ERROR"), "{e}");
     assert!(!e.message.is_empty(), "{e}");
 }
+
+#[test]
+fn packet_queries_answer_as_single_queries() {
+    // A rigidly moving instance as well as world-space triangles, so that the packet path's
+    // instance ids and ray times are exercised; a batch length that is not a multiple of
+    // the packet width, and rays Embree must not see (NaN, zero direction, t_max <= 0).
+    let mut g = soup(3000, 5);
+    g.meshes.push(mesh(vec![unit_triangle()], vec![[0, 1, 2]]));
+    g.instances.push(Instance {
+        mesh: 1,
+        keys: vec![
+            Trs::IDENTITY,
+            Trs {
+                rotation: Quat::from_rotation_y(1.0),
+                translation: Vec3::new(0.5, 0.0, 0.0),
+                ..Trs::IDENTITY
+            },
+        ],
+    });
+    let a = build(&g);
+    let mut rays = random_rays(10_007, 6);
+    // Rays down onto the instance's triangle, through the shutter.
+    rays.extend((0..64).map(|i| {
+        let r = Ray::new(Vec3::new(0.3, 0.2, 3.0), -Vec3::Z, i as f32 / 63.0);
+        (r, f32::INFINITY)
+    }));
+    rays[3].0.o.x = f32::NAN;
+    rays[20].0.d = Vec3::ZERO;
+    rays[40].1 = 0.0;
+    rays[41].1 = -1.0;
+    let mut hits = vec![None; rays.len()];
+    let mut occluded = vec![false; rays.len()];
+    a.intersect_batch(&rays, &mut hits);
+    a.occluded_batch(&rays, &mut occluded);
+    let mut instance_hits = 0;
+    for (i, (ray, t_max)) in rays.iter().enumerate() {
+        let single = a.intersect(ray, *t_max);
+        // The same triangle; t and barycentrics to within Embree's SIMD rounding.
+        match (hits[i], single) {
+            (Some(p), Some(s)) => {
+                assert_eq!(
+                    (p.mesh, p.prim, p.instance),
+                    (s.mesh, s.prim, s.instance),
+                    "ray {i}"
+                );
+                assert!(
+                    (p.t - s.t).abs() <= 1e-5 * s.t.max(1.0),
+                    "ray {i}: {} vs {}",
+                    p.t,
+                    s.t
+                );
+                assert!(
+                    (p.b1 - s.b1).abs() < 1e-5 && (p.b2 - s.b2).abs() < 1e-5,
+                    "ray {i}"
+                );
+                instance_hits += p.instance.is_some() as u32;
+            }
+            (p, s) => assert_eq!(p, s, "ray {i}"),
+        }
+        assert_eq!(occluded[i], a.occluded(ray, *t_max), "ray {i}");
+    }
+    assert!(hits[3].is_none() && hits[20].is_none() && hits[40].is_none() && hits[41].is_none());
+    assert!(
+        instance_hits > 0,
+        "no instance was hit: the test would miss instance ids"
+    );
+}
+
+#[test]
+fn memory_monitor_counts_what_embree_holds() {
+    let device = Device::new("").unwrap();
+    let before = device.allocated_bytes();
+    let g = soup(20_000, 7);
+    let a = EmbreeAccel::build(&device, &g, &BuildOptions::default()).unwrap();
+    let held = device.allocated_bytes() - before;
+    // At least Embree's copy of the vertices (16-byte padded) and indices, plus a BVH.
+    let buffers = 60_000 * 12 + 20_000 * 12;
+    assert!(held > buffers as u64, "{held} bytes");
+    assert!(device.peak_allocated_bytes() >= device.allocated_bytes());
+    drop(a);
+    assert!(
+        device.allocated_bytes() <= before + held / 10,
+        "{} bytes still held after the scene was dropped (had {held})",
+        device.allocated_bytes() - before
+    );
+}

@@ -22,6 +22,7 @@ use crate::geometry::{Hit, Ray, TriangleMesh};
 use embree_sys as sys;
 use embree_sys::inline::RTC_INVALID_GEOMETRY_ID;
 use std::ffi::{c_char, c_void, CStr, CString};
+use std::sync::atomic::{AtomicI64, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// An error reported by Embree (or by this layer before calling it).
@@ -53,6 +54,10 @@ fn code_name(code: sys::RTCError) -> String {
 struct DeviceInner {
     raw: sys::RTCDevice,
     last_error: Mutex<Option<(sys::RTCError, String)>>,
+    /// Bytes Embree has allocated (geometry buffers, BVHs), as its memory monitor reports.
+    bytes: AtomicI64,
+    /// The most `bytes` has been.
+    peak_bytes: AtomicI64,
 }
 
 // SAFETY: Embree devices are thread-safe ("all API calls are thread-safe unless stated
@@ -93,6 +98,20 @@ extern "C" fn error_callback(user: *mut c_void, code: sys::RTCError, message: *c
     *slot = Some((code, text));
 }
 
+/// Counts Embree's allocations (positive `bytes`) and frees (negative). Never refuses an
+/// allocation and never panics (it is called from C, from Embree's build threads: relaxed
+/// atomics suffice for a statistic).
+extern "C" fn memory_callback(user: *mut c_void, bytes: isize, _post: bool) -> bool {
+    if !user.is_null() {
+        // SAFETY: `user` is the `DeviceInner` registered in `Device::new`, alive while the
+        // device is (see `DeviceInner`).
+        let inner = unsafe { &*(user as *const DeviceInner) };
+        let now = inner.bytes.fetch_add(bytes as i64, Ordering::Relaxed) + bytes as i64;
+        inner.peak_bytes.fetch_max(now, Ordering::Relaxed);
+    }
+    true
+}
+
 /// An Embree device. Cheap to clone (reference counted).
 #[derive(Clone)]
 pub struct Device {
@@ -119,8 +138,10 @@ impl Device {
         let inner = Arc::new(DeviceInner {
             raw,
             last_error: Mutex::new(None),
+            bytes: AtomicI64::new(0),
+            peak_bytes: AtomicI64::new(0),
         });
-        // SAFETY: the callback never panics, and the pointer it receives is the Arc's
+        // SAFETY: the callbacks never panic, and the pointer they receive is the Arc's
         // contents, kept alive by every object that can trigger the callback.
         unsafe {
             sys::rtcSetDeviceErrorFunction(
@@ -128,8 +149,24 @@ impl Device {
                 Some(error_callback),
                 Arc::as_ptr(&inner) as *mut c_void,
             );
+            sys::rtcSetDeviceMemoryMonitorFunction(
+                raw,
+                Some(memory_callback),
+                Arc::as_ptr(&inner) as *mut c_void,
+            );
         }
         Ok(Device { inner })
+    }
+
+    /// Bytes Embree holds now (geometry buffers and acceleration structures of every scene
+    /// of this device), from its memory monitor.
+    pub fn allocated_bytes(&self) -> u64 {
+        self.inner.bytes.load(Ordering::Relaxed).max(0) as u64
+    }
+
+    /// The most bytes Embree has held at once (build-time temporaries included).
+    pub fn peak_allocated_bytes(&self) -> u64 {
+        self.inner.peak_bytes.load(Ordering::Relaxed).max(0) as u64
     }
 
     /// Embree's version number, e.g. 31305 for 3.13.5 or 40303 for 4.3.3.
@@ -517,6 +554,27 @@ impl EmbreeAccel {
         }
     }
 
+    /// The backend-neutral hit from Embree's hit fields (None when nothing was hit).
+    fn hit(&self, t: f32, geom: u32, inst: u32, prim: u32, u: f32, v: f32) -> Option<Hit> {
+        if geom == RTC_INVALID_GEOMETRY_ID {
+            return None;
+        }
+        let (mesh, instance) = if inst == RTC_INVALID_GEOMETRY_ID {
+            (geom, None)
+        } else {
+            let i = inst - self.instance_base;
+            (self.instance_mesh[i as usize], Some(i))
+        };
+        Some(Hit {
+            t,
+            mesh,
+            prim,
+            b1: u,
+            b2: v,
+            instance,
+        })
+    }
+
     fn accepts(ray: &Ray, t_max: f32) -> bool {
         // `!(t_max > 0)` also rejects a NaN t_max.
         ray.is_valid() && t_max > 0.0
@@ -550,24 +608,14 @@ impl Accel for EmbreeAccel {
             // SAFETY: committed scene; `args`, `ctx` and `rh` are valid and live for the call.
             unsafe { sys::rtcIntersect1(self.top.raw, &mut rh, &mut args) };
         }
-        if rh.hit.geomID == RTC_INVALID_GEOMETRY_ID {
-            return None;
-        }
-        let inst = rh.hit.instID[0];
-        let (mesh, instance) = if inst == RTC_INVALID_GEOMETRY_ID {
-            (rh.hit.geomID, None)
-        } else {
-            let i = inst - self.instance_base;
-            (self.instance_mesh[i as usize], Some(i))
-        };
-        Some(Hit {
-            t: rh.ray.tfar,
-            mesh,
-            prim: rh.hit.primID,
-            b1: rh.hit.u,
-            b2: rh.hit.v,
-            instance,
-        })
+        self.hit(
+            rh.ray.tfar,
+            rh.hit.geomID,
+            rh.hit.instID[0],
+            rh.hit.primID,
+            rh.hit.u,
+            rh.hit.v,
+        )
     }
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
@@ -592,4 +640,103 @@ impl Accel for EmbreeAccel {
         // Embree sets tfar to -inf on a hit.
         r.tfar < 0.0
     }
+
+    fn intersect_batch(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
+        for (rays, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
+            let mut valid = ValidMask([0; PACKET]);
+            // SAFETY: RTCRayHit16 is plain old data (floats and integers): all zeros is a
+            // valid value; every lane Embree reads is filled below or masked off.
+            let mut rh: sys::RTCRayHit16 = unsafe { std::mem::zeroed() };
+            for (i, (ray, t_max)) in rays.iter().enumerate() {
+                fill_lane(&mut rh.ray, i, ray, *t_max);
+                rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+                for level in rh.hit.instID.iter_mut() {
+                    level[i] = RTC_INVALID_GEOMETRY_ID;
+                }
+                valid.0[i] = if Self::accepts(ray, *t_max) { -1 } else { 0 };
+            }
+            #[cfg(embree3)]
+            {
+                let mut ctx = sys::inline::rtcInitIntersectContext();
+                // SAFETY: committed scene; `valid`, `ctx` and `rh` are valid, 64-byte aligned
+                // (ValidMask's and the bindings' alignment) and live for the call.
+                unsafe { sys::rtcIntersect16(valid.0.as_ptr(), self.top.raw, &mut ctx, &mut rh) };
+            }
+            #[cfg(embree4)]
+            {
+                let mut ctx = sys::inline::rtcInitRayQueryContext();
+                let mut args = sys::inline::rtcInitIntersectArguments();
+                args.context = &mut ctx;
+                // SAFETY: committed scene; `valid`, `args`, `ctx` and `rh` are valid,
+                // aligned and live for the call.
+                unsafe { sys::rtcIntersect16(valid.0.as_ptr(), self.top.raw, &mut rh, &mut args) };
+            }
+            for (i, o) in out.iter_mut().enumerate().take(rays.len()) {
+                *o = self.hit(
+                    rh.ray.tfar[i],
+                    rh.hit.geomID[i],
+                    rh.hit.instID[0][i],
+                    rh.hit.primID[i],
+                    rh.hit.u[i],
+                    rh.hit.v[i],
+                );
+            }
+        }
+    }
+
+    fn occluded_batch(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
+        for (rays, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
+            let mut valid = ValidMask([0; PACKET]);
+            // SAFETY: as in `intersect_batch`.
+            let mut r: sys::RTCRay16 = unsafe { std::mem::zeroed() };
+            for (i, (ray, t_max)) in rays.iter().enumerate() {
+                fill_lane(&mut r, i, ray, *t_max);
+                valid.0[i] = if Self::accepts(ray, *t_max) { -1 } else { 0 };
+            }
+            #[cfg(embree3)]
+            {
+                let mut ctx = sys::inline::rtcInitIntersectContext();
+                // SAFETY: as in `intersect_batch`.
+                unsafe { sys::rtcOccluded16(valid.0.as_ptr(), self.top.raw, &mut ctx, &mut r) };
+            }
+            #[cfg(embree4)]
+            {
+                let mut ctx = sys::inline::rtcInitRayQueryContext();
+                let mut args = sys::inline::rtcInitOccludedArguments();
+                args.context = &mut ctx;
+                // SAFETY: as in `intersect_batch`.
+                unsafe { sys::rtcOccluded16(valid.0.as_ptr(), self.top.raw, &mut r, &mut args) };
+            }
+            for (i, o) in out.iter_mut().enumerate().take(rays.len()) {
+                // Masked-off lanes keep their tfar, which may be negative: they are not
+                // occluded, as `occluded` says of rays it does not trace.
+                *o = valid.0[i] != 0 && r.tfar[i] < 0.0;
+            }
+        }
+    }
+}
+
+/// Rays per Embree packet query (`rtcIntersect16`: AVX-512 width; Embree splits it on
+/// narrower ISAs).
+const PACKET: usize = 16;
+
+/// A packet's lane mask (-1: trace the lane, 0: leave it): Embree requires it aligned
+/// like the packet (rtcIntersect16(3)).
+#[repr(C, align(64))]
+struct ValidMask([i32; PACKET]);
+
+/// Writes one ray into lane `i` of a packet.
+fn fill_lane(p: &mut sys::RTCRay16, i: usize, ray: &Ray, t_max: f32) {
+    p.org_x[i] = ray.o.x;
+    p.org_y[i] = ray.o.y;
+    p.org_z[i] = ray.o.z;
+    p.tnear[i] = 0.0;
+    p.dir_x[i] = ray.d.x;
+    p.dir_y[i] = ray.d.y;
+    p.dir_z[i] = ray.d.z;
+    p.time[i] = ray.clamped_time();
+    p.tfar[i] = t_max;
+    p.mask[i] = u32::MAX;
+    p.id[i] = i as u32;
+    p.flags[i] = 0;
 }

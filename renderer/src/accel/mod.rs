@@ -21,6 +21,23 @@ pub trait Accel: Send + Sync {
     /// Whether anything is hit with `t` in `(0, t_max)`. Agrees with
     /// `intersect(ray, t_max).is_some()`.
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool;
+
+    /// Closest hits of a batch: `out[i]` answers `rays[i]` exactly as
+    /// [`Accel::intersect`] would (`out` is as long as `rays`). Backends may trace the
+    /// batch in SIMD packets; the default asks one ray at a time.
+    fn intersect_batch(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
+        for (o, (r, t)) in out.iter_mut().zip(rays) {
+            *o = self.intersect(r, *t);
+        }
+    }
+
+    /// Occlusion of a batch: `out[i]` answers `rays[i]` exactly as [`Accel::occluded`]
+    /// would.
+    fn occluded_batch(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
+        for (o, (r, t)) in out.iter_mut().zip(rays) {
+            *o = self.occluded(r, *t);
+        }
+    }
 }
 
 /// Scale, rotation, translation: one key of a rigid motion. The matrix is `T · R · S`.
@@ -169,6 +186,20 @@ pub enum BuildQuality {
     Medium,
     /// Spatial splits: slowest build, fastest traversal.
     High,
+}
+
+impl std::str::FromStr for BuildQuality {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "low" => Ok(BuildQuality::Low),
+            "medium" => Ok(BuildQuality::Medium),
+            "high" => Ok(BuildQuality::High),
+            _ => Err(format!(
+                "unknown build quality `{s}` (expected low, medium or high)"
+            )),
+        }
+    }
 }
 
 /// Options for building an accelerator.

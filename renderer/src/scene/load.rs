@@ -459,7 +459,14 @@ impl Builder<'_> {
         let mut objs = Vec::with_capacity(files.len());
         for f in &files {
             let path = self.resolve(f)?;
-            let o = obj::load(&path)?;
+            let is_ply = path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("ply"));
+            let o = if is_ply {
+                super::ply::load(&path)?
+            } else {
+                obj::load(&path)?
+            };
             for w in &o.warnings {
                 self.warnings.push(format!("{}: {w}", path.display()));
             }

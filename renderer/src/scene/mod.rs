@@ -6,6 +6,7 @@ pub mod desc;
 pub mod error;
 mod load;
 pub mod obj;
+pub mod ply;
 mod shapes;
 
 pub use desc::{IntegratorKind, RouletteKind};
@@ -232,6 +233,29 @@ impl Scene {
         self.settings.width = width;
         self.settings.height = height;
         self.camera.set_resolution(width, height);
+    }
+
+    /// Bytes of mesh data the scene holds: positions of every key, triangle indices, and
+    /// shading normals.
+    pub fn mesh_bytes(&self) -> u64 {
+        let vec3 = std::mem::size_of::<Vec3>() as u64;
+        let geometry: u64 = self
+            .geometry
+            .meshes
+            .iter()
+            .map(|m| {
+                m.keys.iter().map(|k| k.len() as u64 * vec3).sum::<u64>()
+                    + m.indices.len() as u64 * 12
+            })
+            .sum();
+        let normals: u64 = self
+            .shading
+            .iter()
+            .filter_map(|s| s.normals.as_ref())
+            .flatten()
+            .map(|k| k.len() as u64 * vec3)
+            .sum();
+        geometry + normals
     }
 
     /// Estimated bytes that building the acceleration structure and rendering still need

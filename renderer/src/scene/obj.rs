@@ -87,12 +87,14 @@ fn describe(e: &tobj::LoadError) -> &'static str {
 /// What tobj does not check: faces with fewer than 3 vertices (it drops them silently).
 /// Also finds the `mtllib` line, for errors about the material library.
 fn prescan(path: &Path, text: &[u8]) -> Result<Option<usize>, SceneError> {
+    // On bytes, not strings: this pass reads every line of files of millions of faces.
     let mut mtllib = None;
     for (i, line) in text.split(|&b| b == b'\n').enumerate() {
-        let line = String::from_utf8_lossy(line);
-        let mut words = line.split_whitespace();
+        let mut words = line
+            .split(|b| b.is_ascii_whitespace())
+            .filter(|w| !w.is_empty());
         match words.next() {
-            Some("f") if words.count() < 3 => {
+            Some(b"f") if words.count() < 3 => {
                 return Err(SceneError::at_line(
                     path,
                     i + 1,
@@ -100,7 +102,7 @@ fn prescan(path: &Path, text: &[u8]) -> Result<Option<usize>, SceneError> {
                     "a face needs at least 3 vertices",
                 ));
             }
-            Some("mtllib") if mtllib.is_none() => mtllib = Some(i + 1),
+            Some(b"mtllib") if mtllib.is_none() => mtllib = Some(i + 1),
             _ => {}
         }
     }
@@ -113,33 +115,40 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
         path: path.to_path_buf(),
         source,
     })?;
-    let mtllib_line = prescan(path, &text)?;
-    let lines = Rc::new(Cell::new((0, false)));
-    let mut reader = LineCounter {
-        inner: BufReader::new(std::io::Cursor::new(text)),
-        lines: lines.clone(),
-    };
+    // The prescan runs beside tobj's parse (on another core when there is one): both only
+    // read `text`, and the prescan's error, if any, is reported first as before.
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let mtl_error: Rc<Cell<Option<(PathBuf, String)>>> = Rc::new(Cell::new(None));
-    let mtl_err = mtl_error.clone();
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        single_index: true,
-        ignore_points: true,
-        ignore_lines: true,
-    };
-    let loaded = tobj::load_obj_buf(&mut reader, &opts, |mtl: &Path| {
-        let full = dir.join(mtl);
-        match std::fs::File::open(&full) {
-            Ok(f) => tobj::load_mtl_buf(&mut BufReader::new(f)).inspect_err(|e| {
-                mtl_err.set(Some((full.clone(), e.to_string())));
-            }),
-            Err(e) => {
-                mtl_err.set(Some((full.clone(), e.to_string())));
-                Err(tobj::LoadError::OpenFileFailed)
+    let (mtllib_line, loaded, lines, mtl_error) = std::thread::scope(|scope| {
+        let pre = scope.spawn(|| prescan(path, &text));
+        let lines = Rc::new(Cell::new((0, false)));
+        let mut reader = LineCounter {
+            inner: BufReader::new(&text[..]),
+            lines: lines.clone(),
+        };
+        let mtl_error: Rc<Cell<Option<(PathBuf, String)>>> = Rc::new(Cell::new(None));
+        let mtl_err = mtl_error.clone();
+        let opts = tobj::LoadOptions {
+            triangulate: true,
+            single_index: true,
+            ignore_points: true,
+            ignore_lines: true,
+        };
+        let loaded = tobj::load_obj_buf(&mut reader, &opts, |mtl: &Path| {
+            let full = dir.join(mtl);
+            match std::fs::File::open(&full) {
+                Ok(f) => tobj::load_mtl_buf(&mut BufReader::new(f)).inspect_err(|e| {
+                    mtl_err.set(Some((full.clone(), e.to_string())));
+                }),
+                Err(e) => {
+                    mtl_err.set(Some((full.clone(), e.to_string())));
+                    Err(tobj::LoadError::OpenFileFailed)
+                }
             }
-        }
+        });
+        let pre = pre.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+        (pre, loaded, lines, mtl_error)
     });
+    let mtllib_line = mtllib_line?;
     let (models, materials) = loaded.map_err(|e| {
         // The failing line is the last one tobj read (complete, or started).
         let (complete, partial) = lines.get();

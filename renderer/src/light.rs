@@ -18,6 +18,34 @@ pub struct LightTriangle {
     pub mesh: u32,
     /// Triangle index within the mesh.
     pub prim: u32,
+    /// The world-space shape when the triangle never moves: precomputed, because light
+    /// sampling runs at every path vertex. None for moving emitters (computed at the ray's
+    /// time).
+    pub fixed: Option<TriangleShape>,
+}
+
+/// A world-space triangle as light sampling uses it.
+#[derive(Clone, Copy, Debug)]
+pub struct TriangleShape {
+    /// Corners.
+    pub corners: [Vec3; 3],
+    /// Unit normal by winding (zero for a degenerate triangle).
+    pub n: Vec3,
+    /// Area.
+    pub area: f32,
+}
+
+impl TriangleShape {
+    /// The shape of the triangle with these corners.
+    pub fn new(corners: [Vec3; 3]) -> TriangleShape {
+        let [p0, p1, p2] = corners;
+        let cross = (p1 - p0).cross(p2 - p0);
+        TriangleShape {
+            corners,
+            n: cross.normalize_or_zero(),
+            area: 0.5 * cross.length(),
+        }
+    }
 }
 
 /// The scene's lights.
@@ -121,13 +149,16 @@ impl Scene {
             });
         }
         let lt = lights.triangles[i];
-        let [p0, p1, p2] = self.world_triangle(lt.mesh, lt.prim, time);
+        // An emitter that exists only during part of the shutter does not light the scene
+        // at other times (its shadow rays would find nothing in the way).
+        if !self.geometry.meshes[lt.mesh as usize].exists_at(time) {
+            return None;
+        }
+        let TriangleShape { corners, n, area } = self.light_shape(&lt, time);
+        let [p0, p1, p2] = corners;
         let b = sample_uniform_triangle(u);
         let p = b.x * p0 + b.y * p1 + b.z * p2;
         let p_error = gamma(6) * ((b.x * p0).abs() + (b.y * p1).abs() + (b.z * p2).abs());
-        let cross = (p1 - p0).cross(p2 - p0);
-        let area = 0.5 * cross.length();
-        let n = cross.normalize_or_zero();
         if area <= 0.0 || n == Vec3::ZERO {
             return None;
         }
@@ -155,6 +186,14 @@ impl Scene {
         })
     }
 
+    /// The shape of emitter `lt` at `time`.
+    fn light_shape(&self, lt: &LightTriangle, time: f32) -> TriangleShape {
+        match lt.fixed {
+            Some(shape) => shape,
+            None => TriangleShape::new(self.world_triangle(lt.mesh, lt.prim, time)),
+        }
+    }
+
     /// Solid-angle density with which [`Scene::sample_light`] from `from` would have
     /// produced the emitter point `it` (reached from `from` by BSDF sampling).
     pub fn light_pdf(&self, from: &SurfacePoint, it: &Interaction, time: f32) -> f32 {
@@ -164,8 +203,10 @@ impl Scene {
         }
         let li = s.light_offset + it.prim;
         let pmf = self.lights.pmf_triangle(li);
-        let [p0, p1, p2] = self.world_triangle(it.mesh, it.prim, time);
-        let area = 0.5 * (p1 - p0).cross(p2 - p0).length();
+        let area = match self.lights.triangles.get(li as usize) {
+            Some(lt) => self.light_shape(lt, time).area,
+            None => return 0.0,
+        };
         let to = it.sp.p - from.p;
         let dist2 = to.length_squared();
         let cos_l = it.sp.n.dot(to / dist2.sqrt()).abs();

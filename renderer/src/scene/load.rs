@@ -20,7 +20,7 @@ use crate::bsdf::{
 };
 use crate::camera::{Camera, LookAt};
 use crate::geometry::TriangleMesh;
-use crate::light::{environment_power, LightTriangle, Lights};
+use crate::light::{environment_power, LightTriangle, Lights, TriangleShape};
 use crate::math::{luminance, Rgb};
 use glam::{Quat, Vec3};
 use std::collections::{BTreeSet, HashMap};
@@ -988,11 +988,14 @@ fn build_lights(
             if let Some(m) = place {
                 tri = tri.map(|p| m.transform_point3(p));
             }
-            let area = 0.5 * (tri[1] - tri[0]).cross(tri[2] - tri[0]).length();
+            let shape = TriangleShape::new(tri);
+            let area = shape.area;
             let sides = if s.two_sided { 2.0 } else { 1.0 };
+            let moves = mesh.is_deforming() || s.instance.is_some();
             triangles.push(LightTriangle {
                 mesh: m as u32,
                 prim,
+                fixed: (!moves).then_some(shape),
             });
             powers.push(std::f32::consts::PI * area * luminance(le) * sides);
         }

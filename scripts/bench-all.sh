@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Runs `ember bench` on the benchmark scenes (static, and with every mesh deforming) and
-# prints one markdown table: the README's "Rust BVH" figures. Scenes whose meshes are not
-# present (../shared, or the generated armadillo) are skipped.
+# prints the README's tables: Embree against the Rust BVH ("Rust BVH"), and where Embree
+# renders spend their time: raw traversal of the render's rays against everything else,
+# thread scaling, and the cost of motion blur beyond traversal ("Speed"). Scenes whose
+# meshes are not present (../shared, or the generated armadillo) are skipped.
 #
 # Usage: scripts/bench-all.sh [OUT_DIR]   (JSON per scene in OUT_DIR, default target/bench)
 set -euo pipefail
@@ -56,4 +58,36 @@ for f in sorted(pathlib.Path(sys.argv[1]).glob("*.json")):
 print("| scene | triangles | threads | build s (Embree / BVH) | camera Mrays/s | bounce Mrays/s | shadow Mrays/s | render Msamples/s |")
 print("|---|---:|---:|---:|---:|---:|---:|---:|")
 print("\n".join(rows))
+
+# Embree only: per camera sample, raw traversal of its rays (the recorded mix) against the
+# full render; 2-thread throughput over 1-thread; motion blur's cost beyond traversal.
+runs = {}
+for f in sorted(pathlib.Path(sys.argv[1]).glob("*.json")):
+    r = json.loads(f.read_text())
+    e = {x["backend"]: x for x in r["backends"]}.get("embree")
+    if e:
+        runs[f.stem] = {x["threads"]: x for x in e["rates"]}
+print()
+print("| scene | threads | render µs/sample | raw traversal µs/sample | rest µs/sample | traversal share | 2-thread scaling |")
+print("|---|---:|---:|---:|---:|---:|---:|")
+for name, by_t in runs.items():
+    for t, x in sorted(by_t.items()):
+        scale = by_t[t]["render_msamples_s"] / by_t[1]["render_msamples_s"] if t != 1 and 1 in by_t else None
+        print(f"| {name} | {t} | {x['render_us_per_sample']:.3f} | {x['traversal_us_per_sample']:.3f} | "
+              f"{x['render_us_per_sample'] - x['traversal_us_per_sample']:.3f} | {100 * x['traversal_share']:.0f} % | "
+              + (f"{scale:.2f}×" if scale else "") + " |")
+print()
+print("| scene (every mesh deforming) | threads | render slowdown | raw traversal slowdown | rest µs/sample (static → moving) | motion cost beyond traversal |")
+print("|---|---:|---:|---:|---:|---:|")
+for name, by_t in runs.items():
+    still = runs.get(name.removesuffix("-motion")) if name.endswith("-motion") else None
+    if not still:
+        continue
+    for t, m in sorted(by_t.items()):
+        s0 = still[t]
+        rest0 = s0["render_us_per_sample"] - s0["traversal_us_per_sample"]
+        rest1 = m["render_us_per_sample"] - m["traversal_us_per_sample"]
+        print(f"| {name.removesuffix('-motion')} | {t} | {m['render_us_per_sample'] / s0['render_us_per_sample']:.2f}× | "
+              f"{m['traversal_us_per_sample'] / s0['traversal_us_per_sample']:.2f}× | {rest0:.3f} → {rest1:.3f} | "
+              f"{100 * (rest1 - rest0) / m['render_us_per_sample']:+.0f} % of the moving render |")
 PY

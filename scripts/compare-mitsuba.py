@@ -1,24 +1,34 @@
 #!/usr/bin/env python3
 """Ember against Mitsuba 3 on the same scene, side by side in one run.
 
-Renders Ember's built-in Cornell box (scenes/cornell-box.toml: quads, diffuse materials,
-one area light) in Ember and in Mitsuba 3 with the same camera, resolution, spp, maximum
-depth (path segments including the camera ray), box filter, independent sampler, Russian
-roulette depth and thread count. The script converts the scene itself (camera, materials,
-emitters, and each quad as a two-triangle OBJ that Mitsuba loads), then:
+Both renderers render exactly the same scene: `ember export` writes the scene as Ember
+loaded it (every mesh in world space as binary PLY, after MTL mapping and transforms, with
+a manifest of materials and lights); the script turns that manifest into a Mitsuba scene
+and into an Ember scene file over the same PLY files, with the camera of the original
+scene file (look_from/look_at/up, vertical fov), the same resolution, spp, maximum depth
+(path segments including the camera ray), box filter, independent sampler, Russian
+roulette depth and thread count. Materials: diffuse, mirror and dielectric map exactly;
+Ember's glossy (Lambert + Schlick GGX) has no Mitsuba equivalent and is rendered as its
+diffuse part in both (said in the output); rough conductors are refused. Shading normals
+are left out (`--face-normals`): the two renderers reconcile them with geometric normals
+differently. Then:
 
-1. checks the images agree before timing anything: both against a high-spp Ember
-   reference, image means within the noise (z-test with the measured per-pixel
-   variances) and relMSE of the same size;
-2. alternates the renderers over several runs and reports median camera samples per
-   second, and the ratio, for each thread count and Mitsuba variant.
+1. the images must agree before anything is timed: each renderer's image against a
+   high-spp Ember reference, image means within the noise (a z-test: Ember's per-pixel
+   variances; for Mitsuba, which reports none, the spread of the means of 16 independent
+   renders) and relMSE of the same size;
+2. the renderers are alternated over several runs: median camera samples per second and
+   their ratio per thread count and Mitsuba variant, and the efficiency 1/(relMSE x time)
+   (relMSE against the reference at the timed spp), whose ratio is the inverse ratio of
+   equal-time relMSE.
 
 Mitsuba's LLVM variants need an LLVM newer than Debian 12's default 14/15 (drjit emits IR
 that LLVM 14 cannot select): `apt-get install libllvm19`; the script points
 DRJIT_LIBLLVM_PATH at the newest libLLVM it finds.
 
 Usage (from the repository root; creates target/mitsuba-venv with `pip install mitsuba`):
-    scripts/compare-mitsuba.py [--runs 5] [--threads 1,2] [--variants llvm_ad_rgb,scalar_rgb]
+    scripts/compare-mitsuba.py [--scene scenes/cornell-box.toml] [--res 256x256] [--runs 5]
+        [--threads 1,2] [--variants llvm_ad_rgb,scalar_rgb] [--spp 64] [--ref-spp 2048]
 """
 import argparse
 import json
@@ -83,10 +93,50 @@ def read_exr(path):
     return rgb, var, meta
 
 
-def mitsuba_scene(desc, spp, max_depth, rr_depth, width, height, tmp):
-    """The Ember scene description as a Mitsuba scene dict."""
+def export_scene(ember, scene_path, tmp):
+    """`ember export` of the scene: the manifest and its folder."""
+    out = tmp / "export"
+    subprocess.run([ember, "export", str(scene_path), "-o", str(out), "--face-normals"], check=True)
+    return json.loads((out / "manifest.json").read_text()), out
+
+
+def material_of(m, notes):
+    """The material both renderers use for an exported Ember material."""
+    if m["type"] == "glossy":
+        notes.add("glossy materials (Lambert + Schlick GGX) rendered as their diffuse part in both renderers")
+        return {"type": "diffuse", "reflectance": m["diffuse"]}
+    if m["type"] == "conductor":
+        sys.exit("rough conductors (Schlick GGX) have no exact Mitsuba equivalent; not comparing")
+    return m
+
+
+def ember_toml(desc, manifest, folder, notes):
+    """An Ember scene over the exported meshes, with the original camera and environment."""
     cam = desc["camera"]
-    mats = desc.get("materials", {})
+    lines = ["version = 1", "[camera]"]
+    for k in ("look_from", "look_at", "up", "fov"):
+        if k in cam:
+            lines.append(f"{k} = {json.dumps(cam[k])}")
+    if manifest["environment"]:
+        lines += ["[environment]", f"radiance = {json.dumps(manifest['environment'])}"]
+    for i, mesh in enumerate(manifest["meshes"]):
+        m = material_of(mesh["material"], notes)
+        lines.append(f"[materials.m{i}]")
+        lines += [f"{k} = {json.dumps(v)}" for k, v in m.items()]
+    for i, mesh in enumerate(manifest["meshes"]):
+        lines += ["[[shapes]]", 'type = "mesh"', f'file = "{folder / mesh["file"]}"', f'material = "m{i}"']
+        if mesh["emission"]:
+            lines.append(f"emission = {json.dumps(mesh['emission'])}")
+            if mesh["two_sided"]:
+                lines.append("two_sided = true")
+    return "\n".join(lines) + "\n"
+
+
+def mitsuba_scene(desc, manifest, folder, spp, max_depth, rr_depth, width, height, notes):
+    """The exported scene as a Mitsuba scene dict."""
+    import mitsuba as mi
+
+    cam = desc["camera"]
     scene = {
         "type": "scene",
         "integrator": {"type": "path", "max_depth": max_depth, "rr_depth": rr_depth},
@@ -94,41 +144,49 @@ def mitsuba_scene(desc, spp, max_depth, rr_depth, width, height, tmp):
             "type": "perspective",
             "fov": cam.get("fov", 40),
             "fov_axis": "y",
-            "to_world": __import__("mitsuba").ScalarTransform4f().look_at(
+            "to_world": mi.ScalarTransform4f().look_at(
                 origin=cam["look_from"], target=cam["look_at"], up=cam.get("up", [0, 1, 0])
             ),
             "film": {"type": "hdrfilm", "width": width, "height": height, "rfilter": {"type": "box"}},
             "sampler": {"type": "independent", "sample_count": spp},
         },
     }
-    for i, s in enumerate(desc["shapes"]):
-        assert s["type"] == "quad", "the comparison converts quads only"
-        c = s["corners"]
-        obj = tmp / f"quad{i}.obj"
-        obj.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in c) + "f 1 2 3\nf 1 3 4\n")
-        m = mats[s["material"]]
-        assert m["type"] == "diffuse"
-        shape = {
-            "type": "obj",
-            "filename": str(obj),
-            "face_normals": True,
-            "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": m["reflectance"]}},
-        }
-        if "emission" in s:
-            shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": s["emission"]}}
-        scene[f"quad{i}"] = shape
+    if manifest["environment"]:
+        scene["sky"] = {"type": "constant", "radiance": {"type": "rgb", "value": manifest["environment"]}}
+    for i, mesh in enumerate(manifest["meshes"]):
+        m = material_of(mesh["material"], notes)
+        if m["type"] == "diffuse":
+            bsdf = {"type": "diffuse", "reflectance": {"type": "rgb", "value": m["reflectance"]}}
+        elif m["type"] == "mirror":
+            bsdf = {"type": "conductor", "material": "none",
+                    "specular_reflectance": {"type": "rgb", "value": m["reflectance"]}}
+        elif m["type"] == "dielectric":
+            bsdf = {"type": "dielectric", "int_ior": m["eta"], "ext_ior": 1.0}
+        else:
+            sys.exit(f"material {m['type']} not converted")
+        shape = {"type": "ply", "filename": str(folder / mesh["file"]), "face_normals": True, "bsdf": bsdf}
+        if mesh["emission"]:
+            if mesh["two_sided"]:
+                sys.exit("two-sided emitters are not converted")
+            shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": mesh["emission"]}}
+        scene[f"mesh{i}"] = shape
     return scene
 
 
 def main():
     ap = argparse.ArgumentParser()
+    ap.add_argument("--scene", default=str(ROOT / "scenes" / "cornell-box.toml"))
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--variants", default="llvm_ad_rgb,scalar_rgb")
     ap.add_argument("--spp", type=int, default=64)
-    ap.add_argument("--res", default="256x256")
+    ap.add_argument("--res", help="WxH (default: the scene's)")
     ap.add_argument("--max-depth", type=int, default=8)
     ap.add_argument("--ref-spp", type=int, default=2048)
+    ap.add_argument("--check-renders", type=int, default=16,
+                    help="independent Mitsuba renders for the agreement check")
+    ap.add_argument("--allow-mismatch", action="store_true",
+                    help="time renderers whose image mean differs from the reference (reported as such)")
     ap.add_argument("--json")
     a = ap.parse_args()
     ensure_venv()
@@ -136,26 +194,36 @@ def main():
     import mitsuba as mi
     import numpy as np
 
-    w, h = (int(x) for x in a.res.split("x"))
-    desc = tomllib.loads((ROOT / "scenes" / "cornell-box.toml").read_text())
+    scene_path = pathlib.Path(a.scene).resolve()
+    desc = tomllib.loads(scene_path.read_text())
+    res = a.res or "x".join(str(v) for v in desc.get("render", {}).get("resolution", [512, 512]))
+    w, h = (int(x) for x in res.split("x"))
     rr_depth = 3  # Ember's default roulette depth (segments), Mitsuba's rr_depth
     ember = ember_bin()
     tmp = pathlib.Path(tempfile.mkdtemp(prefix="ember-mitsuba-"))
-    common = ["--res", a.res, "--max-depth", str(a.max_depth), "--sampler", "independent", "-q"]
+    manifest, folder = export_scene(ember, scene_path, tmp)
+    notes = set()
+    ember_scene = tmp / "ember.toml"
+    ember_scene.write_text(ember_toml(desc, manifest, folder, notes))
+    mitsuba_dict = lambda: mitsuba_scene(desc, manifest, folder, a.spp, a.max_depth, rr_depth, w, h, notes)
+    common = ["--res", res, "--max-depth", str(a.max_depth), "--sampler", "independent", "-q"]
+    triangles = sum(m["triangles"] for m in manifest["meshes"])
+    label = f"{scene_path.name} ({triangles} triangles) {res}, {a.spp} spp, max depth {a.max_depth}"
 
     def run_ember(spp, threads, seed, out, variance=False):
-        cmd = [ember, "render", "--spp", str(spp), "--threads", str(threads), "--seed", str(seed), "-o", str(out)] + common
+        cmd = [ember, "render", str(ember_scene), "--spp", str(spp), "--threads", str(threads),
+               "--seed", str(seed), "-o", str(out)] + common
         subprocess.run(cmd + (["--variance"] if variance else []), check=True)
         img, var, meta = read_exr(out)
         return img, var, float(meta["ember.render_time_s"])
 
-    print(f"reference: Ember, {a.res}, {a.ref_spp} spp", file=sys.stderr)
+    print(f"reference: Ember, {res}, {a.ref_spp} spp", file=sys.stderr)
     ref, ref_var, _ = run_ember(a.ref_spp, 2, 12345, tmp / "ref.exr", variance=True)
 
     def render_mitsuba(variant, threads, seed):
         mi.set_variant(variant)
         dr.set_thread_count(threads)
-        scene = mi.load_dict(mitsuba_scene(desc, a.spp, a.max_depth, rr_depth, w, h, tmp))
+        scene = mi.load_dict(mitsuba_dict())
         t = time.perf_counter()
         img = mi.render(scene, spp=a.spp, seed=seed)
         img = np.array(img)  # forces evaluation
@@ -175,41 +243,65 @@ def main():
     checks = {}
     e_img, e_var, _ = run_ember(a.spp, 2, 1, tmp / "e.exr", variance=True)
     checks["ember"] = {"mean": float(e_img.mean()), "z": z_mean(e_img, e_var), "relmse": relmse(e_img)}
+    ref_se = np.sqrt(ref_var.mean(-1).sum()) / ref[..., 0].size
     for v in a.variants.split(","):
-        # Variance of the Mitsuba mean from 8 independent renders.
-        imgs = [render_mitsuba(v, 2, s)[0] for s in range(8)]
-        m = np.mean(imgs, 0)
-        var_of_single = np.var(imgs, 0, ddof=1)
-        checks[v] = {"mean": float(imgs[0].mean()), "z": z_mean(imgs[0], var_of_single), "relmse": relmse(imgs[0])}
-        _ = m
-    print("agreement with the reference (mean " + f"{ref.mean():.5f}):", file=sys.stderr)
+        # Mitsuba gives no per-pixel variance: the variance of its image mean comes from
+        # the means of independent renders (per-pixel variances from a few renders would
+        # underestimate it where fireflies are rare, and overstate the significance).
+        imgs = [render_mitsuba(v, 2, s)[0] for s in range(a.check_renders)]
+        means = np.array([i.mean() for i in imgs])
+        se = np.sqrt(means.var(ddof=1) / len(means) + ref_se**2)
+        checks[v] = {"mean": float(means.mean()), "z": float((means.mean() - ref.mean()) / se),
+                     "relmse": relmse(imgs[0]), "renders": len(imgs)}
+    print(f"{label}: agreement with the reference (mean {ref.mean():.5f}):", file=sys.stderr)
+    for n in sorted(notes):
+        print(f"  note: {n}", file=sys.stderr)
     for k, c in checks.items():
         print(f"  {k}: mean {c['mean']:.5f} (z {c['z']:+.2f}), relMSE {c['relmse']:.4e}", file=sys.stderr)
-        if abs(c["z"]) > 4:
-            sys.exit(f"{k}: image mean differs from the reference (z = {c['z']:.1f}); not timing a different image")
+        c["agrees"] = abs(c["z"]) <= 4
+        if not c["agrees"]:
+            if not a.allow_mismatch:
+                sys.exit(f"{k}: image mean differs from the reference (z = {c['z']:.1f}); not timing a different image")
+            print(f"  {k}: image mean differs from the reference (z = {c['z']:.1f}): timed anyway "
+                  "(--allow-mismatch), no speed claim on this scene", file=sys.stderr)
 
     # --- alternate the renderers ---
     samples = w * h * a.spp
     results = {}
     for threads in (int(t) for t in a.threads.split(",")):
         times = {"ember": []}
+        errors = {"ember": []}
         for v in a.variants.split(","):
-            times[v] = []
+            times[v], errors[v] = [], []
             render_mitsuba(v, threads, 99)  # warm-up: JIT compilation, scene load
         for r in range(a.runs):
-            times["ember"].append(run_ember(a.spp, threads, 100 + r, tmp / "t.exr")[2])
+            img, _, t = run_ember(a.spp, threads, 100 + r, tmp / "t.exr")
+            times["ember"].append(t)
+            errors["ember"].append(relmse(img))
             for v in a.variants.split(","):
-                times[v].append(render_mitsuba(v, threads, 100 + r)[1])
-        med = {k: statistics.median(v) for k, v in times.items()}
-        results[threads] = {k: samples / t / 1e6 for k, t in med.items()}
-    print(f"\nCornell box {a.res}, {a.spp} spp, max depth {a.max_depth}, medians of {a.runs} alternated runs:")
+                img, t = render_mitsuba(v, threads, 100 + r)
+                times[v].append(t)
+                errors[v].append(relmse(img))
+        results[threads] = {}
+        for k in times:
+            t, e = statistics.median(times[k]), statistics.median(errors[k])
+            results[threads][k] = {"msamples_s": samples / t / 1e6, "time_s": t, "relmse": e,
+                                   "efficiency": 1.0 / (e * t)}
+    print(f"\n{label}, medians of {a.runs} alternated runs:")
     names = ["ember"] + a.variants.split(",")
-    print("| threads | " + " | ".join(f"{n} (M samples/s)" for n in names) + " | " + " | ".join(f"ember / {n}" for n in names[1:]) + " |")
-    print("|---:|" + "---:|" * (2 * len(names) - 1))
+    print("| threads | renderer | mean (z against the reference) | M samples/s | time (s) | relMSE | efficiency 1/(relMSE·s) | Ember's speed ratio | Ember's efficiency ratio |")
+    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|")
     for t, r in results.items():
-        print(f"| {t} | " + " | ".join(f"{r[n]:.3f}" for n in names) + " | " + " | ".join(f"{r['ember'] / r[n]:.2f}×" for n in names[1:]) + " |")
+        for n in names:
+            x = r[n]
+            ratio = "" if n == "ember" else f"{r['ember']['msamples_s'] / x['msamples_s']:.2f}×"
+            eff = "" if n == "ember" else f"{r['ember']['efficiency'] / x['efficiency']:.2f}×"
+            c = checks[n]
+            agree = f"{c['mean']:.5f} (z {c['z']:+.1f}{'' if c['agrees'] else ', differs'})"
+            print(f"| {t} | {n} | {agree} | {x['msamples_s']:.3f} | {x['time_s']:.3f} | {x['relmse']:.3e} | {x['efficiency']:.1f} | {ratio} | {eff} |")
     if a.json:
-        pathlib.Path(a.json).write_text(json.dumps({"checks": checks, "msamples_per_s": results}, indent=1))
+        pathlib.Path(a.json).write_text(json.dumps(
+            {"scene": str(scene_path), "notes": sorted(notes), "checks": checks, "results": results}, indent=1))
 
 
 if __name__ == "__main__":

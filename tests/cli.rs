@@ -198,3 +198,79 @@ fn a_scene_too_large_for_the_memory_is_refused_before_building() {
     );
     assert!(!Path::new("never.exr").exists());
 }
+
+#[test]
+fn exported_scene_renders_bit_identically_to_the_original() {
+    // `ember export` must write the scene exactly as Ember renders it: re-importing the
+    // PLY meshes with the manifest's materials and lights gives the same image, bit for
+    // bit (same triangles, order, normals, materials and light list). The sphere box has
+    // a mirror, a glass sphere, shading normals and an area light.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = root().join("scenes/cornell-box/cornell-box-sphere.toml");
+    let export = dir.path().join("export");
+    let o = run(&[
+        "export",
+        scene.to_str().unwrap(),
+        "-o",
+        export.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(export.join("manifest.json")).unwrap())
+            .unwrap();
+    let meshes = manifest["meshes"].as_array().unwrap();
+    let kinds: Vec<&str> = meshes
+        .iter()
+        .map(|m| m["material"]["type"].as_str().unwrap())
+        .collect();
+    assert!(
+        kinds.contains(&"mirror") && kinds.contains(&"dielectric"),
+        "{kinds:?}"
+    );
+    assert!(meshes.iter().any(|m| m["normals"] == true));
+    let mut toml = String::from(
+        "version = 1\n[camera]\nlook_from = [0, 0.8, 3.4]\nlook_at = [0, 0.8, 0]\nfov = 39\n",
+    );
+    for (i, m) in meshes.iter().enumerate() {
+        toml += &format!("[materials.m{i}]\n");
+        for (k, v) in m["material"].as_object().unwrap() {
+            toml += &format!("{k} = {v}\n");
+        }
+    }
+    for (i, m) in meshes.iter().enumerate() {
+        toml += &format!(
+            "[[shapes]]\ntype = \"mesh\"\nfile = {}\nmaterial = \"m{i}\"\n",
+            serde_json::Value::from(export.join(m["file"].as_str().unwrap()).to_str().unwrap())
+        );
+        if !m["emission"].is_null() {
+            toml += &format!("emission = {}\n", m["emission"]);
+        }
+    }
+    let reimported = dir.path().join("reimported.toml");
+    std::fs::write(&reimported, toml).unwrap();
+    let images: Vec<_> = [&scene, &reimported]
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let out = dir.path().join(format!("{i}.exr"));
+            let o = run(&[
+                "render",
+                s.to_str().unwrap(),
+                "--spp",
+                "4",
+                "--res",
+                "48x48",
+                "-q",
+                "-o",
+                out.to_str().unwrap(),
+            ]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            renderer::film::read_exr(&out).unwrap()
+        })
+        .collect();
+    assert!(images[0].pixels.iter().any(|p| p.max_element() > 0.0));
+    assert!(
+        images[0].pixels == images[1].pixels,
+        "the re-imported scene renders differently"
+    );
+}

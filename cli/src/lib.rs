@@ -7,6 +7,7 @@ mod bench;
 mod check;
 mod converge;
 mod diff;
+mod export;
 mod plot;
 mod render;
 
@@ -34,6 +35,8 @@ enum Command {
     Diff(diff::DiffArgs),
     /// Speed against error: render a ladder of spp or time per configuration.
     Converge(converge::ConvergeArgs),
+    /// Write the loaded scene's meshes (PLY) and materials (JSON) for other renderers.
+    Export(export::ExportArgs),
 }
 
 /// An error that is the user's input (exit code 2) rather than a runtime failure.
@@ -53,6 +56,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(a) => render::run(a),
         Command::Check(a) => check::run(a),
+        Command::Export(a) => export::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Diff(a) => diff::run(a),
         Command::Converge(a) => converge::run(a),

@@ -419,10 +419,16 @@ fn report(output: &std::path::Path, scene: &Scene, phases: &Phases, stats: &Rend
     if let Some(m) = renderer::bench::peak_memory() {
         let mib = |b: u64| b as f64 / (1 << 20) as f64;
         let data = scene.mesh_bytes() + phases.accel_bytes;
+        // The ratio means something once the scene outweighs the process itself (code,
+        // libraries, threads: about 15 MiB).
+        let ratio = if data >= 64 << 20 {
+            format!(" = {:.2}× meshes + accelerator", m as f64 / data as f64)
+        } else {
+            String::new()
+        };
         eprintln!(
-            "peak memory: {:.1} MiB = {:.2}× the scene's meshes ({:.1} MiB) + accelerator ({:.1} MiB)",
+            "peak memory: {:.1} MiB (meshes {:.1} MiB, accelerator {:.1} MiB){ratio}",
             mib(m),
-            m as f64 / data.max(1) as f64,
             mib(scene.mesh_bytes()),
             mib(phases.accel_bytes),
         );

@@ -7,7 +7,8 @@ a manifest of materials and lights); the script turns that manifest into a Mitsu
 and into an Ember scene file over the same PLY files, with the camera of the original
 scene file (look_from/look_at/up, vertical fov), the same resolution, spp, maximum depth
 (path segments including the camera ray), box filter, independent sampler, Russian
-roulette depth and thread count. Materials: diffuse, mirror and dielectric map exactly;
+roulette depth and thread count. Materials: diffuse, mirror and dielectric map exactly (the reflective ones wrapped in
+Mitsuba's `twosided`, as Ember shades them from either side);
 Ember's glossy (Lambert + Schlick GGX) has no Mitsuba equivalent and is rendered as its
 diffuse part in both (said in the output); rough conductors are refused. Shading normals
 are left out (`--face-normals`): the two renderers reconcile them with geometric normals
@@ -164,6 +165,10 @@ def mitsuba_scene(desc, manifest, folder, spp, max_depth, rr_depth, width, heigh
             bsdf = {"type": "dielectric", "int_ior": m["eta"], "ext_ior": 1.0}
         else:
             sys.exit(f"material {m['type']} not converted")
+        if m["type"] != "dielectric":
+            # Ember shades reflective surfaces from whichever side they are seen from;
+            # Mitsuba's BSDFs are black from the back unless wrapped.
+            bsdf = {"type": "twosided", "bsdf": bsdf}
         shape = {"type": "ply", "filename": str(folder / mesh["file"]), "face_normals": True, "bsdf": bsdf}
         if mesh["emission"]:
             if mesh["two_sided"]:

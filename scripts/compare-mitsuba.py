@@ -125,7 +125,7 @@ def ember_toml(desc, manifest, folder, notes):
         lines.append(f"[materials.m{i}]")
         lines += [f"{k} = {json.dumps(v)}" for k, v in m.items()]
     for i, mesh in enumerate(manifest["meshes"]):
-        lines += ["[[shapes]]", 'type = "mesh"', f'file = "{folder / mesh["file"]}"', f'material = "m{i}"']
+        lines += ["[[shapes]]", 'type = "mesh"', f'file = {json.dumps(str(folder / mesh["file"]))}', f'material = "m{i}"']
         if mesh["emission"]:
             lines.append(f"emission = {json.dumps(mesh['emission'])}")
             if mesh["two_sided"]:

@@ -94,6 +94,9 @@ pub enum Query {
     Occluded,
 }
 
+/// Rays per parallel work item of [`trace_rate`].
+const CHUNK: usize = 256;
+
 /// Traces `rays` once on the current rayon pool; returns rays per second. Rays are split
 /// into chunks of consecutive rays (keeping camera rays coherent within a chunk);
 /// `batched` traces each chunk with the backend's batch query (Embree: 16-ray packets)
@@ -101,18 +104,21 @@ pub enum Query {
 pub fn trace_rate<A: Accel>(accel: &A, rays: &[QueryRay], query: Query, batched: bool) -> f64 {
     let start = Instant::now();
     let hits: usize = rays
-        .par_chunks(256)
+        .par_chunks(CHUNK)
         .map(|chunk| {
             if batched {
                 match query {
+                    // Answers on the stack: no allocation inside the timed loop.
                     Query::Intersect => {
-                        let mut out = vec![None; chunk.len()];
-                        accel.intersect_batch(chunk, &mut out);
+                        let mut out = [None; CHUNK];
+                        let out = &mut out[..chunk.len()];
+                        accel.intersect_batch(chunk, out);
                         out.iter().filter(|h| h.is_some()).count()
                     }
                     Query::Occluded => {
-                        let mut out = vec![false; chunk.len()];
-                        accel.occluded_batch(chunk, &mut out);
+                        let mut out = [false; CHUNK];
+                        let out = &mut out[..chunk.len()];
+                        accel.occluded_batch(chunk, out);
                         out.iter().filter(|&&o| o).count()
                     }
                 }

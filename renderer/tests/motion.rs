@@ -265,12 +265,15 @@ fn shape_existing_for_half_the_shutter_has_half_the_coverage() {
     );
 }
 
-#[test]
-fn moving_area_light_is_sampled_where_it_is() {
-    let base = r#"
+/// A diffuse floor (y = 0) lit only by a one-sided square emitter of half-size `half` at
+/// y = 1 facing down, seen from above so that the camera sees the emitter's unlit back;
+/// `extra` adds keys (motion, time range) to the emitter.
+fn floor_under_light(width: u32, half: f32, extra: &str) -> String {
+    format!(
+        r#"
         version = 1
         [render]
-        resolution = [24, 16]
+        resolution = [{width}, 16]
         spp = 256
         max_depth = 2
         sampler = "independent"
@@ -290,11 +293,17 @@ fn moving_area_light_is_sampled_where_it_is() {
         material = "floor"
         [[shapes]]
         type = "quad"
-        corners = [[-0.5, 1, -0.5], [0.5, 1, -0.5], [0.5, 1, 0.5], [-0.5, 1, 0.5]]
+        corners = [[-{half}, 1, -{half}], [{half}, 1, -{half}], [{half}, 1, {half}], [-{half}, 1, {half}]]
         material = "black"
         emission = [5, 5, 5]
-        motion = [{ translate = [-2, 0, 0] }, { translate = [2, 0, 0] }]
-    "#;
+        {extra}
+    "#
+    )
+}
+
+/// Renders `base` with light sampling only and with BSDF sampling only (another seed) and
+/// asserts that both see the same, non-zero, light on the floor; returns both images.
+fn nee_matches_bsdf(base: &str) -> (ImageStats, ImageStats) {
     let mut nee = scene(base);
     nee.settings.integrator = IntegratorKind::Nee;
     let mut bsdf = scene(base);
@@ -319,6 +328,16 @@ fn moving_area_light_is_sampled_where_it_is() {
         sn.mean(),
         sb.mean()
     );
+    (sn, sb)
+}
+
+#[test]
+fn moving_area_light_is_sampled_where_it_is() {
+    let (sn, sb) = nee_matches_bsdf(&floor_under_light(
+        24,
+        0.5,
+        "motion = [{ translate = [-2, 0, 0] }, { translate = [2, 0, 0] }]",
+    ));
     // Left and right halves agree too (a light sampled at the wrong time would shift
     // light from one side to the other).
     let half = |s: &ImageStats, left: bool| s.region(24, |x, _| (x < 12) == left);
@@ -335,55 +354,5 @@ fn moving_area_light_is_sampled_where_it_is() {
 fn light_existing_for_half_the_shutter_lights_half_the_time() {
     // Light sampling must not pick the emitter at times it does not exist: NEE would then
     // light the floor for the whole shutter while BSDF sampling sees the light half of it.
-    let base = r#"
-        version = 1
-        [render]
-        resolution = [16, 16]
-        spp = 256
-        max_depth = 2
-        [camera]
-        look_from = [0, 3, 6]
-        look_at = [0, 0, 0]
-        fov = 50
-        [materials.floor]
-        type = "diffuse"
-        reflectance = 0.8
-        [materials.black]
-        type = "diffuse"
-        reflectance = 0
-        [[shapes]]
-        type = "quad"
-        corners = [[-5, 0, 5], [5, 0, 5], [5, 0, -5], [-5, 0, -5]]
-        material = "floor"
-        [[shapes]]
-        type = "quad"
-        corners = [[-1, 1, -1], [1, 1, -1], [1, 1, 1], [-1, 1, 1]]
-        material = "black"
-        emission = [5, 5, 5]
-        time_range = [0.0, 0.5]
-    "#;
-    let mut nee = scene(base);
-    nee.settings.integrator = IntegratorKind::Nee;
-    let mut bsdf = scene(base);
-    bsdf.settings.integrator = IntegratorKind::Bsdf;
-    bsdf.settings.seed = 5;
-    let (sn, sb) = (
-        ImageStats::of(&render_scene(&nee).0),
-        ImageStats::of(&render_scene(&bsdf).0),
-    );
-    let z = sn.z_against(&sb);
-    assert!(
-        z.abs() < Z_MAX,
-        "nee {} vs bsdf {} (z {z:.2})",
-        sn.mean(),
-        sb.mean()
-    );
-    // The camera sees only the light's unlit back and the floor: light on the floor is
-    // what is being compared (a light facing away would make both estimates zero).
-    assert!(
-        sn.mean() > 0.02 && sb.mean() > 0.02,
-        "{} {}",
-        sn.mean(),
-        sb.mean()
-    );
+    nee_matches_bsdf(&floor_under_light(16, 1.0, "time_range = [0.0, 0.5]"));
 }

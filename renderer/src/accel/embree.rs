@@ -643,17 +643,13 @@ impl Accel for EmbreeAccel {
 
     fn intersect_batch(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
         for (rays, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
-            let mut valid = ValidMask([0; PACKET]);
             // SAFETY: RTCRayHit16 is plain old data (floats and integers): all zeros is a
             // valid value; every lane Embree reads is filled below or masked off.
             let mut rh: sys::RTCRayHit16 = unsafe { std::mem::zeroed() };
-            for (i, (ray, t_max)) in rays.iter().enumerate() {
-                fill_lane(&mut rh.ray, i, ray, *t_max);
-                rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
-                for level in rh.hit.instID.iter_mut() {
-                    level[i] = RTC_INVALID_GEOMETRY_ID;
-                }
-                valid.0[i] = if Self::accepts(ray, *t_max) { -1 } else { 0 };
+            let valid = fill_packet(&mut rh.ray, rays);
+            rh.hit.geomID.fill(RTC_INVALID_GEOMETRY_ID);
+            for level in rh.hit.instID.iter_mut() {
+                level.fill(RTC_INVALID_GEOMETRY_ID);
             }
             #[cfg(embree3)]
             {
@@ -686,13 +682,9 @@ impl Accel for EmbreeAccel {
 
     fn occluded_batch(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
         for (rays, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
-            let mut valid = ValidMask([0; PACKET]);
             // SAFETY: as in `intersect_batch`.
             let mut r: sys::RTCRay16 = unsafe { std::mem::zeroed() };
-            for (i, (ray, t_max)) in rays.iter().enumerate() {
-                fill_lane(&mut r, i, ray, *t_max);
-                valid.0[i] = if Self::accepts(ray, *t_max) { -1 } else { 0 };
-            }
+            let valid = fill_packet(&mut r, rays);
             #[cfg(embree3)]
             {
                 let mut ctx = sys::inline::rtcInitIntersectContext();
@@ -724,6 +716,21 @@ const PACKET: usize = 16;
 /// like the packet (rtcIntersect16(3)).
 #[repr(C, align(64))]
 struct ValidMask([i32; PACKET]);
+
+/// Writes `rays` (at most [`PACKET`]) into the first lanes of a packet; returns the mask
+/// of the lanes Embree may trace: those whose ray [`EmbreeAccel::accepts`].
+fn fill_packet(p: &mut sys::RTCRay16, rays: &[(Ray, f32)]) -> ValidMask {
+    let mut valid = ValidMask([0; PACKET]);
+    for (i, (ray, t_max)) in rays.iter().enumerate() {
+        fill_lane(p, i, ray, *t_max);
+        valid.0[i] = if EmbreeAccel::accepts(ray, *t_max) {
+            -1
+        } else {
+            0
+        };
+    }
+    valid
+}
 
 /// Writes one ray into lane `i` of a packet.
 fn fill_lane(p: &mut sys::RTCRay16, i: usize, ray: &Ray, t_max: f32) {

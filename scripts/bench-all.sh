@@ -36,7 +36,7 @@ for s in "${scenes[@]}"; do
     for motion in "${modes[@]}"; do
         tag="$name${motion:+-motion}"
         echo "== $tag" >&2
-        ./target/release/ember bench "scenes/$s" --res 256x256 --runs "${RUNS:-5}" $motion --json "$out/$tag.json" > "$out/$tag.md" || echo "failed: $tag" >&2
+        ./target/release/ember bench "scenes/$s" --res 256x256 --runs "${RUNS:-5}" --render-spp 16 --ceiling $motion --json "$out/$tag.json" > "$out/$tag.md" || echo "failed: $tag" >&2
     done
 done
 python3 - "$out" <<'PY'
@@ -68,14 +68,18 @@ for f in sorted(pathlib.Path(sys.argv[1]).glob("*.json")):
     if e:
         runs[f.stem] = {x["threads"]: x for x in e["rates"]}
 print()
-print("| scene | threads | render µs/sample | raw traversal µs/sample | rest µs/sample | traversal share | 2-thread scaling |")
-print("|---|---:|---:|---:|---:|---:|---:|")
+print("| scene | threads | render µs/sample | raw traversal µs/sample | rest µs/sample | traversal share | traversal floor µs/sample (fastest mode) | ceiling M samples/s | 2-thread scaling | threads busy |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
 for name, by_t in runs.items():
     for t, x in sorted(by_t.items()):
         scale = by_t[t]["render_msamples_s"] / by_t[1]["render_msamples_s"] if t != 1 and 1 in by_t else None
+        c = x.get("ceiling") or {}
+        floor = f"{c['floor_us_per_sample']:.3f}" if c else ""
+        ceiling = f"{c['ceiling_msamples_s']:.2f}" if c else ""
+        busy = f"{100 * x['render_busy']:.1f} %" if x.get("render_busy") is not None else ""
         print(f"| {name} | {t} | {x['render_us_per_sample']:.3f} | {x['traversal_us_per_sample']:.3f} | "
               f"{x['render_us_per_sample'] - x['traversal_us_per_sample']:.3f} | {100 * x['traversal_share']:.0f} % | "
-              + (f"{scale:.2f}×" if scale else "") + " |")
+              f"{floor} | {ceiling} | " + (f"{scale:.2f}×" if scale else "") + f" | {busy} |")
 print()
 print("| scene (every mesh deforming) | threads | render slowdown | raw traversal slowdown | rest µs/sample (static → moving) | motion cost beyond traversal |")
 print("|---|---:|---:|---:|---:|---:|")

@@ -21,7 +21,14 @@ differently. Then:
 2. the renderers are alternated over several runs: median camera samples per second and
    their ratio per thread count and Mitsuba variant, and the efficiency 1/(relMSE x time)
    (relMSE against the reference at the timed spp), whose ratio is the inverse ratio of
-   equal-time relMSE.
+   equal-time relMSE; also each renderer's end-to-end wall time (process start to image
+   written: for Mitsuba a fresh Python process with imports, scene load and JIT);
+3. Embree's traversal ceiling: `ember bench --ceiling` on the same scene and settings
+   times the render's own ray mix through Embree in its fastest query mode per kind of ray
+   (single rays, 16-ray packets, packets sorted for coherence) on the faster of Embree's
+   medium and high build qualities; with everything else free,
+   that bounds the samples/s, and at Ember's relMSE the efficiency, that any renderer
+   tracing these rays through Embree with this estimator can reach.
 
 Mitsuba's LLVM variants need an LLVM newer than Debian 12's default 14/15 (drjit emits IR
 that LLVM 14 cannot select): `apt-get install libllvm19`; the script points
@@ -44,6 +51,7 @@ import tomllib
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 VENV = ROOT / "target" / "mitsuba-venv"
+RR_DEPTH = 3  # Ember's default roulette depth (segments), Mitsuba's rr_depth
 
 
 def newest_libllvm():
@@ -94,6 +102,20 @@ def read_exr(path):
     return rgb, var, meta
 
 
+def write_exr(path, rgb):
+    """Writes an RGB float image as EXR."""
+    import Imath
+    import numpy as np
+    import OpenEXR
+
+    h, w = rgb.shape[:2]
+    header = OpenEXR.Header(w, h)
+    header["channels"] = {c: Imath.Channel(Imath.PixelType(Imath.PixelType.FLOAT)) for c in "RGB"}
+    f = OpenEXR.OutputFile(str(path), header)
+    f.writePixels({c: np.ascontiguousarray(rgb[..., i], dtype=np.float32).tobytes() for i, c in enumerate("RGB")})
+    f.close()
+
+
 def export_scene(ember, scene_path, tmp):
     """`ember export` of the scene: the manifest and its folder."""
     out = tmp / "export"
@@ -111,10 +133,12 @@ def material_of(m, notes):
     return m
 
 
-def ember_toml(desc, manifest, folder, notes):
-    """An Ember scene over the exported meshes, with the original camera and environment."""
+def ember_toml(desc, manifest, folder, notes, width, height, max_depth):
+    """An Ember scene over the exported meshes, with the original camera and environment
+    and the compared render settings (so that `ember bench` records the same ray mix)."""
     cam = desc["camera"]
-    lines = ["version = 1", "[camera]"]
+    lines = ["version = 1", "[render]", f"resolution = [{width}, {height}]", f"max_depth = {max_depth}",
+             'sampler = "independent"', "[camera]"]
     for k in ("look_from", "look_at", "up", "fov"):
         if k in cam:
             lines.append(f"{k} = {json.dumps(cam[k])}")
@@ -193,34 +217,79 @@ def main():
     ap.add_argument("--allow-mismatch", action="store_true",
                     help="time renderers whose image mean differs from the reference (reported as such)")
     ap.add_argument("--json")
+    ap.add_argument("--child", nargs=4, metavar=("VARIANT", "THREADS", "SEED", "OUT"),
+                    help=argparse.SUPPRESS)  # one Mitsuba render in this process (end-to-end timing)
+    ap.add_argument("--export", help=argparse.SUPPRESS)  # the parent's export (with --child)
     a = ap.parse_args()
     ensure_venv()
     import drjit as dr
     import mitsuba as mi
     import numpy as np
 
+    if a.child:
+        variant, threads, seed, out = a.child
+        mi.set_variant(variant)
+        dr.set_thread_count(int(threads))
+        desc = tomllib.loads(pathlib.Path(a.scene).read_text())
+        folder = pathlib.Path(a.export)
+        manifest = json.loads((folder / "manifest.json").read_text())
+        w, h = (int(x) for x in a.res.split("x"))
+        scene = mi.load_dict(mitsuba_scene(desc, manifest, folder, a.spp, a.max_depth, RR_DEPTH, w, h, set()))
+        img = np.array(mi.render(scene, spp=a.spp, seed=int(seed)))  # forces evaluation
+        # (mi.util.write_bitmap hangs in a fresh process here, leaving an empty file.)
+        write_exr(out, img[..., :3])
+        return
+
     scene_path = pathlib.Path(a.scene).resolve()
     desc = tomllib.loads(scene_path.read_text())
     res = a.res or "x".join(str(v) for v in desc.get("render", {}).get("resolution", [512, 512]))
     w, h = (int(x) for x in res.split("x"))
-    rr_depth = 3  # Ember's default roulette depth (segments), Mitsuba's rr_depth
+    rr_depth = RR_DEPTH
     ember = ember_bin()
     tmp = pathlib.Path(tempfile.mkdtemp(prefix="ember-mitsuba-"))
     manifest, folder = export_scene(ember, scene_path, tmp)
     notes = set()
     ember_scene = tmp / "ember.toml"
-    ember_scene.write_text(ember_toml(desc, manifest, folder, notes))
+    ember_scene.write_text(ember_toml(desc, manifest, folder, notes, w, h, a.max_depth))
     mitsuba_dict = lambda: mitsuba_scene(desc, manifest, folder, a.spp, a.max_depth, rr_depth, w, h, notes)
     common = ["--res", res, "--max-depth", str(a.max_depth), "--sampler", "independent", "-q"]
     triangles = sum(m["triangles"] for m in manifest["meshes"])
     label = f"{scene_path.name} ({triangles} triangles) {res}, {a.spp} spp, max depth {a.max_depth}"
 
-    def run_ember(spp, threads, seed, out, variance=False):
+    def run_ember(spp, threads, seed, out, variance=False, wall=None):
         cmd = [ember, "render", str(ember_scene), "--spp", str(spp), "--threads", str(threads),
                "--seed", str(seed), "-o", str(out)] + common
+        t = time.perf_counter()
         subprocess.run(cmd + (["--variance"] if variance else []), check=True)
+        if wall is not None:
+            wall.append(time.perf_counter() - t)
         img, var, meta = read_exr(out)
         return img, var, float(meta["ember.render_time_s"])
+
+    def ember_floor(threads):
+        """Embree's traversal time per camera sample of this render's ray mix, each kind of
+        ray in its fastest query mode (`ember bench --ceiling`), with the faster of Embree's
+        medium and high build qualities (high, which Mitsuba uses, is faster on some
+        scenes), in µs."""
+        out = tmp / "ceiling.json"
+        floors = []
+        for quality in ("medium", "high"):
+            subprocess.run([ember, "bench", str(ember_scene), "--accel", "embree", "--ceiling", "--runs", "1",
+                            "--render-spp", "0", "--threads", str(threads), "--build-quality", quality,
+                            "--json", str(out)], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            floors.append(json.loads(out.read_text())["backends"][0]["rates"][0]["ceiling"]["floor_us_per_sample"])
+        return min(floors)
+
+    def mitsuba_process(variant, threads, seed):
+        """Wall time of a fresh process that imports Mitsuba, loads the scene, renders it and
+        writes the EXR: what a user waits for (includes imports and JIT compilation, with
+        Dr.Jit's on-disk kernel cache as earlier runs left it)."""
+        child = [sys.executable, __file__, "--child", variant, str(threads), str(seed), str(tmp / "m.exr"),
+                 "--scene", a.scene, "--spp", str(a.spp), "--res", res, "--max-depth", str(a.max_depth),
+                 "--export", str(folder)]
+        t = time.perf_counter()
+        subprocess.run(child, check=True)
+        return time.perf_counter() - t
 
     print(f"reference: Ember, {res}, {a.ref_spp} spp", file=sys.stderr)
     ref, ref_var, _ = run_ember(a.ref_spp, 2, 12345, tmp / "ref.exr", variance=True)
@@ -276,34 +345,59 @@ def main():
     for threads in (int(t) for t in a.threads.split(",")):
         times = {"ember": []}
         errors = {"ember": []}
+        walls = {"ember": []}
+        floors = []
         for v in a.variants.split(","):
-            times[v], errors[v] = [], []
+            times[v], errors[v], walls[v] = [], [], []
             render_mitsuba(v, threads, 99)  # warm-up: JIT compilation, scene load
         for r in range(a.runs):
-            img, _, t = run_ember(a.spp, threads, 100 + r, tmp / "t.exr")
+            img, _, t = run_ember(a.spp, threads, 100 + r, tmp / "t.exr", wall=walls["ember"])
             times["ember"].append(t)
             errors["ember"].append(relmse(img))
+            floors.append(ember_floor(threads))
             for v in a.variants.split(","):
                 img, t = render_mitsuba(v, threads, 100 + r)
                 times[v].append(t)
                 errors[v].append(relmse(img))
+                walls[v].append(mitsuba_process(v, threads, 100 + r))
         results[threads] = {}
         for k in times:
             t, e = statistics.median(times[k]), statistics.median(errors[k])
             results[threads][k] = {"msamples_s": samples / t / 1e6, "time_s": t, "relmse": e,
-                                   "efficiency": 1.0 / (e * t)}
+                                   "efficiency": 1.0 / (e * t), "wall_s": statistics.median(walls[k])}
+        # Embree's traversal alone, at Ember's relMSE: the most any renderer tracing these
+        # rays through Embree (with this estimator) can reach, whatever its shading costs.
+        floor_s = statistics.median(floors) * 1e-6 * samples
+        e = results[threads]["ember"]
+        results[threads]["ceiling"] = {"msamples_s": samples / floor_s / 1e6, "time_s": floor_s,
+                                       "relmse": e["relmse"], "efficiency": 1.0 / (e["relmse"] * floor_s)}
     print(f"\n{label}, medians of {a.runs} alternated runs:")
     names = ["ember"] + a.variants.split(",")
-    print("| threads | renderer | mean (z against the reference) | M samples/s | time (s) | relMSE | efficiency 1/(relMSE·s) | Ember's speed ratio | Ember's efficiency ratio |")
-    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|")
+    print("| threads | renderer | mean (z against the reference) | M samples/s | time (s) | relMSE | efficiency 1/(relMSE·s) | Ember's speed ratio | Ember's efficiency ratio | end to end (s) | Ember's end-to-end ratio |")
+    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for t, r in results.items():
         for n in names:
             x = r[n]
             ratio = "" if n == "ember" else f"{r['ember']['msamples_s'] / x['msamples_s']:.2f}×"
             eff = "" if n == "ember" else f"{r['ember']['efficiency'] / x['efficiency']:.2f}×"
+            wall = "" if n == "ember" else f"{x['wall_s'] / r['ember']['wall_s']:.2f}×"
             c = checks[n]
             agree = f"{c['mean']:.5f} (z {c['z']:+.1f}{'' if c['agrees'] else ', differs'})"
-            print(f"| {t} | {n} | {agree} | {x['msamples_s']:.3f} | {x['time_s']:.3f} | {x['relmse']:.3e} | {x['efficiency']:.1f} | {ratio} | {eff} |")
+            print(f"| {t} | {n} | {agree} | {x['msamples_s']:.3f} | {x['time_s']:.3f} | {x['relmse']:.3e} | {x['efficiency']:.1f} | {ratio} | {eff} | {x['wall_s']:.2f} | {wall} |")
+    print("\nEmbree's traversal ceiling: the render's own rays traced by Embree in their fastest query mode "
+          "(single rays, 16-ray packets, or packets sorted for coherence; `ember bench --ceiling`; the faster of "
+          "Embree's medium and high build qualities) with shading, "
+          "sampling and film free, at Ember's relMSE; a ratio below 2× means no renderer tracing these rays "
+          "through Embree with this estimator reaches 2× the peer:")
+    print("| threads | ceiling M samples/s | ceiling efficiency | Ember now (share of the ceiling) | " +
+          " | ".join(f"ceiling / {v} (speed, efficiency)" for v in a.variants.split(",")) + " |")
+    print("|---:|---:|---:|---:|" + "---:|" * len(a.variants.split(",")))
+    for t, r in results.items():
+        c, e = r["ceiling"], r["ember"]
+        cells = [f"{c['msamples_s'] / r[v]['msamples_s']:.2f}×, {c['efficiency'] / r[v]['efficiency']:.2f}×"
+                 for v in a.variants.split(",")]
+        print(f"| {t} | {c['msamples_s']:.3f} | {c['efficiency']:.1f} | {e['msamples_s'] / c['msamples_s']:.0%} | " +
+              " | ".join(cells) + " |")
     if a.json:
         pathlib.Path(a.json).write_text(json.dumps(
             {"scene": str(scene_path), "notes": sorted(notes), "checks": checks, "results": results}, indent=1))

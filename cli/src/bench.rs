@@ -53,6 +53,73 @@ pub struct BenchArgs {
     /// Trace the ray mix with the backends' batch queries (Embree: 16-ray packets)
     #[arg(long)]
     pub batched: bool,
+    /// Also measure the traversal ceiling: the mix traced in packets as recorded and
+    /// sorted for coherence (as a wavefront renderer could order it, sorting not timed),
+    /// and the samples/s the render could reach if everything but traversal cost nothing
+    /// (each kind of ray in its fastest query mode)
+    #[arg(long)]
+    pub ceiling: bool,
+}
+
+/// Rates of the three kinds of ray in one query mode, in Mrays/s.
+#[derive(Serialize, Default, Clone, Copy)]
+struct MixRates {
+    camera: f64,
+    bounce: f64,
+    shadow: f64,
+}
+
+impl MixRates {
+    fn measure<A: Accel>(accel: &A, mix: &RayMix, batched: bool) -> Self {
+        Self {
+            camera: trace_rate(accel, &mix.camera, Query::Intersect, batched) / 1e6,
+            bounce: trace_rate(accel, &mix.bounce, Query::Intersect, batched) / 1e6,
+            shadow: trace_rate(accel, &mix.shadow, Query::Occluded, batched) / 1e6,
+        }
+    }
+
+    /// Traversal time of one camera sample's rays (its camera ray and the mix's average
+    /// numbers of bounce and shadow rays per camera ray), in µs.
+    fn us_per_sample(&self, mix: &RayMix) -> f64 {
+        let per_camera = |n: usize| n as f64 / mix.camera.len().max(1) as f64;
+        1.0 / self.camera
+            + per_camera(mix.bounce.len()) / self.bounce
+            + per_camera(mix.shadow.len()) / self.shadow
+    }
+
+    /// The faster of the two per kind of ray.
+    fn best(&self, other: &Self) -> Self {
+        Self {
+            camera: self.camera.max(other.camera),
+            bounce: self.bounce.max(other.bounce),
+            shadow: self.shadow.max(other.shadow),
+        }
+    }
+
+    /// The per-field median of `v`.
+    fn median(v: &[Self]) -> Self {
+        let med = |f: fn(&Self) -> f64| median(v.iter().map(f).collect());
+        Self {
+            camera: med(|r| r.camera),
+            bounce: med(|r| r.bounce),
+            shadow: med(|r| r.shadow),
+        }
+    }
+}
+
+/// The traversal ceiling of one thread count (`--ceiling`).
+#[derive(Serialize, Default, Clone)]
+struct Ceiling {
+    /// The mix traced in packets, in recorded order.
+    packets: MixRates,
+    /// The mix traced in packets after sorting for coherence.
+    sorted_packets: MixRates,
+    /// Traversal time per camera sample with each kind of ray in its fastest mode (single
+    /// rays, packets or sorted packets), in µs.
+    floor_us_per_sample: f64,
+    /// Samples/s at that traversal time and zero cost for everything else: no renderer
+    /// tracing this mix through this backend can be faster, in M samples/s.
+    ceiling_msamples_s: f64,
 }
 
 #[derive(Serialize, Default, Clone)]
@@ -62,6 +129,8 @@ struct Rates {
     bounce_mrays_s: f64,
     shadow_mrays_s: f64,
     render_msamples_s: Option<f64>,
+    /// Fraction of the render threads' time spent in tiles (`RenderStats::utilisation`).
+    render_busy: Option<f64>,
     /// Raw traversal time of one camera sample's rays (its camera ray and the mix's
     /// average numbers of bounce and shadow rays per camera ray), in µs.
     traversal_us_per_sample: f64,
@@ -70,20 +139,43 @@ struct Rates {
     /// Share of the render's time that raw traversal accounts for: the path tracer's rays/s
     /// as a fraction of raw traversal's on the same mix.
     traversal_share: Option<f64>,
+    /// With `--ceiling`.
+    ceiling: Option<Ceiling>,
 }
 
 impl Rates {
     /// Fills the per-sample breakdown from the medians and the mix's composition.
     fn derive_shares(&mut self, mix: &RayMix) {
-        let per_camera = |n: usize| n as f64 / mix.camera.len().max(1) as f64;
-        self.traversal_us_per_sample = 1.0 / self.camera_mrays_s
-            + per_camera(mix.bounce.len()) / self.bounce_mrays_s
-            + per_camera(mix.shadow.len()) / self.shadow_mrays_s;
+        let measured = self.mix_rates();
+        self.traversal_us_per_sample = measured.us_per_sample(mix);
+        if let Some(c) = &mut self.ceiling {
+            let best = measured.best(&c.packets).best(&c.sorted_packets);
+            c.floor_us_per_sample = best.us_per_sample(mix);
+            c.ceiling_msamples_s = 1.0 / c.floor_us_per_sample;
+        }
         self.render_us_per_sample = self.render_msamples_s.map(|r| 1.0 / r);
         self.traversal_share = self
             .render_us_per_sample
             .map(|r| self.traversal_us_per_sample / r);
     }
+
+    fn mix_rates(&self) -> MixRates {
+        MixRates {
+            camera: self.camera_mrays_s,
+            bounce: self.bounce_mrays_s,
+            shadow: self.shadow_mrays_s,
+        }
+    }
+}
+
+/// What one run measures.
+#[derive(Clone, Copy)]
+struct Plan<'a> {
+    mix: &'a RayMix,
+    /// The mix sorted for coherence, when the ceiling is measured.
+    sorted: Option<&'a RayMix>,
+    render: bool,
+    batched: bool,
 }
 
 #[derive(Serialize, Clone)]
@@ -137,26 +229,32 @@ fn build(kind: AccelKind, scene: &Scene, quality: BuildQuality) -> Result<(Built
 
 /// Ray rates on the mix, and (when `render` is set) the full render of `scene` at its own
 /// settings (whose spp `run` sets to `--render-spp` once, rather than per measurement).
-fn rates<A: Accel>(accel: &A, scene: &Scene, mix: &RayMix, render: bool, batched: bool) -> Rates {
-    Rates {
+fn rates<A: Accel>(accel: &A, scene: &Scene, plan: Plan) -> Rates {
+    let measured = MixRates::measure(accel, plan.mix, plan.batched);
+    let mut r = Rates {
         threads: rayon::current_num_threads(),
-        camera_mrays_s: trace_rate(accel, &mix.camera, Query::Intersect, batched) / 1e6,
-        bounce_mrays_s: trace_rate(accel, &mix.bounce, Query::Intersect, batched) / 1e6,
-        shadow_mrays_s: trace_rate(accel, &mix.shadow, Query::Occluded, batched) / 1e6,
-        render_msamples_s: render.then(|| {
-            renderer::render::render(scene, accel, &RenderControl::default())
-                .1
-                .samples_per_second()
-                / 1e6
+        camera_mrays_s: measured.camera,
+        bounce_mrays_s: measured.bounce,
+        shadow_mrays_s: measured.shadow,
+        ceiling: plan.sorted.map(|sorted| Ceiling {
+            packets: MixRates::measure(accel, plan.mix, true),
+            sorted_packets: MixRates::measure(accel, sorted, true),
+            ..Ceiling::default()
         }),
         ..Rates::default()
+    };
+    if plan.render {
+        let stats = renderer::render::render(scene, accel, &RenderControl::default()).1;
+        r.render_msamples_s = Some(stats.samples_per_second() / 1e6);
+        r.render_busy = Some(stats.utilisation());
     }
+    r
 }
 
-fn measure(built: &Built, scene: &Scene, mix: &RayMix, render: bool, batched: bool) -> Rates {
+fn measure(built: &Built, scene: &Scene, plan: Plan) -> Rates {
     match built {
-        Built::Embree(a) => rates(a, scene, mix, render, batched),
-        Built::Bvh(a) => rates(a, scene, mix, render, batched),
+        Built::Embree(a) => rates(a, scene, plan),
+        Built::Bvh(a) => rates(a, scene, plan),
     }
 }
 
@@ -195,7 +293,13 @@ pub fn run(a: BenchArgs) -> Result<()> {
         Built::Embree(e) => record_ray_mix(&scene, e, a.rays),
         Built::Bvh(b) => record_ray_mix(&scene, b, a.rays),
     };
-    let render = a.render_spp > 0;
+    let sorted = a.ceiling.then(|| mix.sorted_for_coherence());
+    let plan = Plan {
+        mix: &mix,
+        sorted: sorted.as_ref(),
+        render: a.render_spp > 0,
+        batched: a.batched,
+    };
     scene.settings.spp = a.render_spp.max(1);
     eprintln!(
         "{}: {} triangles{}; ray mix: {} camera, {} bounce, {} shadow rays; {} runs each",
@@ -227,7 +331,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         let mut runs: Vec<Vec<Rates>> = vec![Vec::new(); built.len()];
         for _ in 0..a.runs.max(1) {
             for (i, (_, b, _, _)) in built.iter().enumerate() {
-                runs[i].push(pool.install(|| measure(b, &scene, &mix, render, a.batched)));
+                runs[i].push(pool.install(|| measure(b, &scene, plan)));
             }
         }
         for (i, r) in runs.into_iter().enumerate() {
@@ -240,6 +344,23 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 render_msamples_s: r[0]
                     .render_msamples_s
                     .map(|_| med(|r| r.render_msamples_s.unwrap_or(f64::NAN))),
+                render_busy: r[0]
+                    .render_busy
+                    .map(|_| med(|r| r.render_busy.unwrap_or(f64::NAN))),
+                ceiling: r[0].ceiling.as_ref().map(|_| {
+                    let of = |f: fn(&Ceiling) -> MixRates| {
+                        MixRates::median(
+                            &r.iter()
+                                .filter_map(|x| x.ceiling.as_ref().map(f))
+                                .collect::<Vec<_>>(),
+                        )
+                    };
+                    Ceiling {
+                        packets: of(|c| c.packets),
+                        sorted_packets: of(|c| c.sorted_packets),
+                        ..Ceiling::default()
+                    }
+                }),
                 ..Rates::default()
             });
             if let Some(x) = results[i].rates.last_mut() {
@@ -249,6 +370,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     }
     print_table(&results);
     print_breakdown(&results);
+    print_ceiling(&results);
     if let Some(path) = &a.json {
         let report = Report {
             scene: a
@@ -330,6 +452,45 @@ fn print_breakdown(results: &[BackendResult]) {
                         100.0 * share
                     );
                 }
+            }
+        }
+    }
+}
+
+/// The traversal ceiling (`--ceiling`): each kind of ray's rate per query mode, and the
+/// samples/s no renderer tracing this mix through the backend can exceed.
+fn print_ceiling(results: &[BackendResult]) {
+    if !results
+        .iter()
+        .any(|r| r.rates.iter().any(|x| x.ceiling.is_some()))
+    {
+        return;
+    }
+    println!();
+    println!("| backend | threads | camera Mrays/s (single / packets / sorted packets) | bounce | shadow | traversal floor (µs/sample) | ceiling (M samples/s) | render (M samples/s) |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+    for r in results {
+        for x in &r.rates {
+            if let Some(c) = &x.ceiling {
+                let modes = |single: f64, f: fn(&MixRates) -> f64| {
+                    format!(
+                        "{single:.2} / {:.2} / {:.2}",
+                        f(&c.packets),
+                        f(&c.sorted_packets)
+                    )
+                };
+                println!(
+                    "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {} |",
+                    r.backend,
+                    x.threads,
+                    modes(x.camera_mrays_s, |m| m.camera),
+                    modes(x.bounce_mrays_s, |m| m.bounce),
+                    modes(x.shadow_mrays_s, |m| m.shadow),
+                    c.floor_us_per_sample,
+                    c.ceiling_msamples_s,
+                    x.render_msamples_s
+                        .map_or("-".into(), |v| format!("{v:.3}"))
+                );
             }
         }
     }

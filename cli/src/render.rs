@@ -398,7 +398,8 @@ fn report(output: &std::path::Path, scene: &Scene, phases: &Phases, stats: &Rend
     eprintln!(
         "wrote {} ({} spp{})\n\
          time: load {:.3} s, build {:.3} s, render {:.3} s (first pixel {:.3} s after the scene file was opened)\n\
-         rays: {} ({} closest-hit, {} shadow), {:.2} M rays/s, {:.3} M samples/s",
+         rays: {} ({} closest-hit, {} shadow), {:.2} M rays/s, {:.3} M samples/s\n\
+         threads: {}, busy {:.1} % of the time (the rest: waiting for a pass's last tile, merging)",
         output.display(),
         spp,
         if stats.stopped_early {
@@ -415,6 +416,8 @@ fn report(output: &std::path::Path, scene: &Scene, phases: &Phases, stats: &Rend
         stats.rays.shadow,
         stats.rays_per_second() / 1e6,
         stats.samples_per_second() / 1e6,
+        stats.threads,
+        100.0 * stats.utilisation(),
     );
     if let Some(m) = renderer::bench::peak_memory() {
         let mib = |b: u64| b as f64 / (1 << 20) as f64;

@@ -11,6 +11,7 @@ use crate::geometry::{Hit, Ray};
 use crate::integrator::RayCounts;
 use crate::render::sample_pixel;
 use crate::scene::Scene;
+use glam::Vec3;
 use rayon::prelude::*;
 use std::sync::Mutex;
 use std::time::Instant;
@@ -27,6 +28,52 @@ pub struct RayMix {
     pub bounce: Vec<QueryRay>,
     /// Occlusion rays towards lights.
     pub shadow: Vec<QueryRay>,
+}
+
+impl RayMix {
+    /// A copy with each kind of ray reordered for packet coherence, the order a wavefront
+    /// renderer could at best hand to packet traversal: by direction octant, then by the
+    /// Morton code of the origin (10 bits per axis within the origins' bounds), then by
+    /// that of the unit direction (7 bits per axis: this orders rays from one origin, such
+    /// as a pinhole camera's, into bundles). Used to bound what packets can gain: the
+    /// sort's own cost is not part of any rate.
+    pub fn sorted_for_coherence(&self) -> RayMix {
+        RayMix {
+            camera: sorted_for_coherence(&self.camera),
+            bounce: sorted_for_coherence(&self.bounce),
+            shadow: sorted_for_coherence(&self.shadow),
+        }
+    }
+}
+
+fn sorted_for_coherence(rays: &[QueryRay]) -> Vec<QueryRay> {
+    let (lo, hi) = rays.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), (r, _)| (lo.min(r.o), hi.max(r.o)),
+    );
+    let scale = 1023.0 / (hi - lo).max(Vec3::splat(1e-30));
+    let key = |r: &Ray| {
+        let octant =
+            u64::from(r.d.x < 0.0) | u64::from(r.d.y < 0.0) << 1 | u64::from(r.d.z < 0.0) << 2;
+        // Non-finite origins (never traced) clamp to a corner.
+        let q = ((r.o - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
+        let d = ((r.d.normalize_or_zero() + 1.0) * 63.5).clamp(Vec3::ZERO, Vec3::splat(127.0));
+        octant << 51
+            | morton3(q.x as u64, q.y as u64, q.z as u64) << 21
+            | morton3(d.x as u64, d.y as u64, d.z as u64)
+    };
+    let mut sorted = rays.to_vec();
+    sorted.sort_by_cached_key(|(r, _)| key(r));
+    sorted
+}
+
+/// Interleaves the low 10 bits of `x`, `y` and `z` (x in the lowest bit).
+fn morton3(x: u64, y: u64, z: u64) -> u64 {
+    (0..10).fold(0, |m, b| {
+        m | ((x >> b) & 1) << (3 * b)
+            | ((y >> b) & 1) << (3 * b + 1)
+            | ((z >> b) & 1) << (3 * b + 2)
+    })
 }
 
 #[derive(Default)]
@@ -181,6 +228,31 @@ fn proc_status_kib(key: &str) -> Option<u64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn morton_interleaves_bits() {
+        assert_eq!(morton3(1, 0, 0), 1);
+        assert_eq!(morton3(0, 1, 0), 2);
+        assert_eq!(morton3(0, 0, 1), 4);
+        assert_eq!(morton3(3, 0, 0), 0b1001);
+        assert_eq!(morton3(1023, 1023, 1023), (1 << 30) - 1);
+    }
+
+    #[test]
+    fn coherence_sort_groups_octants_and_keeps_every_ray() {
+        let ray =
+            |o: f32, d: f32, t: f32| (Ray::new(Vec3::splat(o), Vec3::new(d, 1.0, 1.0), 0.5), t);
+        let rays = vec![
+            ray(3.0, -1.0, 1.0),
+            ray(0.0, 1.0, 2.0),
+            ray(2.0, 1.0, 3.0),
+            ray(1.0, -1.0, 4.0),
+        ];
+        let sorted = sorted_for_coherence(&rays);
+        let t_max: Vec<f32> = sorted.iter().map(|r| r.1).collect();
+        // +x octant first (by origin), then -x.
+        assert_eq!(t_max, [2.0, 3.0, 4.0, 1.0]);
+    }
 
     #[test]
     fn median_of_odd_and_even() {

@@ -16,11 +16,12 @@ use crate::sampler::PixelSampler;
 use crate::scene::Scene;
 use glam::Vec2;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 /// Tile edge in pixels: small enough that the last tiles of a pass do not leave a core
-/// idle for long, large enough to amortise scheduling.
+/// idle for long (tiles are also handed out costliest first, by the previous pass's
+/// times), large enough to amortise scheduling.
 pub const TILE_SIZE: u32 = 16;
 
 /// How a render is driven.
@@ -52,6 +53,10 @@ pub struct RenderStats {
     pub passes: u32,
     /// Whether the render stopped early (time limit or cancel).
     pub stopped_early: bool,
+    /// Time spent rendering tiles, summed over threads.
+    pub busy: Duration,
+    /// Threads of the pool the render ran on.
+    pub threads: usize,
 }
 
 impl RenderStats {
@@ -63,6 +68,13 @@ impl RenderStats {
     /// Camera samples per second.
     pub fn samples_per_second(&self) -> f64 {
         self.samples as f64 / self.time.as_secs_f64().max(1e-9)
+    }
+
+    /// The fraction of the threads' wall time spent rendering tiles: what is left is
+    /// waiting at pass ends for the last tile, merging passes and scheduling. Unlike a
+    /// thread-scaling ratio, it does not depend on how fast the machine ran at the time.
+    pub fn utilisation(&self) -> f64 {
+        self.busy.as_secs_f64() / (self.time.as_secs_f64() * self.threads.max(1) as f64).max(1e-9)
     }
 }
 
@@ -78,6 +90,7 @@ struct TileResult {
     sum_sq: Vec<[f64; 3]>,
     rays: RayCounts,
     discarded: u64,
+    busy: Duration,
 }
 
 /// One camera sample of pixel `(x, y)`, sample `index`.
@@ -114,6 +127,7 @@ fn render_tile<A: Accel>(
     first: u32,
     count: u32,
 ) -> TileResult {
+    let start = Instant::now();
     let w = film.resolution().0;
     let n = ((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize;
     let mut out = TileResult {
@@ -121,6 +135,7 @@ fn render_tile<A: Accel>(
         sum_sq: Vec::with_capacity(n),
         rays: RayCounts::default(),
         discarded: 0,
+        busy: Duration::ZERO,
     };
     for y in tile.y0..tile.y1 {
         for x in tile.x0..tile.x1 {
@@ -142,6 +157,7 @@ fn render_tile<A: Accel>(
             out.sum_sq.push(q);
         }
     }
+    out.busy = start.elapsed();
     out
 }
 
@@ -165,8 +181,12 @@ fn tiles(width: u32, height: u32) -> Vec<Tile> {
 pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (Film, RenderStats) {
     let (w, h) = (scene.settings.width, scene.settings.height);
     let mut film = Film::new(w, h);
-    let mut stats = RenderStats::default();
+    let mut stats = RenderStats {
+        threads: rayon::current_num_threads(),
+        ..RenderStats::default()
+    };
     let tiles = tiles(w, h);
+    let mut order: Vec<usize> = (0..tiles.len()).collect();
     let total = scene.settings.spp;
     let pixels = w as u64 * h as u64;
     let planned = pixels * total as u64;
@@ -178,34 +198,49 @@ pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (F
         let count = pass_spp.min(total - film.spp());
         let pass_start = Instant::now();
         let first = film.spp();
-        let results: Vec<TileResult> = tiles
-            .par_iter()
-            .map(|t| {
-                let r = render_tile(scene, accel, &film, t, first, count);
-                first_tile.get_or_init(|| start.elapsed());
-                let d = done.fetch_add(
-                    ((t.x1 - t.x0) * (t.y1 - t.y0) * count) as u64,
-                    Ordering::Relaxed,
-                );
-                if let Some(p) = control.progress {
-                    p(d, planned);
+        // Tiles are handed out from one queue in `order`: the previous pass's costliest
+        // first (longest-processing-time-first), so that a pass ends on cheap tiles and no
+        // core waits long for another's last tile. One atomic add per tile, none per sample.
+        let next = AtomicUsize::new(0);
+        let finished: Vec<Vec<(usize, TileResult)>> = (0..stats.threads)
+            .into_par_iter()
+            .map(|_| {
+                let mut mine = Vec::new();
+                while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
+                    let t = &tiles[i];
+                    let r = render_tile(scene, accel, &film, t, first, count);
+                    first_tile.get_or_init(|| start.elapsed());
+                    let d = done.fetch_add(
+                        ((t.x1 - t.x0) * (t.y1 - t.y0) * count) as u64,
+                        Ordering::Relaxed,
+                    );
+                    if let Some(p) = control.progress {
+                        p(d, planned);
+                    }
+                    mine.push((i, r));
                 }
-                r
+                mine
             })
             .collect();
-        for (t, r) in tiles.iter().zip(results) {
-            let mut i = 0;
+        // The queue hands out every index of `order` once: each tile is merged once.
+        let mut cost = vec![Duration::ZERO; tiles.len()];
+        for (i, r) in finished.into_iter().flatten() {
+            let t = &tiles[i];
+            cost[i] = r.busy;
+            let mut k = 0;
             for y in t.y0..t.y1 {
                 for x in t.x0..t.x1 {
                     let p = (y * w + x) as usize;
-                    film.sum[p] = r.sum[i];
-                    film.sum_sq[p] = r.sum_sq[i];
-                    i += 1;
+                    film.sum[p] = r.sum[k];
+                    film.sum_sq[p] = r.sum_sq[k];
+                    k += 1;
                 }
             }
             stats.rays += r.rays;
             stats.discarded += r.discarded;
+            stats.busy += r.busy;
         }
+        order.sort_by_key(|&i| std::cmp::Reverse(cost[i]));
         film.add_pass(count);
         stats.passes += 1;
         stats.samples += pixels * count as u64;

@@ -164,6 +164,27 @@ fn images_are_identical_for_any_thread_count() {
 }
 
 #[test]
+fn every_tile_is_rendered_once_and_busy_time_fits_in_the_threads_wall_time() {
+    let s = cornell(8);
+    let (reference, one) = render_threads(&s, 1);
+    for threads in [2, 3] {
+        let (film, stats) = render_threads(&s, threads);
+        assert_eq!(film.mean(), reference.mean());
+        // Ray counts are per tile: a tile rendered twice or not at all would change them.
+        assert_eq!(
+            (stats.rays.intersect, stats.rays.shadow),
+            (one.rays.intersect, one.rays.shadow)
+        );
+        assert_eq!(stats.threads, threads);
+        let u = stats.utilisation();
+        assert!(
+            stats.busy > std::time::Duration::ZERO && u > 0.0 && u <= 1.0,
+            "utilisation {u}"
+        );
+    }
+}
+
+#[test]
 fn zero_aperture_thin_lens_equals_pinhole() {
     let pinhole = builtin_cornell_box().unwrap();
     let text = renderer::scene::BUILTIN_CORNELL_BOX.replace(

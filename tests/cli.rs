@@ -274,3 +274,62 @@ fn exported_scene_renders_bit_identically_to_the_original() {
         "the re-imported scene renders differently"
     );
 }
+
+#[test]
+fn bench_reports_rates_shares_and_the_traversal_ceiling() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("bench.json");
+    let o = run(&[
+        "bench",
+        "--accel",
+        "embree,bvh",
+        "--threads",
+        "1",
+        "--runs",
+        "1",
+        "--rays",
+        "2000",
+        "--res",
+        "32x32",
+        "--render-spp",
+        "1",
+        "--ceiling",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("ceiling (M samples/s)"), "{stdout}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let backends = report["backends"].as_array().unwrap();
+    assert_eq!(backends.len(), 2);
+    for b in backends {
+        let r = &b["rates"][0];
+        let f = |v: &serde_json::Value| v.as_f64().unwrap();
+        let (traversal, render) = (
+            f(&r["traversal_us_per_sample"]),
+            f(&r["render_us_per_sample"]),
+        );
+        assert!(traversal > 0.0 && render > 0.0, "{r}");
+        assert!(
+            (f(&r["traversal_share"]) - traversal / render).abs() < 1e-9,
+            "{r}"
+        );
+        let busy = f(&r["render_busy"]);
+        assert!(busy > 0.0 && busy <= 1.0, "{r}");
+        // The floor takes each kind of ray in its fastest mode, single rays included.
+        let c = &r["ceiling"];
+        let floor = f(&c["floor_us_per_sample"]);
+        assert!(floor > 0.0 && floor <= traversal, "{r}");
+        assert!(
+            (f(&c["ceiling_msamples_s"]) * floor - 1.0).abs() < 1e-9,
+            "{r}"
+        );
+        for mode in ["packets", "sorted_packets"] {
+            for kind in ["camera", "bounce", "shadow"] {
+                assert!(f(&c[mode][kind]) > 0.0, "{mode} {kind}: {r}");
+            }
+        }
+    }
+}

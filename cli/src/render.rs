@@ -7,7 +7,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use renderer::accel::bvh::BvhAccel;
 use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::{Accel, BuildOptions};
+use renderer::accel::{Accel, BuildOptions, BuildQuality};
 use renderer::film::write_image;
 use renderer::render::{render, RenderControl, RenderStats};
 use renderer::sampler::SamplerKind;
@@ -68,6 +68,10 @@ pub struct RenderArgs {
     /// Ray traversal backend.
     #[arg(long, value_enum, default_value_t = AccelKind::Embree)]
     pub accel: AccelKind,
+    /// Embree build quality: low, medium or high (high's spatial splits speed up packets
+    /// of sorted rays on some scenes, not this renderer's single rays: `ember bench`)
+    #[arg(long, default_value = "medium")]
+    pub build_quality: BuildQuality,
 }
 
 /// The traversal backends.
@@ -236,10 +240,19 @@ pub fn run(a: RenderArgs) -> Result<()> {
                 String::new()
             })
             .context("creating the Embree device")?;
+            let quality = a.build_quality;
+            let options = BuildOptions {
+                quality,
+                ..BuildOptions::default()
+            };
             let accel = pool
-                .install(|| EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()))
+                .install(|| EmbreeAccel::build(&device, &scene.geometry, &options))
                 .context("building the Embree scene")?;
-            let label = format!("Embree {}", accel.embree_version());
+            let label = format!(
+                "Embree {} ({} build)",
+                accel.embree_version(),
+                format!("{quality:?}").to_lowercase()
+            );
             let phases = Phases {
                 load: load_time,
                 build: t1.elapsed(),

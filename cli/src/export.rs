@@ -134,8 +134,9 @@ fn write_ply(
     std::fs::write(path, out).with_context(|| format!("writing {}", path.display()))
 }
 
-/// Writes `scene` into `dir`.
-pub fn export(scene: &Scene, dir: &Path, face_normals: bool) -> Result<()> {
+/// Writes `scene` into `dir`; returns the number of meshes written (meshes without
+/// triangles are left out).
+pub fn export(scene: &Scene, dir: &Path, face_normals: bool) -> Result<usize> {
     if scene.has_motion() {
         return Err(UsageError(
             "export writes static scenes only (this one has motion blur)".into(),
@@ -164,23 +165,24 @@ pub fn export(scene: &Scene, dir: &Path, face_normals: bool) -> Result<()> {
             normals: normals.is_some(),
         });
     }
+    let written = meshes.len();
     let manifest = Manifest {
         meshes,
         environment: scene.lights.environment.map(Into::into),
     };
     let path = dir.join("manifest.json");
     std::fs::write(&path, serde_json::to_string_pretty(&manifest)?)
-        .with_context(|| format!("writing {}", path.display()))
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(written)
 }
 
 /// Runs `ember export`.
 pub fn run(a: ExportArgs) -> Result<()> {
     let scene = crate::render::load_scene_arg(&a.scene, None)?;
-    export(&scene, &a.output, a.face_normals)?;
+    let written = export(&scene, &a.output, a.face_normals)?;
     eprintln!(
-        "wrote {} ({} meshes)",
-        a.output.join("manifest.json").display(),
-        scene.geometry.meshes.len()
+        "wrote {} ({written} meshes)",
+        a.output.join("manifest.json").display()
     );
     Ok(())
 }

@@ -240,9 +240,8 @@ pub fn run(a: RenderArgs) -> Result<()> {
                 String::new()
             })
             .context("creating the Embree device")?;
-            let quality = a.build_quality;
             let options = BuildOptions {
-                quality,
+                quality: a.build_quality,
                 ..BuildOptions::default()
             };
             let accel = pool
@@ -251,7 +250,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
             let label = format!(
                 "Embree {} ({} build)",
                 accel.embree_version(),
-                format!("{quality:?}").to_lowercase()
+                a.build_quality
             );
             let phases = Phases {
                 load: load_time,

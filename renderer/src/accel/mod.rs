@@ -184,21 +184,37 @@ pub enum BuildQuality {
     /// Embree's default.
     #[default]
     Medium,
-    /// Spatial splits: slowest build, fastest traversal.
+    /// Spatial splits: slowest build; faster traversal for coherent packets, not
+    /// necessarily for single incoherent rays (measure with `ember bench`).
     High,
+}
+
+impl BuildQuality {
+    const ALL: [BuildQuality; 3] = [BuildQuality::Low, BuildQuality::Medium, BuildQuality::High];
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            BuildQuality::Low => "low",
+            BuildQuality::Medium => "medium",
+            BuildQuality::High => "high",
+        }
+    }
+}
+
+impl std::fmt::Display for BuildQuality {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 impl std::str::FromStr for BuildQuality {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "low" => Ok(BuildQuality::Low),
-            "medium" => Ok(BuildQuality::Medium),
-            "high" => Ok(BuildQuality::High),
-            _ => Err(format!(
-                "unknown build quality `{s}` (expected low, medium or high)"
-            )),
-        }
+        Self::ALL
+            .into_iter()
+            .find(|q| q.name() == s)
+            .ok_or_else(|| format!("unknown build quality `{s}` (expected low, medium or high)"))
     }
 }
 

@@ -5,17 +5,14 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use renderer::accel::bvh::BvhAccel;
-use renderer::accel::embree::{Device, EmbreeAccel};
+use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions, BuildQuality};
-use renderer::bench::{median, record_ray_mix, resident_memory, trace_rate, Query, RayMix};
+use renderer::bench::{median, record_ray_mix, trace_rate, Query, RayMix};
 use renderer::render::RenderControl;
 use renderer::scene::Scene;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
-
-use crate::render::AccelKind;
 
 /// Arguments of `ember bench`.
 #[derive(Args, Debug)]
@@ -23,7 +20,7 @@ pub struct BenchArgs {
     /// The scene file; the built-in Cornell box when omitted.
     pub scene: Option<PathBuf>,
     /// Backends to measure.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [AccelKind::Embree, AccelKind::Bvh])]
+    #[arg(long, value_delimiter = ',', default_values_t = AccelKind::ALL)]
     pub accel: Vec<AccelKind>,
     /// Thread counts (default: 1 and all cores).
     #[arg(long, value_delimiter = ',')]
@@ -196,34 +193,17 @@ struct Report {
     backends: Vec<BackendResult>,
 }
 
-enum Built {
-    Embree(EmbreeAccel),
-    Bvh(BvhAccel),
-}
-
-fn build(kind: AccelKind, scene: &Scene, quality: BuildQuality) -> Result<(Built, f64, f64)> {
-    let rss0 = resident_memory().unwrap_or(0);
+/// Builds one backend; returns it with its build time (s) and size (MiB).
+fn build(kind: AccelKind, scene: &Scene, quality: BuildQuality) -> Result<(Backend, f64, f64)> {
     let t = Instant::now();
-    let built = match kind {
-        AccelKind::Embree => {
-            let device = Device::new("").context("creating the Embree device")?;
-            Built::Embree(EmbreeAccel::build(
-                &device,
-                &scene.geometry,
-                &BuildOptions {
-                    quality,
-                    ..BuildOptions::default()
-                },
-            )?)
-        }
-        AccelKind::Bvh => Built::Bvh(BvhAccel::build(&scene.geometry)),
+    let options = BuildOptions {
+        quality,
+        ..BuildOptions::default()
     };
+    let built = Backend::build(kind, &scene.geometry, &options, 0)
+        .with_context(|| format!("building the {kind} scene"))?;
     let secs = t.elapsed().as_secs_f64();
-    let mib = match &built {
-        Built::Bvh(b) => b.memory_bytes() as f64,
-        // Embree reports no size: the growth of resident memory during the build.
-        Built::Embree(_) => resident_memory().unwrap_or(0).saturating_sub(rss0) as f64,
-    } / (1 << 20) as f64;
+    let mib = built.memory_bytes() as f64 / (1 << 20) as f64;
     Ok((built, secs, mib))
 }
 
@@ -251,10 +231,29 @@ fn rates<A: Accel>(accel: &A, scene: &Scene, plan: Plan) -> Rates {
     r
 }
 
-fn measure(built: &Built, scene: &Scene, plan: Plan) -> Rates {
-    match built {
-        Built::Embree(a) => rates(a, scene, plan),
-        Built::Bvh(a) => rates(a, scene, plan),
+/// [`rates`] as a task for whichever backend is built.
+struct Measure<'a> {
+    scene: &'a Scene,
+    plan: Plan<'a>,
+}
+
+impl AccelTask for Measure<'_> {
+    type Output = Rates;
+    fn run<A: Accel>(self, accel: &A) -> Rates {
+        rates(accel, self.scene, self.plan)
+    }
+}
+
+/// Records the render's ray mix on whichever backend is built.
+struct RecordMix<'a> {
+    scene: &'a Scene,
+    camera_rays: usize,
+}
+
+impl AccelTask for RecordMix<'_> {
+    type Output = RayMix;
+    fn run<A: Accel>(self, accel: &A) -> RayMix {
+        record_ray_mix(self.scene, accel, self.camera_rays)
     }
 }
 
@@ -289,10 +288,10 @@ pub fn run(a: BenchArgs) -> Result<()> {
     }
     // The ray mix comes from the first backend (the rays are the renderer's, not the
     // backend's: both backends return the same hits up to float ties).
-    let mix = match &built[0].1 {
-        Built::Embree(e) => record_ray_mix(&scene, e, a.rays),
-        Built::Bvh(b) => record_ray_mix(&scene, b, a.rays),
-    };
+    let mix = built[0].1.run(RecordMix {
+        scene: &scene,
+        camera_rays: a.rays,
+    });
     let sorted = a.ceiling.then(|| mix.sorted_for_coherence());
     let plan = Plan {
         mix: &mix,
@@ -320,7 +319,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     let mut results: Vec<BackendResult> = built
         .iter()
         .map(|(k, _, secs, mib)| BackendResult {
-            backend: format!("{k:?}").to_lowercase(),
+            backend: k.to_string(),
             build_s: *secs,
             accel_mib: *mib,
             rates: Vec::new(),
@@ -331,7 +330,12 @@ pub fn run(a: BenchArgs) -> Result<()> {
         let mut runs: Vec<Vec<Rates>> = vec![Vec::new(); built.len()];
         for _ in 0..a.runs.max(1) {
             for (i, (_, b, _, _)) in built.iter().enumerate() {
-                runs[i].push(pool.install(|| measure(b, &scene, plan)));
+                runs[i].push(pool.install(|| {
+                    b.run(Measure {
+                        scene: &scene,
+                        plan,
+                    })
+                }));
             }
         }
         for (i, r) in runs.into_iter().enumerate() {

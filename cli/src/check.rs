@@ -25,9 +25,9 @@ pub fn summary(scene: &Scene) -> String {
         g.meshes.len(),
         g.triangle_count(),
         moving_meshes,
-        g.instances.iter().filter(|i| i.keys.len() > 1).count(),
-        scene.lights.triangles.len(),
-        match scene.lights.environment {
+        g.instances.iter().filter(|i| i.is_moving()).count(),
+        scene.lights.triangle_count(),
+        match scene.lights.environment().and_then(|e| e.constant_radiance()) {
             Some(e) => format!(", environment {:?}", e.to_array()),
             None => String::new(),
         },

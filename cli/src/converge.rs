@@ -11,12 +11,10 @@
 //!   squared bias as expectation; its relative mean over pixels is reported with its
 //!   standard error, so an unbiased configuration shows an estimate consistent with zero.
 
-use crate::render::AccelKind;
 use crate::UsageError;
 use anyhow::{Context, Result};
 use clap::Args;
-use renderer::accel::bvh::BvhAccel;
-use renderer::accel::embree::{Device, EmbreeAccel};
+use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions};
 use renderer::film::{read_exr, RgbImage};
 use renderer::metrics::{compare_pixels, fit_line, LineFit, REL_EPSILON};
@@ -101,18 +99,14 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
                 "integrator" => val.parse::<IntegratorKind>().is_ok(),
                 "roulette" => val.parse::<RouletteKind>().is_ok(),
                 "sampler" => val.parse::<SamplerKind>().is_ok(),
-                _ => matches!(val, "embree" | "bvh"),
+                _ => val.parse::<AccelKind>().is_ok(),
             };
             if !ok {
                 return Err(UsageError(format!("--vary {key}: invalid value `{val}`")).into());
             }
             Ok(Config {
                 label: format!("{key}={val}"),
-                accel: if val == "bvh" {
-                    AccelKind::Bvh
-                } else {
-                    AccelKind::Embree
-                },
+                accel: val.parse().unwrap_or_default(),
                 apply,
                 value: val.to_string(),
             })
@@ -190,6 +184,21 @@ struct Study<'a> {
 struct Results {
     samples: Vec<Sample>,
     summary: Vec<StepSummary>,
+}
+
+/// [`run_config`] as a task for whichever backend the configuration uses.
+struct RunConfig<'a> {
+    scene: &'a Scene,
+    cfg: &'a Config,
+    study: &'a Study<'a>,
+    out: &'a mut Results,
+}
+
+impl AccelTask for RunConfig<'_> {
+    type Output = ();
+    fn run<A: Accel>(self, accel: &A) {
+        run_config(self.scene, accel, self.cfg, self.study, self.out);
+    }
 }
 
 fn run_config<A: Accel>(scene: &Scene, accel: &A, cfg: &Config, study: &Study, out: &mut Results) {
@@ -310,12 +319,15 @@ pub fn run(a: ConvergeArgs) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()?;
-    let device = Device::new("")?;
-    let embree = EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default())?;
-    let bvh = configs
-        .iter()
-        .any(|c| c.accel == AccelKind::Bvh)
-        .then(|| BvhAccel::build(&scene.geometry));
+    // Each backend the study varies over, built once.
+    let mut backends: Vec<Backend> = Vec::new();
+    for cfg in &configs {
+        if !backends.iter().any(|b| b.kind() == cfg.accel) {
+            let b = Backend::build(cfg.accel, &scene.geometry, &BuildOptions::default(), 0)
+                .with_context(|| format!("building the {} scene", cfg.accel))?;
+            backends.push(b);
+        }
+    }
     let study = Study {
         args: &a,
         reference: &reference,
@@ -323,9 +335,13 @@ pub fn run(a: ConvergeArgs) -> Result<()> {
     };
     let mut results = Results::default();
     for cfg in &configs {
-        match (cfg.accel, &bvh) {
-            (AccelKind::Bvh, Some(b)) => run_config(&scene, b, cfg, &study, &mut results),
-            _ => run_config(&scene, &embree, cfg, &study, &mut results),
+        if let Some(b) = backends.iter().find(|b| b.kind() == cfg.accel) {
+            b.run(RunConfig {
+                scene: &scene,
+                cfg,
+                study: &study,
+                out: &mut results,
+            });
         }
     }
     let Results { samples, summary } = results;

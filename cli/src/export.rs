@@ -8,6 +8,7 @@ use crate::UsageError;
 use anyhow::{Context, Result};
 use clap::Args;
 use renderer::bsdf::Bsdf;
+use renderer::material::Material;
 use renderer::scene::Scene;
 use serde::Serialize;
 use std::io::Write;
@@ -72,13 +73,16 @@ struct Manifest {
     environment: Option<[f32; 3]>,
 }
 
-fn material(b: &Bsdf) -> MaterialOut {
-    match b {
+fn material(m: &Material) -> Result<MaterialOut> {
+    let b = m.constant_bsdf().ok_or_else(|| {
+        UsageError("export writes materials with constant parameters only".into())
+    })?;
+    Ok(match b {
         Bsdf::Diffuse(d) => MaterialOut::Diffuse {
             reflectance: d.reflectance.into(),
         },
         Bsdf::Mirror(r) => MaterialOut::Mirror {
-            reflectance: (*r).into(),
+            reflectance: r.into(),
         },
         Bsdf::Conductor(c) => MaterialOut::Conductor {
             f0: c.f0.into(),
@@ -90,7 +94,7 @@ fn material(b: &Bsdf) -> MaterialOut {
             alpha: g.specular.alpha,
         },
         Bsdf::Dielectric(d) => MaterialOut::Dielectric { eta: d.eta },
-    }
+    })
 }
 
 /// Writes one binary little-endian PLY.
@@ -159,7 +163,7 @@ pub fn export(scene: &Scene, dir: &Path, face_normals: bool) -> Result<usize> {
             file,
             name: shading.name.clone(),
             triangles: mesh.indices.len(),
-            material: material(&scene.materials[shading.material as usize]),
+            material: material(&scene.materials[shading.material as usize])?,
             emission: shading.emission.map(Into::into),
             two_sided: shading.two_sided,
             normals: normals.is_some(),
@@ -168,7 +172,14 @@ pub fn export(scene: &Scene, dir: &Path, face_normals: bool) -> Result<usize> {
     let written = meshes.len();
     let manifest = Manifest {
         meshes,
-        environment: scene.lights.environment.map(Into::into),
+        environment: match scene.lights.environment() {
+            Some(e) => Some(
+                e.constant_radiance()
+                    .ok_or_else(|| UsageError("export writes constant environments only".into()))?
+                    .into(),
+            ),
+            None => None,
+        },
     };
     let path = dir.join("manifest.json");
     std::fs::write(&path, serde_json::to_string_pretty(&manifest)?)

@@ -5,8 +5,7 @@ use crate::UsageError;
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use renderer::accel::bvh::BvhAccel;
-use renderer::accel::embree::{Device, EmbreeAccel};
+use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions, BuildQuality};
 use renderer::film::write_image;
 use renderer::render::{render, RenderControl, RenderStats};
@@ -65,22 +64,13 @@ pub struct RenderArgs {
     /// (default: the memory the system has available).
     #[arg(long)]
     pub memory_limit: Option<u64>,
-    /// Ray traversal backend.
-    #[arg(long, value_enum, default_value_t = AccelKind::Embree)]
+    /// Ray traversal backend: embree, or bvh (the pure-Rust BVH)
+    #[arg(long, default_value_t = AccelKind::Embree)]
     pub accel: AccelKind,
     /// Embree build quality: low, medium or high (high's spatial splits speed up packets
     /// of sorted rays on some scenes, not this renderer's single rays: `ember bench`)
     #[arg(long, default_value = "medium")]
     pub build_quality: BuildQuality,
-}
-
-/// The traversal backends.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum AccelKind {
-    /// Intel Embree.
-    Embree,
-    /// The pure-Rust BVH (obvhs CWBVH with a watertight triangle test).
-    Bvh,
 }
 
 pub(crate) fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
@@ -172,7 +162,7 @@ fn default_output(scene: &Option<PathBuf>) -> PathBuf {
 
 /// Refuses a scene too large for the machine, before building anything.
 pub fn check_memory(scene: &Scene, limit: Option<u64>) -> Result<()> {
-    let Some(limit) = limit.or_else(renderer::bench::available_memory) else {
+    let Some(limit) = limit.or_else(renderer::memory::available_memory) else {
         return Ok(());
     };
     let need = scene.memory_estimate();
@@ -232,51 +222,27 @@ pub fn run(a: RenderArgs) -> Result<()> {
         .build()
         .context("starting worker threads")?;
     let t1 = Instant::now();
-    match a.accel {
-        AccelKind::Embree => {
-            let device = Device::new(&if threads > 0 {
-                format!("threads={threads}")
-            } else {
-                String::new()
-            })
-            .context("creating the Embree device")?;
-            let options = BuildOptions {
-                quality: a.build_quality,
-                ..BuildOptions::default()
-            };
-            let accel = pool
-                .install(|| EmbreeAccel::build(&device, &scene.geometry, &options))
-                .context("building the Embree scene")?;
-            let label = format!(
-                "Embree {} ({} build)",
-                accel.embree_version(),
-                a.build_quality
-            );
-            let phases = Phases {
-                load: load_time,
-                build: t1.elapsed(),
-                accel_bytes: device.allocated_bytes(),
-            };
-            finish(&scene, &accel, &pool, &a, &output, &phases, &label)
-        }
-        AccelKind::Bvh => {
-            let accel = pool.install(|| BvhAccel::build(&scene.geometry));
-            let phases = Phases {
-                load: load_time,
-                build: t1.elapsed(),
-                accel_bytes: accel.memory_bytes() as u64,
-            };
-            finish(
-                &scene,
-                &accel,
-                &pool,
-                &a,
-                &output,
-                &phases,
-                "Rust BVH (obvhs)",
-            )
-        }
-    }
+    let options = BuildOptions {
+        quality: a.build_quality,
+        ..BuildOptions::default()
+    };
+    let backend = pool
+        .install(|| Backend::build(a.accel, &scene.geometry, &options, threads))
+        .with_context(|| format!("building the {} scene", a.accel))?;
+    let phases = Phases {
+        load: load_time,
+        build: t1.elapsed(),
+        accel_bytes: backend.memory_bytes(),
+    };
+    let label = backend.label();
+    backend.run(Finish {
+        scene: &scene,
+        pool: &pool,
+        args: &a,
+        output: &output,
+        phases: &phases,
+        accel_label: &label,
+    })
 }
 
 /// What happened before rendering, for the report.
@@ -288,36 +254,48 @@ struct Phases {
     accel_bytes: u64,
 }
 
-/// Renders on a built accelerator, writes the image and reports.
-fn finish<A: Accel>(
-    scene: &Scene,
-    accel: &A,
-    pool: &rayon::ThreadPool,
-    a: &RenderArgs,
-    output: &std::path::Path,
-    phases: &Phases,
-    accel_label: &str,
-) -> Result<()> {
-    let s = &scene.settings;
-    if !a.quiet {
-        eprintln!(
-            "rendering {}x{} at {} spp, max depth {}, seed {}, {:?} / {:?}, {accel_label}, {} threads",
-            s.width,
-            s.height,
-            if a.time_limit.is_some() && a.spp.is_none() { "as many".to_string() } else { s.spp.to_string() },
-            s.max_depth,
-            s.seed,
-            s.integrator,
-            s.sampler,
-            pool.current_num_threads()
-        );
+/// Renders on the built accelerator, writes the image and reports.
+struct Finish<'a> {
+    scene: &'a Scene,
+    pool: &'a rayon::ThreadPool,
+    args: &'a RenderArgs,
+    output: &'a std::path::Path,
+    phases: &'a Phases,
+    accel_label: &'a str,
+}
+
+impl AccelTask for Finish<'_> {
+    type Output = Result<()>;
+    fn run<A: Accel>(self, accel: &A) -> Result<()> {
+        let Finish {
+            scene,
+            pool,
+            args: a,
+            output,
+            phases,
+            accel_label,
+        } = self;
+        let s = &scene.settings;
+        if !a.quiet {
+            eprintln!(
+                "rendering {}x{} at {} spp, max depth {}, seed {}, {:?} / {:?}, {accel_label}, {} threads",
+                s.width,
+                s.height,
+                if a.time_limit.is_some() && a.spp.is_none() { "as many".to_string() } else { s.spp.to_string() },
+                s.max_depth,
+                s.seed,
+                s.integrator,
+                s.sampler,
+                pool.current_num_threads()
+            );
+        }
+        let (film, stats) = render_with_progress(scene, accel, pool, a)?;
+        let meta = metadata(scene, a, &stats, &film, accel_label);
+        write_image(&film, output, &meta, scene.settings.exposure, a.variance)
+            .with_context(|| format!("writing {}", output.display()))?;
+        report(output, scene, phases, &stats, film.spp());
+        Ok(())
     }
-    let (film, stats) = render_with_progress(scene, accel, pool, a)?;
-    let meta = metadata(scene, a, &stats, &film, accel_label);
-    write_image(&film, output, &meta, scene.settings.exposure, a.variance)
-        .with_context(|| format!("writing {}", output.display()))?;
-    report(output, scene, phases, &stats, film.spp());
-    Ok(())
 }
 
 fn render_with_progress<A: Accel>(
@@ -431,7 +409,7 @@ fn report(output: &std::path::Path, scene: &Scene, phases: &Phases, stats: &Rend
         stats.threads,
         100.0 * stats.utilisation(),
     );
-    if let Some(m) = renderer::bench::peak_memory() {
+    if let Some(m) = renderer::memory::peak_memory() {
         let mib = |b: u64| b as f64 / (1 << 20) as f64;
         let data = scene.mesh_bytes() + phases.accel_bytes;
         // The ratio means something once the scene outweighs the process itself (code,

@@ -15,9 +15,9 @@
 //! shutter = [0.0, 1.0]   # open, close, in the scene's normalised time
 //! ```
 
-use crate::accel::Trs;
 use crate::geometry::Ray;
 use crate::math::sample_disk_concentric;
+use crate::motion::Trs;
 use glam::{Mat3, Quat, Vec2, Vec3};
 
 /// A camera placement: eye, target and up vector.
@@ -109,17 +109,11 @@ impl Camera {
     /// instant exactly.
     pub fn time(&self, u: f32) -> f32 {
         let (open, close) = self.shutter;
-        (open + u * (close - open)).clamp(0.0, 1.0)
+        crate::motion::clamp_time(open + u * (close - open))
     }
 
     fn pose_at(&self, time: f32) -> Trs {
-        let n = self.poses.len();
-        if n == 1 {
-            return self.poses[0];
-        }
-        let f = time.clamp(0.0, 1.0) * (n - 1) as f32;
-        let k = (f.floor() as usize).min(n - 2);
-        self.poses[k].lerp(&self.poses[k + 1], f - k as f32)
+        Trs::at_time(&self.poses, time)
     }
 
     /// The primary ray through raster point `p_film` at `time`. `u_lens` is only read when

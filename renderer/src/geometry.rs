@@ -31,11 +31,7 @@ impl Ray {
     /// The ray time clamped to [0, 1] (a NaN time counts as 0): what every backend
     /// traces with.
     pub fn clamped_time(&self) -> f32 {
-        if self.time.is_nan() {
-            0.0
-        } else {
-            self.time.clamp(0.0, 1.0)
-        }
+        crate::motion::clamp_time(self.time)
     }
 
     /// Whether origin and direction are finite and the direction is non-zero: the only rays
@@ -63,6 +59,17 @@ pub struct Hit {
     pub b2: f32,
     /// The instance the mesh was reached through (rigid motion), if any.
     pub instance: Option<u32>,
+}
+
+/// Vertex `i` of per-key vertex arrays `keys` (positions or normals) at the key interval
+/// and weight `(k, w)` of [`TriangleMesh::key_at`]: `(1-w)·keys[k][i] + w·keys[k+1][i]`.
+pub fn vertex_at(keys: &[Vec<Vec3>], (k, w): (usize, f32), i: u32) -> Vec3 {
+    let p0 = keys[k][i as usize];
+    if w == 0.0 {
+        p0
+    } else {
+        p0.lerp(keys[k + 1][i as usize], w)
+    }
 }
 
 /// An axis-aligned box.
@@ -142,34 +149,14 @@ impl TriangleMesh {
     /// `(1-w)·keys[k] + w·keys[k+1]`. Mirrors Embree's mapping of ray time onto steps within
     /// the geometry's time range.
     pub fn key_at(&self, time: f32) -> (usize, f32) {
-        let n = self.keys.len();
-        if n < 2 {
-            return (0, 0.0);
-        }
-        let (t0, t1) = self.time_range;
-        let local = if t1 > t0 {
-            (time - t0) / (t1 - t0)
-        } else {
-            0.0
-        };
-        let f = local.clamp(0.0, 1.0) * (n - 1) as f32;
-        let k = (f.floor() as usize).min(n - 2);
-        (k, f - k as f32)
+        crate::motion::key_blend(time, self.keys.len(), self.time_range)
     }
 
     /// The three corners of triangle `prim` at `time`.
     pub fn triangle_at(&self, prim: u32, time: f32) -> [Vec3; 3] {
         let idx = self.indices[prim as usize];
-        let (k, w) = self.key_at(time);
-        let pos = |i: u32| {
-            let p0 = self.keys[k][i as usize];
-            if w == 0.0 {
-                p0
-            } else {
-                p0.lerp(self.keys[k + 1][i as usize], w)
-            }
-        };
-        [pos(idx[0]), pos(idx[1]), pos(idx[2])]
+        let key = self.key_at(time);
+        idx.map(|i| vertex_at(&self.keys, key, i))
     }
 
     /// Bounds over all time steps (conservative for linear motion).

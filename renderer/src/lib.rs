@@ -12,13 +12,21 @@ pub mod camera;
 pub mod film;
 pub mod geometry;
 pub mod integrator;
+pub mod interaction;
 pub mod light;
+pub mod material;
 pub mod math;
+pub mod memory;
 pub mod metrics;
+pub mod motion;
 pub mod render;
+pub mod sample_dims;
 pub mod sampler;
 pub mod scene;
 pub mod sobol;
 pub mod spawn;
+/// Statistical test support (chi-square harness, image z-tests): for tests and
+/// benchmarks only, behind the `testing` feature.
+#[cfg(any(test, feature = "testing"))]
 pub mod testing;
 pub mod triangle;

@@ -4,18 +4,20 @@
 //! each pixel's sums are extended in sample order by one thread, so the image is identical
 //! for any thread count, tile order, and division into passes.
 //!
+//! The scheduler is generic over the [`Engine`] that renders a tile's samples, and over
+//! the accelerator; engines share the estimator ([`crate::integrator`]).
+//!
 //! A render stops at a pass boundary: when all samples are done, when the time limit is
 //! reached, or when the cancel flag is raised (Ctrl-C), and the film holds exactly
 //! `film.spp()` samples in every pixel.
 
 use crate::accel::Accel;
 use crate::film::Film;
-use crate::integrator::{radiance, RayCounts};
+use crate::integrator::{PathEngine, PathFault, RayCounts};
 use crate::math::Rgb;
-use crate::sampler::PixelSampler;
 use crate::scene::Scene;
-use glam::Vec2;
 use rayon::prelude::*;
+use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
@@ -47,8 +49,11 @@ pub struct RenderStats {
     pub rays: RayCounts,
     /// Camera samples taken (pixels × spp).
     pub samples: u64,
-    /// Samples discarded because their value was NaN, infinite or negative.
+    /// Samples discarded (NaN, infinite or negative values, broken paths): the sum of
+    /// `discards`.
     pub discarded: u64,
+    /// Why samples were discarded.
+    pub discards: Discards,
     /// Passes run.
     pub passes: u32,
     /// Whether the render stopped early (time limit or cancel).
@@ -78,87 +83,158 @@ impl RenderStats {
     }
 }
 
-struct Tile {
-    x0: u32,
-    y0: u32,
-    x1: u32,
-    y1: u32,
+/// Samples discarded, by reason.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Discards {
+    /// The sample's value was NaN or infinite.
+    pub non_finite_value: u64,
+    /// The sample's value had a negative channel.
+    pub negative_value: u64,
+    /// The path's throughput became NaN or infinite.
+    pub non_finite_throughput: u64,
+}
+
+impl Discards {
+    /// All discarded samples.
+    pub fn total(&self) -> u64 {
+        self.non_finite_value + self.negative_value + self.non_finite_throughput
+    }
+
+    fn add(&mut self, o: &Discards) {
+        self.non_finite_value += o.non_finite_value;
+        self.negative_value += o.negative_value;
+        self.non_finite_throughput += o.non_finite_throughput;
+    }
+}
+
+/// What one camera sample gave.
+#[derive(Clone, Copy, Debug)]
+pub enum SampleResult {
+    /// A radiance estimate (still checked for NaN, infinities and negative values).
+    Value(Rgb),
+    /// The path broke down: the sample is discarded.
+    Fault(PathFault),
+}
+
+/// A rectangle of pixels, half-open: `[x0, x1) × [y0, y1)`.
+#[derive(Clone, Copy, Debug)]
+pub struct Tile {
+    /// Left column.
+    pub x0: u32,
+    /// Top row.
+    pub y0: u32,
+    /// One past the right column.
+    pub x1: u32,
+    /// One past the bottom row.
+    pub y1: u32,
+}
+
+impl Tile {
+    /// Number of pixels.
+    pub fn pixels(&self) -> usize {
+        ((self.x1 - self.x0) * (self.y1 - self.y0)) as usize
+    }
+}
+
+/// A tile's running sums during a pass: what an [`Engine`] adds its samples to.
+pub struct TileSamples {
+    tile: Tile,
+    samples: Range<u32>,
+    sum: Vec<[f64; 3]>,
+    sum_sq: Vec<[f64; 3]>,
+    /// Rays traced for the tile.
+    pub rays: RayCounts,
+    discards: Discards,
+}
+
+impl TileSamples {
+    fn new(film: &Film, tile: Tile, samples: Range<u32>) -> TileSamples {
+        let w = film.resolution().0;
+        let (mut sum, mut sum_sq) = (
+            Vec::with_capacity(tile.pixels()),
+            Vec::with_capacity(tile.pixels()),
+        );
+        for y in tile.y0..tile.y1 {
+            for x in tile.x0..tile.x1 {
+                let p = (y * w + x) as usize;
+                sum.push(film.sum[p]);
+                sum_sq.push(film.sum_sq[p]);
+            }
+        }
+        TileSamples {
+            tile,
+            samples,
+            sum,
+            sum_sq,
+            rays: RayCounts::default(),
+            discards: Discards::default(),
+        }
+    }
+
+    /// The sample indices to render in every pixel of the tile.
+    pub fn samples(&self) -> Range<u32> {
+        self.samples.clone()
+    }
+
+    /// Adds a sample of pixel `(x, y)` (inside the tile). Each pixel's samples must be
+    /// added in sample order for the image not to depend on the engine's schedule.
+    #[inline]
+    pub fn add(&mut self, x: u32, y: u32, r: SampleResult) {
+        let l = match r {
+            SampleResult::Fault(PathFault::NonFiniteThroughput) => {
+                self.discards.non_finite_throughput += 1;
+                return;
+            }
+            SampleResult::Value(l) if !l.is_finite() => {
+                self.discards.non_finite_value += 1;
+                return;
+            }
+            SampleResult::Value(l) if l.min_element() < 0.0 => {
+                self.discards.negative_value += 1;
+                return;
+            }
+            SampleResult::Value(l) => l,
+        };
+        let t = &self.tile;
+        let k = ((y - t.y0) * (t.x1 - t.x0) + (x - t.x0)) as usize;
+        let (s, q) = (&mut self.sum[k], &mut self.sum_sq[k]);
+        for c in 0..3 {
+            let v = l[c] as f64;
+            s[c] += v;
+            q[c] += v * v;
+        }
+    }
+}
+
+/// Renders the samples of a tile: one path at a time ([`PathEngine`]), or many at once.
+/// Every engine draws its numbers from the same dimensions ([`crate::sample_dims`]) and
+/// runs the same estimator, so engines differ only in speed (and in float summation
+/// order where they finish a pixel's samples out of order).
+pub trait Engine: Sync {
+    /// Renders samples `out.samples()` of every pixel of `tile`, adding them to `out`.
+    fn render_tile<A: Accel>(&self, scene: &Scene, accel: &A, tile: &Tile, out: &mut TileSamples);
 }
 
 struct TileResult {
-    sum: Vec<[f64; 3]>,
-    sum_sq: Vec<[f64; 3]>,
-    rays: RayCounts,
-    discarded: u64,
+    samples: TileSamples,
     busy: Duration,
 }
 
-/// One camera sample of pixel `(x, y)`, sample `index`.
-pub fn sample_pixel<A: Accel>(
+fn render_tile<A: Accel, E: Engine>(
     scene: &Scene,
     accel: &A,
-    x: u32,
-    y: u32,
-    index: u32,
-    counts: &mut RayCounts,
-) -> Rgb {
-    let s = &scene.settings;
-    let mut sampler = PixelSampler::new(s.sampler, s.seed, x, y, index);
-    // Dimensions 0–1 film, 2–3 lens (drawn only by a thin lens), 4 time.
-    let p_film = Vec2::new(x as f32, y as f32) + sampler.next_2d();
-    sampler.set_dimension(4);
-    let time = scene.camera.time(sampler.next_1d());
-    let ray = scene.camera.generate_ray(
-        p_film,
-        || {
-            sampler.set_dimension(2);
-            sampler.next_2d()
-        },
-        time,
-    );
-    radiance(scene, accel, ray, &mut sampler, counts)
-}
-
-fn render_tile<A: Accel>(
-    scene: &Scene,
-    accel: &A,
+    engine: &E,
     film: &Film,
     tile: &Tile,
-    first: u32,
-    count: u32,
+    samples: Range<u32>,
 ) -> TileResult {
     let start = Instant::now();
-    let w = film.resolution().0;
-    let n = ((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize;
-    let mut out = TileResult {
-        sum: Vec::with_capacity(n),
-        sum_sq: Vec::with_capacity(n),
-        rays: RayCounts::default(),
-        discarded: 0,
-        busy: Duration::ZERO,
-    };
-    for y in tile.y0..tile.y1 {
-        for x in tile.x0..tile.x1 {
-            let p = (y * w + x) as usize;
-            let (mut s, mut q) = (film.sum[p], film.sum_sq[p]);
-            for index in first..first + count {
-                let l = sample_pixel(scene, accel, x, y, index, &mut out.rays);
-                if !l.is_finite() || l.min_element() < 0.0 {
-                    out.discarded += 1;
-                    continue;
-                }
-                for c in 0..3 {
-                    let v = l[c] as f64;
-                    s[c] += v;
-                    q[c] += v * v;
-                }
-            }
-            out.sum.push(s);
-            out.sum_sq.push(q);
-        }
+    let mut out = TileSamples::new(film, *tile, samples);
+    engine.render_tile(scene, accel, tile, &mut out);
+    TileResult {
+        samples: out,
+        busy: start.elapsed(),
     }
-    out.busy = start.elapsed();
-    out
 }
 
 fn tiles(width: u32, height: u32) -> Vec<Tile> {
@@ -177,8 +253,18 @@ fn tiles(width: u32, height: u32) -> Vec<Tile> {
 }
 
 /// Renders `scene.settings.spp` samples per pixel (fewer if stopped early) on the current
-/// rayon pool.
+/// rayon pool, with the path engine.
 pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (Film, RenderStats) {
+    render_with(scene, accel, &PathEngine, control)
+}
+
+/// [`render`] with a chosen engine.
+pub fn render_with<A: Accel, E: Engine>(
+    scene: &Scene,
+    accel: &A,
+    engine: &E,
+    control: &RenderControl,
+) -> (Film, RenderStats) {
     let (w, h) = (scene.settings.width, scene.settings.height);
     let mut film = Film::new(w, h);
     let mut stats = RenderStats {
@@ -208,7 +294,7 @@ pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (F
                 let mut mine = Vec::new();
                 while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
                     let t = &tiles[i];
-                    let r = render_tile(scene, accel, &film, t, first, count);
+                    let r = render_tile(scene, accel, engine, &film, t, first..first + count);
                     first_tile.get_or_init(|| start.elapsed());
                     let d = done.fetch_add(
                         ((t.x1 - t.x0) * (t.y1 - t.y0) * count) as u64,
@@ -231,13 +317,13 @@ pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (F
             for y in t.y0..t.y1 {
                 for x in t.x0..t.x1 {
                     let p = (y * w + x) as usize;
-                    film.sum[p] = r.sum[k];
-                    film.sum_sq[p] = r.sum_sq[k];
+                    film.sum[p] = r.samples.sum[k];
+                    film.sum_sq[p] = r.samples.sum_sq[k];
                     k += 1;
                 }
             }
-            stats.rays += r.rays;
-            stats.discarded += r.discarded;
+            stats.rays += r.samples.rays;
+            stats.discards.add(&r.samples.discards);
             stats.busy += r.busy;
         }
         order.sort_by_key(|&i| std::cmp::Reverse(cost[i]));
@@ -260,6 +346,7 @@ pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (F
         }
         pass_spp = ((target / per_spp.max(1e-9)) as u32).clamp(1, 1 << 16);
     }
+    stats.discarded = stats.discards.total();
     stats.time = start.elapsed();
     stats.first_tile = first_tile.get().copied().unwrap_or(stats.time);
     (film, stats)

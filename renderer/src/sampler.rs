@@ -1,9 +1,9 @@
 //! Deterministic pixel samplers: every number depends only on (seed, pixel, sample index,
 //! dimension), so an image is identical for any thread count, tile order and backend.
 //!
-//! Dimensions are consumed in a fixed order per path (film 2D, lens 2D, time 1D, then per
-//! bounce: light choice, light point, BSDF lobe, BSDF direction, roulette), so that the
-//! low-discrepancy sampler's consecutive dimensions are the ones that are stratified together.
+//! Numbers are read by dimension ([`PixelSampler::get_1d`], [`PixelSampler::get_2d`]);
+//! which dimension serves which use is defined in one place,
+//! [`sample_dims`](crate::sample_dims).
 
 use crate::sobol::{hash_u64s, mix_word, SobolPad};
 use glam::Vec2;
@@ -41,7 +41,8 @@ pub struct PixelSampler {
     /// Seed of this sample (independent sampler).
     sample_seed: u64,
     index: u32,
-    dim: u32,
+    /// The next dimension of the stream interface ([`PixelSampler::next_1d`]).
+    cursor: u32,
     /// The Sobol pad of the last dimension drawn (dimensions come in runs within a pad).
     pad: Option<SobolPad>,
 }
@@ -55,21 +56,20 @@ impl PixelSampler {
             pixel_seed,
             sample_seed: mix_word(pixel_seed, index as u64),
             index,
-            dim: 0,
+            cursor: 0,
             pad: None,
         }
     }
 
-    /// The next uniform number in [0, 1).
-    pub fn next_1d(&mut self) -> f32 {
-        let d = self.dim;
-        self.dim += 1;
+    /// The uniform number in [0, 1) of dimension `d`.
+    pub fn get_1d(&mut self, d: u32) -> f32 {
         match self.kind {
             SamplerKind::Sobol => {
                 let pad = d / 4;
                 let p = match self.pad {
                     Some(p) if p.pad() == pad => p,
                     _ => {
+                        // Dimensions come in runs within a pad: keep the last one.
                         let p = SobolPad::new(self.index, pad, self.pixel_seed);
                         self.pad = Some(p);
                         p
@@ -85,17 +85,24 @@ impl PixelSampler {
         }
     }
 
-    /// The next two uniform numbers.
+    /// The two uniform numbers of dimensions `d` and `d + 1`.
+    pub fn get_2d(&mut self, d: u32) -> Vec2 {
+        let x = self.get_1d(d);
+        Vec2::new(x, self.get_1d(d + 1))
+    }
+
+    /// The sampler as a stream of numbers from dimension 0 on, for tests and tools that
+    /// need reproducible random numbers but no dimension layout. The engines read fixed
+    /// dimensions instead ([`PixelSampler::get_1d`]).
+    pub fn next_1d(&mut self) -> f32 {
+        self.cursor += 1;
+        self.get_1d(self.cursor - 1)
+    }
+
+    /// The next two numbers of the stream.
     pub fn next_2d(&mut self) -> Vec2 {
         let x = self.next_1d();
         Vec2::new(x, self.next_1d())
-    }
-
-    /// Continues at dimension `dim`: the integrator gives each use of random numbers a
-    /// fixed dimension, so that branches that use fewer numbers do not shift the rest, and
-    /// 2D pairs start a Sobol pad (dimensions 4k, 4k+1 are jointly stratified).
-    pub fn set_dimension(&mut self, dim: u32) {
-        self.dim = dim;
     }
 }
 
@@ -109,9 +116,9 @@ mod tests {
             let mut a = PixelSampler::new(kind, 7, 3, 4, 9);
             let mut b = PixelSampler::new(kind, 7, 3, 4, 9);
             let mut c = PixelSampler::new(kind, 7, 4, 3, 9);
-            let va: Vec<f32> = (0..20).map(|_| a.next_1d()).collect();
-            let vb: Vec<f32> = (0..20).map(|_| b.next_1d()).collect();
-            let vc: Vec<f32> = (0..20).map(|_| c.next_1d()).collect();
+            let va: Vec<f32> = (0..20).map(|d| a.get_1d(d)).collect();
+            let vb: Vec<f32> = (0..20).map(|d| b.get_1d(d)).collect();
+            let vc: Vec<f32> = (0..20).map(|d| c.get_1d(d)).collect();
             assert_eq!(va, vb);
             assert_ne!(va, vc);
             assert!(va.iter().all(|&x| (0.0..1.0).contains(&x)));
@@ -124,7 +131,7 @@ mod tests {
         let n = 100_000;
         let xs: Vec<f64> = (0..n)
             .map(|i| {
-                PixelSampler::new(SamplerKind::Independent, 1, i % 317, i / 317, i).next_1d() as f64
+                PixelSampler::new(SamplerKind::Independent, 1, i % 317, i / 317, i).get_1d(0) as f64
             })
             .collect();
         let mean = xs.iter().sum::<f64>() / n as f64;

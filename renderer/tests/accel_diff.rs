@@ -8,8 +8,9 @@ use glam::{Quat, Vec3};
 use renderer::accel::brute::BruteForce;
 use renderer::accel::bvh::BvhAccel;
 use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::{Accel, BuildOptions, Instance, SceneGeometry, Trs};
+use renderer::accel::{Accel, BuildOptions, SceneGeometry};
 use renderer::geometry::{Hit, Ray, TriangleMesh};
+use renderer::motion::{Instance, Trs};
 use renderer::sampler::{PixelSampler, SamplerKind};
 use std::path::Path;
 
@@ -124,6 +125,23 @@ fn same_hit(g: &SceneGeometry, ray: &Ray, a: &Option<Hit>, b: &Option<Hit>) -> R
 }
 
 /// Runs all comparisons; returns (rays, hits, grazing disagreements).
+/// How close to an edge (in barycentrics) a hit must be for two watertight tests to
+/// disagree on it: 1e-3, or the rounding of the coordinates relative to the triangle's
+/// smallest altitude where that is larger. Far from the origin (1e5 with 0.3-wide
+/// triangles) one ulp of a coordinate is 4 % of the triangle, and Embree's AVX2 kernels
+/// (non-robust mode) resolve barycentrics only to a few such ulps.
+fn edge_tolerance(g: &SceneGeometry, ray: &Ray, h: &Hit) -> f32 {
+    let [a, b, c] = g.world_triangle(h.mesh, h.instance, h.prim, ray.clamped_time());
+    let magnitude = [a, b, c, ray.o]
+        .iter()
+        .map(|p| p.abs().max_element())
+        .fold(0.0f32, f32::max);
+    let double_area = (b - a).cross(c - a).length();
+    let longest = (b - a).length().max((c - b).length()).max((a - c).length());
+    let altitude = double_area / longest.max(f32::MIN_POSITIVE);
+    (4.0 * f32::EPSILON * magnitude / altitude.max(f32::MIN_POSITIVE)).max(1e-3)
+}
+
 fn compare(g: &SceneGeometry, rays: &[(Ray, f32)], brute_every: usize) -> (usize, usize) {
     let embree =
         EmbreeAccel::build(&Device::new("").unwrap(), g, &BuildOptions::default()).unwrap();
@@ -150,8 +168,11 @@ fn compare(g: &SceneGeometry, rays: &[(Ray, f32)], brute_every: usize) -> (usize
             // Two watertight tests may disagree only for rays through an edge (each is
             // watertight, with its own edge rule): the hit that the other misses must lie
             // on an edge of its triangle.
-            let on_edge =
-                |h: &Option<Hit>| h.is_some_and(|h| h.b1.min(h.b2).min(1.0 - h.b1 - h.b2) < 1e-3);
+            let on_edge = |h: &Option<Hit>| {
+                h.is_some_and(|h| {
+                    h.b1.min(h.b2).min(1.0 - h.b1 - h.b2) < edge_tolerance(g, ray, &h)
+                })
+            };
             let nearer = match (&e, &b) {
                 (Some(x), Some(y)) => {
                     if x.t < y.t {

@@ -3,8 +3,9 @@
 
 use glam::{Quat, Vec3};
 use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::{Accel, BuildOptions, Instance, SceneGeometry, Trs};
+use renderer::accel::{Accel, BuildOptions, SceneGeometry};
 use renderer::geometry::{Ray, TriangleMesh};
+use renderer::motion::{Instance, Trs};
 use renderer::sampler::{PixelSampler, SamplerKind};
 
 fn mesh(keys: Vec<Vec<Vec3>>, indices: Vec<[u32; 3]>) -> TriangleMesh {

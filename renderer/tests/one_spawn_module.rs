@@ -8,18 +8,32 @@ use std::path::Path;
 #[test]
 fn secondary_rays_are_only_made_by_the_spawn_module() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    // Files that shade and so make secondary rays.
+    // Files that shade and so make secondary rays (every file of a folder).
     let shading = [
-        "integrator.rs",
-        "light.rs",
+        "integrator",
+        "light",
         "render.rs",
+        "interaction.rs",
         "scene/mod.rs",
         "bsdf/mod.rs",
         "film.rs",
     ];
-    let epsilons = ["1e-3", "1e-4", "1e-5", "0.001", "0.0001", "EPSILON"];
+    let mut files = Vec::new();
     for f in shading {
-        let text = std::fs::read_to_string(src.join(f)).unwrap();
+        let p = src.join(f);
+        if p.is_dir() {
+            for e in std::fs::read_dir(&p).unwrap() {
+                files.push(e.unwrap().path());
+            }
+        } else {
+            files.push(p);
+        }
+    }
+    assert!(files.len() >= shading.len());
+    let epsilons = ["1e-3", "1e-4", "1e-5", "0.001", "0.0001", "EPSILON"];
+    for path in files {
+        let f = path.display();
+        let text = std::fs::read_to_string(&path).unwrap();
         // Only the code before the unit tests.
         let code = text.split("#[cfg(test)]").next().unwrap_or_default();
         assert!(

@@ -98,12 +98,12 @@ fn mtl_materials_map_to_bsdfs() {
             .iter()
             .position(|n| n.ends_with(name))
             .unwrap();
-        s.materials[i]
+        s.materials[i].constant_bsdf().unwrap()
     };
     assert!(matches!(find(":leftSphere"), Bsdf::Mirror(_)));
     assert!(matches!(find(":rightSphere"), Bsdf::Dielectric(d) if (d.eta - 2.5).abs() < 1e-6));
     assert!(matches!(find(":floor"), Bsdf::Diffuse(_)));
-    assert_eq!(s.lights.triangles.len(), 2);
+    assert_eq!(s.lights.triangle_count(), 2);
 }
 
 /// Every scene that ships loads (this keeps `scenes/` from rotting).

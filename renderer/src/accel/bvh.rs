@@ -12,8 +12,9 @@
 //!
 //! Why obvhs: it is the fastest well-kept pure-Rust BVH we measured (README, "Rust BVH").
 
-use super::{Accel, Instance, SceneGeometry};
+use super::{Accel, SceneGeometry};
 use crate::geometry::{Aabb, Hit, Ray, TriangleMesh};
+use crate::motion::Instance;
 use crate::triangle::WatertightRay;
 use glam::{Affine3A, Vec3, Vec3A};
 use obvhs::cwbvh::CwBvh;
@@ -281,7 +282,7 @@ impl BvhAccel {
                 let prims = (0..mesh.indices.len() as u32)
                     .map(|p| (inst.mesh, p))
                     .collect();
-                let fixed = inst.keys.windows(2).all(|w| w[0] == w[1]);
+                let fixed = !inst.is_moving();
                 InstanceAccel {
                     blas: Blas::build(&geometry.meshes, prims, (0.0, 1.0)),
                     bounds: to_obvhs(geometry.instance_bounds(inst)),

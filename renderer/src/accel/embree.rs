@@ -17,8 +17,9 @@
 //! without it.
 #![allow(unsafe_code)]
 
-use super::{Accel, BuildOptions, BuildQuality, Instance, SceneGeometry, Trs};
+use super::{Accel, BuildOptions, BuildQuality, SceneGeometry};
 use crate::geometry::{Hit, Ray, TriangleMesh};
+use crate::motion::{Instance, Trs};
 use embree_sys as sys;
 use embree_sys::inline::RTC_INVALID_GEOMETRY_ID;
 use std::ffi::{c_char, c_void, CStr, CString};

@@ -4,14 +4,16 @@
 //! Every backend answers the same question on the same [`SceneGeometry`]: the same meshes,
 //! the same mesh and triangle numbering, both faces hit (no culling), hits in the open
 //! interval `(0, t_max)`. The renderer is generic over [`Accel`], so the per-ray call is
-//! monomorphised; `--accel` picks the backend once.
+//! monomorphised; `--accel` picks the backend once ([`backend`]).
 
+pub mod backend;
 pub mod brute;
 pub mod bvh;
 pub mod embree;
 
 use crate::geometry::{Aabb, Hit, Ray, TriangleMesh};
-use glam::{Affine3A, Quat, Vec3};
+use crate::motion::Instance;
+use glam::Vec3;
 
 /// A closest-hit and any-hit query engine over a built scene; safe to share between threads.
 pub trait Accel: Send + Sync {
@@ -37,64 +39,6 @@ pub trait Accel: Send + Sync {
         for (o, (r, t)) in out.iter_mut().zip(rays) {
             *o = self.occluded(r, *t);
         }
-    }
-}
-
-/// Scale, rotation, translation: one key of a rigid motion. The matrix is `T · R · S`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Trs {
-    /// Per-axis scale, applied first.
-    pub scale: Vec3,
-    /// Rotation (unit quaternion), applied after the scale.
-    pub rotation: Quat,
-    /// Translation, applied last.
-    pub translation: Vec3,
-}
-
-impl Trs {
-    /// The identity.
-    pub const IDENTITY: Trs = Trs {
-        scale: Vec3::ONE,
-        rotation: Quat::IDENTITY,
-        translation: Vec3::ZERO,
-    };
-
-    /// The object-to-world matrix.
-    pub fn matrix(&self) -> Affine3A {
-        Affine3A::from_scale_rotation_translation(self.scale, self.rotation, self.translation)
-    }
-
-    /// Interpolation as Embree does for quaternion motion: scale and translation linearly,
-    /// rotation by slerp, so a rotating object keeps its shape.
-    pub fn lerp(&self, o: &Trs, w: f32) -> Trs {
-        Trs {
-            scale: self.scale.lerp(o.scale, w),
-            rotation: self.rotation.slerp(o.rotation, w),
-            translation: self.translation.lerp(o.translation, w),
-        }
-    }
-}
-
-/// A mesh placed in the world through a rigid motion: `keys` are equally spaced over the
-/// shutter (one key: a fixed transform).
-#[derive(Clone, Debug)]
-pub struct Instance {
-    /// The instanced mesh (in object space), an index into [`SceneGeometry::meshes`].
-    pub mesh: u32,
-    /// Transforms at equally spaced times over [0, 1].
-    pub keys: Vec<Trs>,
-}
-
-impl Instance {
-    /// The object-to-world transform at normalised time `time`.
-    pub fn transform_at(&self, time: f32) -> Trs {
-        let n = self.keys.len();
-        if n == 1 {
-            return self.keys[0];
-        }
-        let f = time.clamp(0.0, 1.0) * (n - 1) as f32;
-        let k = (f.floor() as usize).min(n - 2);
-        self.keys[k].lerp(&self.keys[k + 1], f - k as f32)
     }
 }
 
@@ -168,6 +112,25 @@ impl SceneGeometry {
             };
         }
         b
+    }
+
+    /// The world-space corners of triangle `prim` of `mesh` at `time`, placed by
+    /// `instance` (an index into [`SceneGeometry::instances`]) when the mesh is instanced.
+    pub fn world_triangle(
+        &self,
+        mesh: u32,
+        instance: Option<u32>,
+        prim: u32,
+        time: f32,
+    ) -> [Vec3; 3] {
+        let tri = self.meshes[mesh as usize].triangle_at(prim, time);
+        match instance {
+            Some(i) => {
+                let m = self.instances[i as usize].transform_at(time).matrix();
+                tri.map(|p| m.transform_point3(p))
+            }
+            None => tri,
+        }
     }
 
     /// Total triangles over all meshes.

@@ -162,6 +162,19 @@ impl Bsdf {
     pub fn has_transmission(&self) -> bool {
         matches!(self, Bsdf::Dielectric(_))
     }
+
+    /// The geometric and shading normals to shade with, seen from `wo` (world space):
+    /// a reflective (two-sided) BSDF is shaded from the side it is seen from, so both
+    /// normals are flipped when `wo` is behind the geometric normal `ng`; a transmissive
+    /// one keeps the winding's side, which tells inside from outside. Together with the
+    /// local-frame mirroring in [`Bsdf::eval`], this is all of two-sided shading.
+    pub fn facing(&self, ng: Vec3, ns: Vec3, wo: Vec3) -> (Vec3, Vec3) {
+        if !self.has_transmission() && wo.dot(ng) < 0.0 {
+            (-ng, -ns)
+        } else {
+            (ng, ns)
+        }
+    }
 }
 
 #[cfg(test)]

@@ -224,6 +224,20 @@ pub struct MaterialDesc {
     pub eta: Option<Spanned<Positive<f32>>>,
 }
 
+impl MaterialDesc {
+    /// A reflectance key's value, or `default` (grey) when absent.
+    pub fn albedo(&self, v: &Option<Spanned<Albedo>>, default: f32) -> crate::math::Rgb {
+        v.as_ref().map_or(crate::math::Rgb::splat(default), |a| {
+            crate::math::Rgb::from(a.get_ref().0)
+        })
+    }
+
+    /// The `roughness` key (GGX alpha), or `default`.
+    pub fn roughness_or(&self, default: f32) -> f32 {
+        self.roughness.as_ref().map_or(default, |r| r.get_ref().0)
+    }
+}
+
 /// The kinds of shape.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -9,19 +9,22 @@ pub mod obj;
 pub mod ply;
 mod shapes;
 
+pub use crate::interaction::Interaction;
 pub use desc::{IntegratorKind, RouletteKind};
 pub use error::{Location, SceneError};
 pub use load::{builtin_cornell_box, load_scene, load_scene_str, BUILTIN_CORNELL_BOX};
 
-use crate::accel::{SceneGeometry, Trs};
+use crate::accel::SceneGeometry;
 use crate::bsdf::Bsdf;
 use crate::camera::Camera;
-use crate::geometry::{Hit, Ray};
+use crate::geometry::{vertex_at, Hit, Ray};
 use crate::light::Lights;
+use crate::material::Material;
 use crate::math::Rgb;
+use crate::motion::Trs;
 use crate::sampler::SamplerKind;
 use crate::spawn::{gamma, SurfacePoint};
-use glam::{Affine3A, Mat3A, Vec3};
+use glam::{Affine3A, Mat3A, Vec2, Vec3};
 
 /// Render settings after defaults (and after any CLI overrides the caller applies).
 #[derive(Clone, Debug)]
@@ -78,8 +81,10 @@ pub struct MeshShading {
     pub emission: Option<Rgb>,
     /// Whether emission leaves both faces.
     pub two_sided: bool,
-    /// Index of this mesh's first triangle in the light list (emitters only).
-    pub light_offset: u32,
+    /// Per-vertex texture coordinates, if given (they do not move).
+    pub uvs: Option<Vec<Vec2>>,
+    /// Index of this mesh's first triangle light in [`Scene::lights`] (emitters only).
+    pub light_offset: Option<u32>,
     /// The instance placing this mesh, if it moves rigidly.
     pub instance: Option<u32>,
 }
@@ -103,7 +108,7 @@ pub struct Scene {
     /// Shading data per mesh.
     pub shading: Vec<MeshShading>,
     /// Materials.
-    pub materials: Vec<Bsdf>,
+    pub materials: Vec<Material>,
     /// Lights and their sampling distribution.
     pub lights: Lights,
     /// The camera.
@@ -112,19 +117,6 @@ pub struct Scene {
     pub settings: RenderSettings,
     /// Summary data.
     pub info: SceneInfo,
-}
-
-/// A surface point reconstructed from a hit, in world space at the ray's time.
-#[derive(Clone, Copy, Debug)]
-pub struct Interaction {
-    /// Point, error bound and unit geometric normal (front side by winding).
-    pub sp: SurfacePoint,
-    /// Unit shading normal, on the same side as the geometric normal.
-    pub ns: Vec3,
-    /// Mesh index.
-    pub mesh: u32,
-    /// Triangle index.
-    pub prim: u32,
 }
 
 /// `|M|` of a 3×3 matrix.
@@ -142,6 +134,25 @@ pub fn transform_point_with_error(m: &Affine3A, p: Vec3, err: Vec3) -> (Vec3, Ve
     (out, out_err)
 }
 
+/// ∂p/∂u and ∂p/∂v of a triangle with corners `p` and texture coordinates `uv` (pbrt-v4
+/// §6.5.3); zero for degenerate texture coordinates.
+fn uv_derivatives(p: [Vec3; 3], uv: [Vec2; 3]) -> (Vec3, Vec3) {
+    let (duv02, duv12) = (uv[0] - uv[2], uv[1] - uv[2]);
+    let (dp02, dp12) = (p[0] - p[2], p[1] - p[2]);
+    let det = duv02.x * duv12.y - duv02.y * duv12.x;
+    if !(det.abs() > 1e-12) {
+        return (Vec3::ZERO, Vec3::ZERO);
+    }
+    let inv = 1.0 / det;
+    let dpdu = (duv12.y * dp02 - duv02.y * dp12) * inv;
+    let dpdv = (duv02.x * dp12 - duv12.x * dp02) * inv;
+    if dpdu.is_finite() && dpdv.is_finite() {
+        (dpdu, dpdv)
+    } else {
+        (Vec3::ZERO, Vec3::ZERO)
+    }
+}
+
 impl Scene {
     /// The object-to-world transform of a mesh at `time` (None: the mesh is in world space).
     pub fn mesh_transform(&self, mesh: u32, time: f32) -> Option<Trs> {
@@ -151,49 +162,48 @@ impl Scene {
 
     /// The world-space corners of a triangle at `time`.
     pub fn world_triangle(&self, mesh: u32, prim: u32, time: f32) -> [Vec3; 3] {
-        let tri = self.geometry.meshes[mesh as usize].triangle_at(prim, time);
-        match self.mesh_transform(mesh, time) {
-            Some(t) => {
-                let m = t.matrix();
-                tri.map(|p| m.transform_point3(p))
-            }
-            None => tri,
-        }
+        let instance = self.shading[mesh as usize].instance;
+        self.geometry.world_triangle(mesh, instance, prim, time)
     }
 
     /// Reconstructs the shading point of `hit` on `ray` (pbrt-v4's triangle interaction):
-    /// the point from barycentrics with its error bound, normals at the ray's time.
+    /// the point from barycentrics with its error bound, normals at the ray's time,
+    /// texture coordinates and their derivatives.
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> Interaction {
+        let time = ray.clamped_time();
         let mesh = &self.geometry.meshes[hit.mesh as usize];
         let shading = &self.shading[hit.mesh as usize];
-        let [p0, p1, p2] = mesh.triangle_at(hit.prim, ray.time);
+        let [p0, p1, p2] = mesh.triangle_at(hit.prim, time);
         let (b1, b2) = (hit.b1, hit.b2);
         let b0 = 1.0 - b1 - b2;
         let mut p = b0 * p0 + b1 * p1 + b2 * p2;
         let mut p_error = gamma(7) * ((b0 * p0).abs() + (b1 * p1).abs() + (b2 * p2).abs());
         let mut ng = (p1 - p0).cross(p2 - p0).normalize_or_zero();
+        let idx = mesh.indices[hit.prim as usize];
         let mut ns = match &shading.normals {
             Some(keys) => {
-                let idx = mesh.indices[hit.prim as usize];
-                let (k, w) = mesh.key_at(ray.time);
-                let at = |i: u32| {
-                    let n0 = keys[k][i as usize];
-                    if w == 0.0 {
-                        n0
-                    } else {
-                        n0.lerp(keys[k + 1][i as usize], w)
-                    }
-                };
+                let key = mesh.key_at(time);
+                let at = |i: u32| vertex_at(keys, key, i);
                 (b0 * at(idx[0]) + b1 * at(idx[1]) + b2 * at(idx[2])).normalize_or_zero()
             }
             None => Vec3::ZERO,
         };
-        if let Some(t) = self.mesh_transform(hit.mesh, ray.time) {
+        let (uv, mut dpdu, mut dpdv) = match &shading.uvs {
+            Some(uvs) => {
+                let [t0, t1, t2] = idx.map(|i| uvs[i as usize]);
+                let (dpdu, dpdv) = uv_derivatives([p0, p1, p2], [t0, t1, t2]);
+                (b0 * t0 + b1 * t1 + b2 * t2, dpdu, dpdv)
+            }
+            None => (Vec2::new(b1 + b2, b2), Vec3::ZERO, Vec3::ZERO),
+        };
+        if let Some(t) = self.mesh_transform(hit.mesh, time) {
             let m = t.matrix();
             (p, p_error) = transform_point_with_error(&m, p, p_error);
             let normal_m = m.matrix3.inverse().transpose();
             ng = Vec3::from(normal_m * glam::Vec3A::from(ng)).normalize_or_zero();
             ns = Vec3::from(normal_m * glam::Vec3A::from(ns)).normalize_or_zero();
+            dpdu = m.transform_vector3(dpdu);
+            dpdv = m.transform_vector3(dpdv);
         }
         if ng == Vec3::ZERO {
             // A sliver too thin for its normal to be computed: face the ray.
@@ -209,6 +219,10 @@ impl Scene {
         Interaction {
             sp: SurfacePoint { p, p_error, n: ng },
             ns,
+            time,
+            uv,
+            dpdu,
+            dpdv,
             mesh: hit.mesh,
             prim: hit.prim,
         }
@@ -223,9 +237,20 @@ impl Scene {
         }
     }
 
-    /// The material at `it`.
+    /// The BSDF at `it`: its mesh's material evaluated there.
     pub fn bsdf(&self, it: &Interaction) -> Bsdf {
-        self.materials[self.shading[it.mesh as usize].material as usize]
+        self.materials[self.shading[it.mesh as usize].material as usize].bsdf(it)
+    }
+
+    /// Solid-angle density with which light sampling from `from` would have produced the
+    /// point `it` (found from `from` by BSDF sampling): 0 unless `it` is on an emitter.
+    pub fn light_pdf(&self, from: &SurfacePoint, it: &Interaction) -> f32 {
+        match self.shading[it.mesh as usize].light_offset {
+            Some(first) => self
+                .lights
+                .pdf_triangle(&self.geometry, from, first + it.prim, it),
+            None => 0.0,
+        }
     }
 
     /// Sets the image size (the camera's aspect ratio follows).
@@ -255,7 +280,13 @@ impl Scene {
             .flatten()
             .map(|k| k.len() as u64 * vec3)
             .sum();
-        geometry + normals
+        let uvs: u64 = self
+            .shading
+            .iter()
+            .filter_map(|s| s.uvs.as_ref())
+            .map(|u| u.len() as u64 * std::mem::size_of::<Vec2>() as u64)
+            .sum();
+        geometry + normals + uvs
     }
 
     /// Estimated bytes that building the acceleration structure and rendering still need
@@ -283,6 +314,6 @@ impl Scene {
                 .meshes
                 .iter()
                 .any(|m| m.is_deforming() || m.time_range != (0.0, 1.0))
-            || self.geometry.instances.iter().any(|i| i.keys.len() > 1)
+            || self.geometry.instances.iter().any(|i| i.is_moving())
     }
 }

@@ -3,7 +3,7 @@
 //! loader, once all key shapes of a mesh are known.
 
 use super::error::SceneError;
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use std::cell::Cell;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -18,6 +18,9 @@ pub struct ObjGroup {
     pub positions: Vec<Vec3>,
     /// Per-vertex normals, if every vertex has one.
     pub normals: Option<Vec<Vec3>>,
+    /// Per-vertex texture coordinates (`vt`, or PLY `u v` / `s t` /
+    /// `texture_u texture_v`), if every vertex has them.
+    pub uvs: Option<Vec<Vec2>>,
     /// Triangles.
     pub indices: Vec<[u32; 3]>,
     /// Index into [`ObjFile::materials`], if the group uses one.
@@ -200,6 +203,14 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
                 positions: to_vec3(&mesh.positions),
                 normals: (mesh.normals.len() == mesh.positions.len() && !mesh.normals.is_empty())
                     .then(|| to_vec3(&mesh.normals)),
+                uvs: (mesh.texcoords.len() * 3 == mesh.positions.len() * 2
+                    && !mesh.texcoords.is_empty())
+                .then(|| {
+                    mesh.texcoords
+                        .chunks_exact(2)
+                        .map(|c| Vec2::new(c[0], c[1]))
+                        .collect()
+                }),
                 indices: mesh
                     .indices
                     .chunks_exact(3)

@@ -2,7 +2,8 @@
 //! pbrt-v4 and Mitsuba recommend for large meshes, since a binary file is read without
 //! parsing text (the 1.4M-triangle armadillo loads in a small fraction of its OBJ time).
 //!
-//! Read: `vertex` elements with `x y z` (float or double) and optional `nx ny nz`, and
+//! Read: `vertex` elements with `x y z` (float or double), optional `nx ny nz`, optional
+//! texture coordinates (`u v`, `s t`, or `texture_u texture_v`), and
 //! `face` elements with a `vertex_indices` (or `vertex_index`) list of any integer type;
 //! polygons are triangulated as fans. Other elements and properties are ignored. The
 //! result has the shape of an OBJ file with one group and no materials, so the scene
@@ -10,7 +11,7 @@
 
 use super::error::SceneError;
 use super::obj::{ObjFile, ObjGroup};
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use ply_rs_bw::parser::{ParseError, Parser, Reader};
 use ply_rs_bw::ply::{PropertyAccess, PropertyAccessResult};
 use std::io::BufReader;
@@ -22,6 +23,9 @@ struct PlyVertex {
     n: [f32; 3],
     /// Which of `nx ny nz` were present (bit per component).
     has_n: u8,
+    uv: [f32; 2],
+    /// Which of the texture coordinates were present (bit per component).
+    has_uv: u8,
 }
 
 impl PlyVertex {
@@ -35,6 +39,14 @@ impl PlyVertex {
                 self.n[i] = v;
                 self.has_n |= 1 << i;
             }
+            "u" | "s" | "texture_u" | "texture_s" => {
+                self.uv[0] = v;
+                self.has_uv |= 1;
+            }
+            "v" | "t" | "texture_v" | "texture_t" => {
+                self.uv[1] = v;
+                self.has_uv |= 2;
+            }
             _ => return PropertyAccessResult::Ignored,
         }
         PropertyAccessResult::Set
@@ -47,6 +59,8 @@ impl PropertyAccess for PlyVertex {
             p: [0.0; 3],
             n: [0.0; 3],
             has_n: 0,
+            uv: [0.0; 2],
+            has_uv: 0,
         }
     }
     fn set_float(&mut self, name: &str, v: f32) -> PropertyAccessResult {
@@ -219,6 +233,7 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
         }
     }
     let all_normals = n > 0 && vertices.iter().all(|v| v.has_n == 0b111);
+    let all_uvs = n > 0 && vertices.iter().all(|v| v.has_uv == 0b11);
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -228,6 +243,7 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
             name,
             positions: vertices.iter().map(|v| Vec3::from(v.p)).collect(),
             normals: all_normals.then(|| vertices.iter().map(|v| Vec3::from(v.n)).collect()),
+            uvs: all_uvs.then(|| vertices.iter().map(|v| Vec2::from(v.uv)).collect()),
             indices,
             material: None,
         }],

@@ -1,0 +1,138 @@
+//! Choosing and building a traversal backend: the one place that knows every backend, so
+//! that every command builds them alike and runs generic code on whichever was chosen.
+//!
+//! The renderer stays generic over [`Accel`] (the per-ray call is monomorphised): code
+//! that needs the backend is written as an [`AccelTask`] and handed to
+//! [`Backend::run`], which calls it with the concrete accelerator.
+
+use super::bvh::BvhAccel;
+use super::embree::{Device, EmbreeAccel, EmbreeError};
+use super::{Accel, BuildOptions, SceneGeometry};
+
+/// The traversal backends.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum AccelKind {
+    /// Intel Embree.
+    #[default]
+    Embree,
+    /// The pure-Rust BVH (obvhs CWBVH with a watertight triangle test).
+    Bvh,
+}
+
+impl AccelKind {
+    /// Every backend, in the order commands list them.
+    pub const ALL: [AccelKind; 2] = [AccelKind::Embree, AccelKind::Bvh];
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            AccelKind::Embree => "embree",
+            AccelKind::Bvh => "bvh",
+        }
+    }
+}
+
+impl std::fmt::Display for AccelKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for AccelKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown backend `{s}` (expected embree or bvh)"))
+    }
+}
+
+/// Code to run on a built accelerator, whichever backend it is.
+pub trait AccelTask {
+    /// What the task returns.
+    type Output;
+    /// Runs the task on `accel`.
+    fn run<A: Accel>(self, accel: &A) -> Self::Output;
+}
+
+/// A built accelerator of either backend.
+pub enum Backend {
+    /// Embree, with the device that owns it.
+    Embree {
+        /// The device (its memory monitor counts the scene's bytes).
+        device: Device,
+        /// The committed scene.
+        accel: EmbreeAccel,
+        /// The build options it was built with.
+        options: BuildOptions,
+    },
+    /// The Rust BVH.
+    Bvh(BvhAccel),
+}
+
+impl Backend {
+    /// Builds `kind` over `geometry` on the current rayon pool; `threads` (0: all) is
+    /// passed to Embree's own thread pool.
+    pub fn build(
+        kind: AccelKind,
+        geometry: &SceneGeometry,
+        options: &BuildOptions,
+        threads: usize,
+    ) -> Result<Backend, EmbreeError> {
+        Ok(match kind {
+            AccelKind::Embree => {
+                let config = if threads > 0 {
+                    format!("threads={threads}")
+                } else {
+                    String::new()
+                };
+                let device = Device::new(&config)?;
+                let accel = EmbreeAccel::build(&device, geometry, options)?;
+                Backend::Embree {
+                    device,
+                    accel,
+                    options: *options,
+                }
+            }
+            AccelKind::Bvh => Backend::Bvh(BvhAccel::build(geometry)),
+        })
+    }
+
+    /// Which backend this is.
+    pub fn kind(&self) -> AccelKind {
+        match self {
+            Backend::Embree { .. } => AccelKind::Embree,
+            Backend::Bvh(_) => AccelKind::Bvh,
+        }
+    }
+
+    /// A label for reports, e.g. "Embree 31305 (medium build)".
+    pub fn label(&self) -> String {
+        match self {
+            Backend::Embree { accel, options, .. } => format!(
+                "Embree {} ({} build)",
+                accel.embree_version(),
+                options.quality
+            ),
+            Backend::Bvh(_) => "Rust BVH (obvhs)".to_string(),
+        }
+    }
+
+    /// Bytes the accelerator holds (Embree: its memory monitor's count, which includes
+    /// its copy of the vertices and indices).
+    pub fn memory_bytes(&self) -> u64 {
+        match self {
+            Backend::Embree { device, .. } => device.allocated_bytes(),
+            Backend::Bvh(b) => b.memory_bytes() as u64,
+        }
+    }
+
+    /// Runs `task` on the accelerator.
+    pub fn run<T: AccelTask>(&self, task: T) -> T::Output {
+        match self {
+            Backend::Embree { accel, .. } => task.run(accel),
+            Backend::Bvh(b) => task.run(b),
+        }
+    }
+}

@@ -1,0 +1,325 @@
+//! The path tracer's estimator, as steps over a small path state: emission where a path
+//! lands, next-event estimation, BSDF sampling, Russian roulette and termination. Every
+//! engine (one path at a time, or many at once) runs these same steps, so they share one
+//! estimator; an engine only decides how paths are scheduled and rays traced.
+//!
+//! # The estimator
+//! BSDF sampling, next-event estimation (NEE), or both combined with multiple importance
+//! sampling (power heuristic). Emission is counted exactly once per path: on camera rays
+//! and after delta bounces always; elsewhere by BSDF sampling only (`bsdf`), by light
+//! sampling only (`nee`), or by both with MIS weights (`mis`). `max_depth` counts path
+//! segments, the camera ray included (Mitsuba's convention): light sampling at a vertex
+//! is only done if its shadow segment is within the limit.
+//!
+//! Random numbers come from fixed dimensions ([`crate::sample_dims`]). Directions are
+//! world space unless named `_local` (shading frame, `z` = shading normal); pdfs are
+//! solid-angle densities.
+
+mod path;
+
+pub use path::{camera_ray, radiance, sample_pixel, PathEngine};
+
+use crate::accel::Accel;
+use crate::bsdf::Bsdf;
+use crate::geometry::{Hit, Ray};
+use crate::interaction::Interaction;
+use crate::light::LightPoint;
+use crate::math::{power_heuristic, Frame, Rgb};
+use crate::sample_dims;
+use crate::sampler::PixelSampler;
+use crate::scene::{IntegratorKind, RouletteKind, Scene};
+use crate::spawn::SurfacePoint;
+use glam::Vec3;
+
+/// Survival probability cap of throughput-driven roulette: below 1 so that paths between
+/// perfect mirrors still end.
+pub const ROULETTE_MAX_SURVIVAL: f32 = 0.95;
+
+/// Rays traced by one thread (kept per tile, summed at the end: no shared counters).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RayCounts {
+    /// Camera and bounce rays (closest hit).
+    pub intersect: u64,
+    /// Shadow rays (occlusion).
+    pub shadow: u64,
+}
+
+impl std::ops::AddAssign for RayCounts {
+    fn add_assign(&mut self, o: RayCounts) {
+        self.intersect += o.intersect;
+        self.shadow += o.shadow;
+    }
+}
+
+/// How a path ended, when it ended for a reason other than its estimator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PathFault {
+    /// Its throughput became NaN or infinite (a BSDF or pdf bug, or a numerical
+    /// breakdown): the sample is discarded and counted.
+    NonFiniteThroughput,
+}
+
+/// The state one path carries from vertex to vertex.
+#[derive(Clone, Copy, Debug)]
+pub struct PathState {
+    /// The ray to trace next.
+    pub ray: Ray,
+    /// Radiance gathered so far.
+    pub l: Rgb,
+    /// Throughput: the path's weight so far.
+    pub beta: Rgb,
+    /// Segments traced so far, the next ray's included (1 for the camera ray).
+    pub segment: u32,
+    /// Whether the last bounce was a delta lobe (emission found next counts fully).
+    pub prev_specular: bool,
+    /// Solid-angle pdf of the last bounce's direction (for MIS of emission found next).
+    pub prev_pdf: f32,
+    /// The vertex the ray leaves from (None for the camera ray).
+    pub prev_sp: Option<SurfacePoint>,
+    /// Set when the path ended abnormally.
+    pub fault: Option<PathFault>,
+}
+
+impl PathState {
+    /// A path starting with camera ray `ray`.
+    pub fn new(ray: Ray) -> PathState {
+        PathState {
+            ray,
+            l: Rgb::ZERO,
+            beta: Rgb::ONE,
+            segment: 1,
+            prev_specular: true,
+            prev_pdf: 0.0,
+            prev_sp: None,
+            fault: None,
+        }
+    }
+
+    /// The path vertex index of the surface the current ray lands on (0: the camera
+    /// ray's), for [`sample_dims::vertex`].
+    pub fn vertex(&self) -> u32 {
+        self.segment - 1
+    }
+}
+
+/// A surface point prepared for shading: the BSDF, its frame, and the side the path
+/// arrives from.
+pub struct Vertex {
+    /// The reconstructed hit.
+    pub it: Interaction,
+    /// The BSDF there.
+    pub bsdf: Bsdf,
+    /// Shading frame (z = the shading normal on the side shaded).
+    pub frame: Frame,
+    /// Unit direction to the previous vertex.
+    pub wo: Vec3,
+    /// Direction to the previous vertex, shading frame.
+    pub wo_local: Vec3,
+    /// Geometric normal on the side shaded.
+    pub ng_side: Vec3,
+    /// `wo · ng_side`.
+    pub wo_ng: f32,
+}
+
+impl Vertex {
+    /// Prepares `hit` of `ray` for shading.
+    pub fn new(scene: &Scene, ray: &Ray, hit: &Hit) -> Vertex {
+        let it = scene.interaction(ray, hit);
+        let wo = -ray.d.normalize();
+        let bsdf = scene.bsdf(&it);
+        let (ng_side, ns) = bsdf.facing(it.sp.n, it.ns, wo);
+        let frame = Frame::from_normal(ns);
+        Vertex {
+            it,
+            bsdf,
+            frame,
+            wo,
+            wo_local: frame.to_local(wo),
+            ng_side,
+            wo_ng: wo.dot(ng_side),
+        }
+    }
+
+    /// Whether `wi` leaves on the geometric side its lobe (transmission or not) says:
+    /// this keeps shading normals from leaking light through surfaces.
+    pub fn valid(&self, wi: Vec3, transmission: bool) -> bool {
+        let wi_ng = wi.dot(self.ng_side);
+        if transmission {
+            wi_ng * self.wo_ng < 0.0
+        } else {
+            wi_ng * self.wo_ng > 0.0
+        }
+    }
+}
+
+/// A shadow ray whose unoccluded contribution is known in advance (NEE), so that an
+/// engine may trace it whenever it likes.
+#[derive(Clone, Copy, Debug)]
+pub struct ShadowQuery {
+    /// The shadow ray.
+    pub ray: Ray,
+    /// Its extent.
+    pub t_max: f32,
+    /// Radiance added to the path if nothing blocks the ray.
+    pub contribution: Rgb,
+}
+
+/// Step: the path escaped the scene; adds the environment's radiance.
+pub fn escaped(scene: &Scene, state: &mut PathState) {
+    let dir = state.ray.d.normalize();
+    let le = scene.lights.environment_radiance(dir);
+    if le == Rgb::ZERO {
+        return;
+    }
+    let w = match scene.settings.integrator {
+        _ if state.prev_specular => 1.0,
+        IntegratorKind::Bsdf => 1.0,
+        IntegratorKind::Nee => 0.0,
+        IntegratorKind::Mis => match &state.prev_sp {
+            Some(from) => power_heuristic(
+                1.0,
+                state.prev_pdf,
+                1.0,
+                scene.lights.pdf_environment(from, dir),
+            ),
+            None => 1.0,
+        },
+    };
+    state.l += state.beta * le * w;
+}
+
+/// Step: emission of the surface the path landed on, weighted against light sampling.
+pub fn emission(scene: &Scene, state: &mut PathState, v: &Vertex) {
+    let le = scene.emitted(&v.it, v.wo);
+    if le == Rgb::ZERO {
+        return;
+    }
+    let w = match (scene.settings.integrator, &state.prev_sp) {
+        _ if state.prev_specular => 1.0,
+        (IntegratorKind::Bsdf, _) => 1.0,
+        (IntegratorKind::Nee, _) => 0.0,
+        (IntegratorKind::Mis, Some(from)) => {
+            power_heuristic(1.0, state.prev_pdf, 1.0, scene.light_pdf(from, &v.it))
+        }
+        (IntegratorKind::Mis, None) => 1.0,
+    };
+    state.l += state.beta * le * w;
+}
+
+/// Whether the path may go on past the surface it landed on.
+pub fn within_depth(scene: &Scene, state: &PathState) -> bool {
+    state.segment < scene.settings.max_depth
+}
+
+/// Step: next-event estimation. Samples a light and returns the shadow ray that decides
+/// whether its contribution counts (None when there is nothing to test).
+pub fn next_event(
+    scene: &Scene,
+    state: &PathState,
+    v: &Vertex,
+    sampler: &mut PixelSampler,
+) -> Option<ShadowQuery> {
+    let dims = sample_dims::vertex(state.vertex());
+    let u_light = sampler.get_2d(dims.light_point);
+    let u_choice = sampler.get_1d(dims.light_choice);
+    let mode = scene.settings.integrator;
+    if mode == IntegratorKind::Bsdf || v.bsdf.is_specular() {
+        return None;
+    }
+    let ls = scene
+        .lights
+        .sample(&scene.geometry, &v.it, u_choice, u_light)?;
+    let wi_local = v.frame.to_local(ls.wi);
+    let f = v.bsdf.eval(v.wo_local, wi_local);
+    // Only a transmissive BSDF may light a point from the other side.
+    let transmission = v.bsdf.has_transmission() && ls.wi.dot(v.ng_side) * v.wo_ng < 0.0;
+    if f == Rgb::ZERO || !v.valid(ls.wi, transmission) {
+        return None;
+    }
+    let (ray, t_max) = match ls.point {
+        LightPoint::Surface(p) => v.it.sp.spawn_ray_to(&p, v.it.time),
+        LightPoint::Infinite => v.it.sp.spawn_ray_to_infinity(ls.wi, v.it.time),
+    };
+    let w = if mode == IntegratorKind::Mis {
+        power_heuristic(1.0, ls.pdf, 1.0, v.bsdf.pdf(v.wo_local, wi_local))
+    } else {
+        1.0
+    };
+    Some(ShadowQuery {
+        ray,
+        t_max,
+        contribution: state.beta * f * ls.le * (wi_local.z.abs() * w / ls.pdf),
+    })
+}
+
+/// Step: BSDF sampling and Russian roulette. Extends the path by one segment (its next
+/// ray in `state.ray`) and returns true, or returns false when the path ends.
+pub fn scatter(
+    scene: &Scene,
+    state: &mut PathState,
+    v: &Vertex,
+    sampler: &mut PixelSampler,
+) -> bool {
+    let dims = sample_dims::vertex(state.vertex());
+    let u_rr = sampler.get_1d(dims.roulette);
+    let u_bsdf = sampler.get_2d(dims.bsdf_direction);
+    let u_lobe = sampler.get_1d(dims.bsdf_lobe);
+    let Some(bs) = v.bsdf.sample(v.wo_local, u_lobe, u_bsdf) else {
+        return false;
+    };
+    let wi = v.frame.from_local(bs.wi);
+    if !v.valid(wi, bs.transmission) {
+        return false;
+    }
+    state.beta *= bs.weight();
+    if !state.beta.is_finite() {
+        state.fault = Some(PathFault::NonFiniteThroughput);
+        return false;
+    }
+    if state.beta == Rgb::ZERO {
+        return false;
+    }
+    state.prev_specular = bs.specular;
+    state.prev_pdf = bs.pdf;
+    state.prev_sp = Some(v.it.sp);
+    state.segment += 1;
+    if !roulette(scene, state, u_rr) {
+        return false;
+    }
+    state.ray = v.it.spawn_ray(wi);
+    true
+}
+
+/// Step: Russian roulette once the path is past `roulette_depth` segments; false ends
+/// the path, true keeps it (with its throughput raised to stay unbiased).
+pub fn roulette(scene: &Scene, state: &mut PathState, u: f32) -> bool {
+    let s = &scene.settings;
+    if state.segment <= s.roulette_depth {
+        return true;
+    }
+    let q = match s.roulette {
+        RouletteKind::Off => 1.0,
+        RouletteKind::Fixed(p) => p,
+        RouletteKind::Throughput => state.beta.max_element().min(ROULETTE_MAX_SURVIVAL),
+    };
+    if q < 1.0 {
+        if u >= q {
+            return false;
+        }
+        state.beta /= q;
+    }
+    true
+}
+
+/// Traces a [`ShadowQuery`] and adds its contribution when unoccluded.
+pub fn resolve_shadow<A: Accel>(
+    accel: &A,
+    state: &mut PathState,
+    q: &ShadowQuery,
+    counts: &mut RayCounts,
+) {
+    counts.shadow += 1;
+    if !accel.occluded(&q.ray, q.t_max) {
+        state.l += q.contribution;
+    }
+}

@@ -1,0 +1,93 @@
+//! The path engine: one path at a time, each ray traced as soon as it is made.
+
+use super::{
+    emission, escaped, next_event, resolve_shadow, scatter, within_depth, PathState, RayCounts,
+    Vertex,
+};
+use crate::accel::Accel;
+use crate::camera::Camera;
+use crate::geometry::Ray;
+use crate::render::{Engine, SampleResult, Tile, TileSamples};
+use crate::sample_dims;
+use crate::sampler::PixelSampler;
+use crate::scene::Scene;
+use glam::Vec2;
+
+/// Traces one path per camera sample, depth first.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PathEngine;
+
+/// The camera ray of sample `sampler` of pixel `(x, y)`.
+pub fn camera_ray(camera: &Camera, x: u32, y: u32, sampler: &mut PixelSampler) -> Ray {
+    let p_film = Vec2::new(x as f32, y as f32) + sampler.get_2d(sample_dims::FILM);
+    let time = camera.time(sampler.get_1d(sample_dims::TIME));
+    camera.generate_ray(p_film, || sampler.get_2d(sample_dims::LENS), time)
+}
+
+/// The path of camera ray `ray`: its radiance estimate and how it ended.
+pub fn radiance<A: Accel>(
+    scene: &Scene,
+    accel: &A,
+    ray: Ray,
+    sampler: &mut PixelSampler,
+    counts: &mut RayCounts,
+) -> PathState {
+    let mut state = PathState::new(ray);
+    loop {
+        counts.intersect += 1;
+        let Some(hit) = accel.intersect(&state.ray, f32::INFINITY) else {
+            escaped(scene, &mut state);
+            break;
+        };
+        let v = Vertex::new(scene, &state.ray, &hit);
+        emission(scene, &mut state, &v);
+        if !within_depth(scene, &state) {
+            break;
+        }
+        if let Some(q) = next_event(scene, &state, &v, sampler) {
+            resolve_shadow(accel, &mut state, &q, counts);
+        }
+        if !scatter(scene, &mut state, &v, sampler) {
+            break;
+        }
+    }
+    state
+}
+
+/// Camera sample `index` of pixel `(x, y)`, traced to its end.
+pub fn sample_pixel<A: Accel>(
+    scene: &Scene,
+    accel: &A,
+    x: u32,
+    y: u32,
+    index: u32,
+    counts: &mut RayCounts,
+) -> PathState {
+    let s = &scene.settings;
+    let mut sampler = PixelSampler::new(s.sampler, s.seed, x, y, index);
+    let ray = camera_ray(&scene.camera, x, y, &mut sampler);
+    radiance(scene, accel, ray, &mut sampler, counts)
+}
+
+impl Engine for PathEngine {
+    fn render_tile<A: Accel>(&self, scene: &Scene, accel: &A, tile: &Tile, out: &mut TileSamples) {
+        for y in tile.y0..tile.y1 {
+            for x in tile.x0..tile.x1 {
+                for index in out.samples() {
+                    let path = sample_pixel(scene, accel, x, y, index, &mut out.rays);
+                    out.add(x, y, SampleResult::of(&path));
+                }
+            }
+        }
+    }
+}
+
+impl SampleResult {
+    /// The result of a finished path.
+    pub fn of(path: &PathState) -> SampleResult {
+        match path.fault {
+            Some(f) => SampleResult::Fault(f),
+            None => SampleResult::Value(path.l),
+        }
+    }
+}

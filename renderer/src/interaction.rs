@@ -1,0 +1,38 @@
+//! The surface point a ray found, as shading sees it: reconstructed from a backend's hit
+//! by [`Scene::interaction`](crate::scene::Scene::interaction), in world space at the
+//! ray's time. Materials evaluate their parameters at it, lights sample from it.
+
+use crate::geometry::Ray;
+use crate::spawn::SurfacePoint;
+use glam::{Vec2, Vec3};
+
+/// A surface point reconstructed from a hit, in world space at the ray's time.
+#[derive(Clone, Copy, Debug)]
+pub struct Interaction {
+    /// Point, error bound and unit geometric normal (front side by winding).
+    pub sp: SurfacePoint,
+    /// Unit shading normal, on the same side as the geometric normal.
+    pub ns: Vec3,
+    /// Normalised shutter time of the ray that found the point (clamped, see
+    /// [`crate::motion`]); every ray leaving the point travels at this time.
+    pub time: f32,
+    /// Texture coordinates: interpolated from the mesh's, or pbrt's default
+    /// `(0,0), (1,0), (1,1)` at the corners when it has none.
+    pub uv: Vec2,
+    /// ∂p/∂u and ∂p/∂v in world space (zero when the mesh has no texture coordinates or
+    /// they are degenerate on this triangle).
+    pub dpdu: Vec3,
+    /// See `dpdu`.
+    pub dpdv: Vec3,
+    /// Mesh index.
+    pub mesh: u32,
+    /// Triangle index.
+    pub prim: u32,
+}
+
+impl Interaction {
+    /// A ray leaving the point in direction `d`, at the point's time.
+    pub fn spawn_ray(&self, d: Vec3) -> Ray {
+        self.sp.spawn_ray(d, self.time)
+    }
+}

@@ -1,0 +1,288 @@
+//! Lights: what a path vertex can sample directly (next-event estimation) and what
+//! BSDF-sampled rays find (emission at a hit, the environment on escape).
+//!
+//! # Conventions
+//! - Every light pdf here is a **solid-angle density at the receiving point, including
+//!   the probability of choosing the light**, so it compares directly with BSDF pdfs in
+//!   MIS.
+//! - Directions are world-space unit vectors; `wi` points from the receiver to the light.
+//! - Times are the scene's normalised shutter time (see [`crate::motion`]): a sample is
+//!   taken at the receiving [`Interaction`]'s time.
+//!
+//! A light is one of the closed set [`Light`] (one file per kind); which light to sample is
+//! decided by a [`LightSampler`] (today the power-proportional [`PowerLightSampler`]).
+
+mod environment;
+mod sampler;
+mod triangle;
+
+pub use environment::Environment;
+pub use sampler::{LightSampler, PowerLightSampler};
+pub use triangle::{TriangleLight, TriangleShape};
+
+use crate::accel::SceneGeometry;
+use crate::interaction::Interaction;
+use crate::math::Rgb;
+use crate::spawn::SurfacePoint;
+use glam::{Vec2, Vec3};
+
+/// One light.
+#[derive(Clone, Debug)]
+pub enum Light {
+    /// An emissive triangle of a mesh (area light).
+    Triangle(TriangleLight),
+    /// Light from infinitely far away, in every direction not blocked by the scene.
+    Environment(Environment),
+}
+
+/// Where a light sample is.
+#[derive(Clone, Copy, Debug)]
+pub enum LightPoint {
+    /// A point on an emitter, with its error bound and normal (for the shadow ray).
+    Surface(SurfacePoint),
+    /// Infinitely far away in the sampled direction.
+    Infinite,
+}
+
+/// A sampled light direction.
+#[derive(Clone, Copy, Debug)]
+pub struct LightSample {
+    /// Radiance arriving from the light (before visibility).
+    pub le: Rgb,
+    /// Unit direction from the receiver to the light.
+    pub wi: Vec3,
+    /// Solid-angle density (light choice included).
+    pub pdf: f32,
+    /// The sampled point.
+    pub point: LightPoint,
+}
+
+/// An emitting mesh, as the loader hands it over.
+#[derive(Clone, Copy, Debug)]
+pub struct Emitter {
+    /// Mesh index.
+    pub mesh: u32,
+    /// The instance placing the mesh, if it moves rigidly.
+    pub instance: Option<u32>,
+    /// Emitted radiance.
+    pub radiance: Rgb,
+    /// Whether both faces emit.
+    pub two_sided: bool,
+}
+
+/// The scene's lights and the choice among them.
+#[derive(Clone, Debug, Default)]
+pub struct Lights {
+    /// All lights; a mesh's triangle lights are contiguous, from the index
+    /// [`Lights::build`] returns for it.
+    lights: Vec<Light>,
+    /// Index of the environment in `lights`, if there is one.
+    environment: Option<u32>,
+    /// Which light to sample.
+    sampler: PowerLightSampler,
+}
+
+impl Lights {
+    /// The lights of `emitters` (every triangle of each) and of `environment`. Returns
+    /// them with, per emitter, the index of its first triangle light.
+    pub fn build(
+        geometry: &SceneGeometry,
+        emitters: &[Emitter],
+        environment: Option<Environment>,
+    ) -> (Lights, Vec<u32>) {
+        let mut lights = Vec::new();
+        let mut offsets = Vec::with_capacity(emitters.len());
+        for e in emitters {
+            offsets.push(lights.len() as u32);
+            let mesh = &geometry.meshes[e.mesh as usize];
+            for prim in 0..mesh.indices.len() as u32 {
+                lights.push(Light::Triangle(TriangleLight::new(geometry, e, prim)));
+            }
+        }
+        let mut env_index = None;
+        if let Some(env) = environment.filter(|e| !e.is_black()) {
+            env_index = Some(lights.len() as u32);
+            lights.push(Light::Environment(env));
+        }
+        let radius = {
+            let b = geometry.bounds();
+            if b.is_empty() {
+                1.0
+            } else {
+                0.5 * b.diagonal().length().max(1e-6)
+            }
+        };
+        let sampler = PowerLightSampler::new(&lights, radius);
+        let out = Lights {
+            lights,
+            environment: env_index,
+            sampler,
+        };
+        (out, offsets)
+    }
+
+    /// Whether there is anything to sample.
+    pub fn is_empty(&self) -> bool {
+        self.sampler.is_empty()
+    }
+
+    /// All lights.
+    pub fn all(&self) -> &[Light] {
+        &self.lights
+    }
+
+    /// Number of emissive triangles.
+    pub fn triangle_count(&self) -> usize {
+        self.lights.len() - usize::from(self.environment.is_some())
+    }
+
+    /// The environment, if the scene has one.
+    pub fn environment(&self) -> Option<&Environment> {
+        match self.environment.map(|i| &self.lights[i as usize]) {
+            Some(Light::Environment(e)) => Some(e),
+            _ => None,
+        }
+    }
+
+    /// Samples a light as seen from `it` (at its time) with `uc` (choice) and `u` (point).
+    pub fn sample(
+        &self,
+        geometry: &SceneGeometry,
+        it: &Interaction,
+        uc: f32,
+        u: Vec2,
+    ) -> Option<LightSample> {
+        let (i, pmf) = self.sampler.sample(&it.sp, uc)?;
+        let s = match &self.lights[i as usize] {
+            Light::Triangle(t) => t.sample(geometry, it, pmf, u)?,
+            Light::Environment(e) => e.sample(pmf, u),
+        };
+        (s.pdf > 0.0 && s.pdf.is_finite()).then_some(s)
+    }
+
+    /// Solid-angle density with which [`Lights::sample`] from `from` would have produced
+    /// the point `it` on triangle light `light` (reached from `from` by BSDF sampling).
+    pub fn pdf_triangle(
+        &self,
+        geometry: &SceneGeometry,
+        from: &SurfacePoint,
+        light: u32,
+        it: &Interaction,
+    ) -> f32 {
+        match self.lights.get(light as usize) {
+            Some(Light::Triangle(t)) => t.pdf(geometry, from, it, self.sampler.pmf(from, light)),
+            _ => 0.0,
+        }
+    }
+
+    /// Radiance of the environment arriving along `-dir` (a ray escaping in direction
+    /// `dir`); zero without an environment.
+    pub fn environment_radiance(&self, dir: Vec3) -> Rgb {
+        self.environment().map_or(Rgb::ZERO, |e| e.radiance(dir))
+    }
+
+    /// Solid-angle density with which [`Lights::sample`] from `from` would have chosen
+    /// the environment in direction `dir`.
+    pub fn pdf_environment(&self, from: &SurfacePoint, dir: Vec3) -> f32 {
+        match self.environment {
+            Some(i) => self
+                .environment()
+                .map_or(0.0, |e| e.pdf(dir, self.sampler.pmf(from, i))),
+            None => 0.0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::accel::embree::{Device, EmbreeAccel};
+    use crate::accel::{Accel, BuildOptions};
+    use crate::geometry::Ray;
+    use crate::scene::{load_scene_str, Interaction};
+    use crate::spawn::SurfacePoint;
+    use crate::testing::chi2::{chi2_test_sphere, Chi2Config};
+    use crate::testing::CHI2_TEST_COUNT;
+    use glam::{Vec2, Vec3};
+    use std::path::Path;
+
+    /// Light sampling from a point: the sampled directions follow `pdf`, where the pdf of a
+    /// direction is found independently by tracing it to the emitter it hits.
+    #[test]
+    fn chi2_light_sampling_matches_light_pdf() {
+        let scene = load_scene_str(
+            r#"
+            version = 1
+            [camera]
+            look_from = [0, 0, 5]
+            look_at = [0, 0, 0]
+            [environment]
+            radiance = [0.2, 0.2, 0.2]
+            [[shapes]]
+            type = "quad"
+            corners = [[-1, 2, -1], [1, 2, -1], [1, 2, 1], [-1, 2, 1]]
+            emission = [5, 5, 5]
+            two_sided = true
+            [[shapes]]
+            type = "sphere"
+            center = [1.5, -0.5, 0.5]
+            radius = 0.6
+            subdivisions = 2
+            emission = [2, 1, 1]
+            "#,
+            Path::new("light-test.toml"),
+        )
+        .unwrap();
+        let device = Device::new("").unwrap();
+        let accel = EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()).unwrap();
+        let origin = SurfacePoint {
+            p: Vec3::new(-0.2, 0.1, 0.3),
+            p_error: Vec3::ZERO,
+            n: Vec3::Y,
+        };
+        let it = Interaction {
+            sp: origin,
+            ns: Vec3::Y,
+            time: 0.5,
+            uv: glam::Vec2::ZERO,
+            dpdu: Vec3::ZERO,
+            dpdv: Vec3::ZERO,
+            mesh: u32::MAX,
+            prim: 0,
+        };
+        let out = chi2_test_sphere(
+            "light_sampling",
+            &Chi2Config {
+                theta_res: 40,
+                phi_res: 80,
+                // The lights' silhouettes are steps of the pdf inside cells.
+                integration_nodes: 121,
+                ..Default::default()
+            },
+            CHI2_TEST_COUNT,
+            |uc, u| {
+                let s = scene
+                    .lights
+                    .sample(&scene.geometry, &it, uc, Vec2::from(u))?;
+                // A sampled point must not be hidden by the emitter itself (the sphere's
+                // far side): such samples carry no radiance and are not in the pdf below.
+                Some(s.wi)
+            },
+            |wi| {
+                let ray = Ray::new(origin.p, wi, 0.5);
+                let mut pdf = scene.lights.pdf_environment(&origin, wi) as f64;
+                // Every emitter surface along the ray contributes (both sphere crossings).
+                let mut o = ray;
+                while let Some(hit) = accel.intersect(&o, f32::INFINITY) {
+                    let hit_it = scene.interaction(&o, &hit);
+                    let s = &scene.shading[hit.mesh as usize];
+                    if s.two_sided || (-wi).dot(hit_it.sp.n) > 0.0 {
+                        pdf += scene.light_pdf(&origin, &hit_it) as f64;
+                    }
+                    o = hit_it.sp.spawn_ray(wi, 0.5);
+                }
+                pdf
+            },
+        );
+        assert!(out.passed, "{}", out.report);
+    }
+}

@@ -1,0 +1,37 @@
+//! Smooth dielectric (glass); see [`crate::bsdf::SmoothDielectric`].
+//!
+//! ```toml
+//! [materials.glass]
+//! type = "dielectric"
+//! eta = 1.5   # inside index over outside index, default 1.5
+//! ```
+
+use super::Param;
+use crate::bsdf::{Bsdf, SmoothDielectric};
+use crate::interaction::Interaction;
+
+/// Smooth glass.
+#[derive(Clone, Debug)]
+pub struct DielectricMaterial {
+    /// Relative index of refraction (inside over outside).
+    pub eta: Param<f32>,
+}
+
+impl DielectricMaterial {
+    /// The scene-file keys this material takes.
+    pub const KEYS: &'static [&'static str] = &["eta"];
+
+    /// The BSDF at `it`.
+    #[inline]
+    pub fn bsdf(&self, it: &Interaction) -> Bsdf {
+        Bsdf::Dielectric(SmoothDielectric {
+            eta: self.eta.eval(it),
+        })
+    }
+
+    pub(super) fn constant_bsdf(&self) -> Option<Bsdf> {
+        Some(Bsdf::Dielectric(SmoothDielectric {
+            eta: self.eta.constant()?,
+        }))
+    }
+}

@@ -1,0 +1,34 @@
+//! Perfect mirror.
+//!
+//! ```toml
+//! [materials.mirror]
+//! type = "mirror"
+//! reflectance = 0.9   # default 1
+//! ```
+
+use super::Param;
+use crate::bsdf::Bsdf;
+use crate::interaction::Interaction;
+use crate::math::Rgb;
+
+/// Perfect specular reflection with a reflectance.
+#[derive(Clone, Debug)]
+pub struct MirrorMaterial {
+    /// Reflectance in [0, 1].
+    pub reflectance: Param<Rgb>,
+}
+
+impl MirrorMaterial {
+    /// The scene-file keys this material takes.
+    pub const KEYS: &'static [&'static str] = &["reflectance"];
+
+    /// The BSDF at `it`.
+    #[inline]
+    pub fn bsdf(&self, it: &Interaction) -> Bsdf {
+        Bsdf::Mirror(self.reflectance.eval(it))
+    }
+
+    pub(super) fn constant_bsdf(&self) -> Option<Bsdf> {
+        Some(Bsdf::Mirror(self.reflectance.constant()?))
+    }
+}

@@ -1,0 +1,186 @@
+//! Scene loading: TOML description → validated, built [`Scene`].
+//!
+//! Parsing and building are separate: [`desc`](super::desc) is pure data; this module
+//! resolves names and files (relative to the scene file), converts MTL materials, bakes
+//! fixed transforms, maps motion onto equally spaced time steps, splits static parts off
+//! deforming meshes, and builds the light distribution. Every error names the scene file
+//! (or mesh file) and the line and column of the offending value.
+//!
+//! One [`Builder`] carries the state; its steps live by concern: `materials` (scene
+//! materials and MTL mapping), `meshes` (shapes, mesh files, cleaning), `motion`
+//! (transforms, motion keys, time ranges), `camera` (camera and render settings) and
+//! `lights` (emitters and the environment).
+
+mod camera;
+mod lights;
+mod materials;
+mod meshes;
+mod motion;
+
+use super::desc::{SceneDesc, FORMAT_VERSION};
+use super::error::SceneError;
+use super::{MeshShading, Scene, SceneInfo};
+use crate::accel::SceneGeometry;
+use crate::geometry::TriangleMesh;
+use crate::material::Material;
+use crate::math::Rgb;
+use crate::motion::Instance;
+use glam::{Vec2, Vec3};
+use std::collections::{BTreeSet, HashMap};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+/// The built-in default scene (the Cornell box as quads), embedded in the binary so that
+/// `ember render` works anywhere.
+pub const BUILTIN_CORNELL_BOX: &str = include_str!("../../../../scenes/cornell-box.toml");
+
+/// The largest image side accepted (the film alone would need 48 bytes per pixel).
+pub const MAX_RESOLUTION: u32 = 32768;
+
+/// Embree's limit on time steps per geometry.
+const MAX_TIME_STEPS: usize = 129;
+
+/// The built-in Cornell box.
+pub fn builtin_cornell_box() -> Result<Scene, SceneError> {
+    load_scene_str(
+        BUILTIN_CORNELL_BOX,
+        Path::new("<built-in>/cornell-box.toml"),
+    )
+}
+
+/// Loads a scene file.
+pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    load_scene_str(&text, path)
+}
+
+/// Loads a scene from `text`, as if read from `path` (for errors and relative files).
+pub fn load_scene_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
+    let desc: SceneDesc = toml::from_str(text).map_err(|e| {
+        SceneError::at(
+            path,
+            text,
+            e.span().map(|s| s.start),
+            e.message().trim_end(),
+        )
+    })?;
+    let b = Builder {
+        path,
+        text,
+        dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
+        materials: Vec::new(),
+        material_names: Vec::new(),
+        by_name: HashMap::new(),
+        meshes: Vec::new(),
+        shading: Vec::new(),
+        instances: Vec::new(),
+        warnings: Vec::new(),
+        features: BTreeSet::new(),
+    };
+    b.build(desc)
+}
+
+struct Builder<'a> {
+    path: &'a Path,
+    text: &'a str,
+    dir: PathBuf,
+    materials: Vec<Material>,
+    material_names: Vec<String>,
+    by_name: HashMap<String, u32>,
+    meshes: Vec<TriangleMesh>,
+    shading: Vec<MeshShading>,
+    instances: Vec<Instance>,
+    warnings: Vec<String>,
+    features: BTreeSet<String>,
+}
+
+/// Geometry of one part of a shape before placement.
+struct Part {
+    name: String,
+    keys: Vec<Vec<Vec3>>,
+    normals: Option<Vec<Vec<Vec3>>>,
+    /// Per-vertex texture coordinates (shared by all keys).
+    uvs: Option<Vec<Vec2>>,
+    indices: Vec<[u32; 3]>,
+    material: u32,
+    emission: Option<Rgb>,
+}
+
+fn rgb(c: [f32; 3]) -> Rgb {
+    Rgb::from(c)
+}
+
+impl Builder<'_> {
+    fn err(&self, span: Range<usize>, msg: impl std::fmt::Display) -> SceneError {
+        SceneError::at(self.path, self.text, Some(span.start), msg)
+    }
+
+    fn build(mut self, desc: SceneDesc) -> Result<Scene, SceneError> {
+        if *desc.version.get_ref() != FORMAT_VERSION {
+            return Err(self.err(
+                desc.version.span(),
+                format!(
+                    "unsupported format version {} (this Ember reads version {FORMAT_VERSION})",
+                    desc.version.get_ref()
+                ),
+            ));
+        }
+        for (name, m) in &desc.materials {
+            let material = self.material(name, m)?;
+            self.add_material(name.clone(), material);
+        }
+        for shape in &desc.shapes {
+            self.shape(shape)?;
+        }
+        if let Some(r) = &desc.render.resolution {
+            let [w, h] = *r.get_ref();
+            if w.0 > MAX_RESOLUTION || h.0 > MAX_RESOLUTION {
+                return Err(self.err(
+                    r.span(),
+                    format!(
+                        "resolution {}x{}: each side must be at most {MAX_RESOLUTION}",
+                        w.0, h.0
+                    ),
+                ));
+            }
+        }
+        let settings = camera::settings(&desc.render);
+        let camera = self.camera(&desc.camera, &settings)?;
+        if camera.is_moving() {
+            self.features.insert("camera motion".into());
+        }
+        let geometry = SceneGeometry {
+            meshes: self.meshes,
+            instances: self.instances,
+        };
+        let mut shading = self.shading;
+        let lights = lights::build(&geometry, &mut shading, desc.environment.as_ref());
+        if lights.is_empty() {
+            self.warnings.push(
+                "the scene has no lights (no emitters and a black or absent environment): the image will be black".into(),
+            );
+        }
+        if geometry.triangle_count() == 0 {
+            self.warnings.push("the scene has no triangles".into());
+        }
+        let info = SceneInfo {
+            material_names: self.material_names,
+            warnings: self.warnings,
+            features: self.features.into_iter().collect(),
+        };
+        let mut scene = Scene {
+            geometry,
+            shading,
+            materials: self.materials,
+            lights,
+            camera,
+            settings: settings.clone(),
+            info,
+        };
+        scene.set_resolution(settings.width, settings.height);
+        Ok(scene)
+    }
+}

@@ -1,0 +1,276 @@
+//! Placement and motion: fixed transforms (baked), rigid motion keys (instances), time
+//! ranges, and key shapes resampled onto equally spaced time steps.
+
+use super::meshes::{clean, orient_to_normals, split_static};
+use super::{Builder, Part, MAX_TIME_STEPS};
+use crate::geometry::TriangleMesh;
+use crate::motion::{Instance, Trs};
+use crate::scene::desc::{self, ShapeDesc, TransformDesc};
+use crate::scene::error::SceneError;
+use crate::scene::MeshShading;
+use glam::{Quat, Vec3};
+use toml::Spanned;
+
+/// Where a shape's pieces go.
+enum Placement {
+    /// A `transform`, baked into the vertices before cleaning.
+    Fixed(Trs),
+    /// A `motion` whose keys are all equal: baked after cleaning and orienting (the order
+    /// the images were made with; both orders agree but for float rounding).
+    StillMotion(Trs),
+    /// An instance with rigid motion keys.
+    Moving(Vec<Trs>),
+}
+
+impl Builder<'_> {
+    /// Places parts in the scene: bakes a fixed transform, or makes an instance for a rigid
+    /// motion; applies the time range; splits static triangles off deforming parts.
+    pub(super) fn place(&mut self, s: &ShapeDesc, parts: Vec<Part>) -> Result<(), SceneError> {
+        let fixed = match &s.transform {
+            Some(t) => Some(self.trs(t)?),
+            None => None,
+        };
+        let motion = self.motion_keys(s, fixed.is_some())?;
+        let time_range = self.time_interval(&s.time_range, "time_range must be [start, end]")?;
+        if time_range != (0.0, 1.0) {
+            self.features.insert("geometry time range".into());
+        }
+        // A motion whose keys are all equal is a fixed transform: no instance.
+        let placement = match motion {
+            Some(keys) if keys.windows(2).any(|w| w[0] != w[1]) => {
+                self.features.insert("rigid motion blur".into());
+                Placement::Moving(keys)
+            }
+            Some(keys) => Placement::StillMotion(keys[0]),
+            None => Placement::Fixed(fixed.unwrap_or(Trs::IDENTITY)),
+        };
+        for part in parts {
+            for (piece, deforming) in split_static(part, s.flip_normals) {
+                if deforming {
+                    self.features.insert("deformation motion blur".into());
+                }
+                self.add_piece(s, piece, &placement, time_range);
+            }
+        }
+        Ok(())
+    }
+
+    /// The validated `motion` keys of a shape (`has_transform`: it also gives a
+    /// `transform`, which excludes them).
+    fn motion_keys(
+        &self,
+        s: &ShapeDesc,
+        has_transform: bool,
+    ) -> Result<Option<Vec<Trs>>, SceneError> {
+        let Some(m) = &s.motion else { return Ok(None) };
+        if m.get_ref().is_empty() {
+            return Err(self.err(m.span(), "`motion` needs at least one transform"));
+        }
+        if m.get_ref().len() > MAX_TIME_STEPS {
+            return Err(self.err(m.span(), format!("at most {MAX_TIME_STEPS} motion keys")));
+        }
+        if has_transform {
+            return Err(self.err(m.span(), "give either `transform` or `motion`, not both"));
+        }
+        m.get_ref()
+            .iter()
+            .map(|t| self.trs(t))
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some)
+    }
+
+    /// Cleans, places and adds one piece of a shape as a mesh.
+    fn add_piece(
+        &mut self,
+        s: &ShapeDesc,
+        mut piece: Part,
+        placement: &Placement,
+        time_range: (f32, f32),
+    ) {
+        if let Placement::Fixed(t) = placement {
+            if *t != Trs::IDENTITY {
+                bake(&mut piece, t);
+            }
+        }
+        let (non_finite, degenerate) = clean(&mut piece);
+        if non_finite + degenerate > 0 {
+            self.warnings.push(format!(
+                "{}: skipped {non_finite} triangle(s) with NaN/Inf coordinates and {degenerate} zero-area triangle(s)",
+                piece.name
+            ));
+        }
+        if piece.indices.is_empty() {
+            return;
+        }
+        orient_to_normals(&mut piece);
+        let mesh = self.meshes.len() as u32;
+        let instance = match placement {
+            Placement::Moving(keys) => {
+                self.instances.push(Instance {
+                    mesh,
+                    keys: keys.clone(),
+                });
+                Some(self.instances.len() as u32 - 1)
+            }
+            Placement::StillMotion(t) => {
+                if *t != Trs::IDENTITY {
+                    bake(&mut piece, t);
+                }
+                None
+            }
+            Placement::Fixed(_) => None,
+        };
+        self.meshes.push(TriangleMesh {
+            indices: piece.indices,
+            keys: piece.keys,
+            time_range,
+        });
+        self.shading.push(MeshShading {
+            name: piece.name,
+            material: piece.material,
+            normals: piece.normals,
+            uvs: piece.uvs,
+            emission: piece.emission,
+            two_sided: s.two_sided,
+            light_offset: None,
+            instance,
+        });
+    }
+
+    /// Validated key times, or None when keys are equally spaced over [0, 1] already.
+    pub(super) fn key_times(
+        &mut self,
+        s: &ShapeDesc,
+        n: usize,
+    ) -> Result<Option<Vec<f32>>, SceneError> {
+        let Some(t) = &s.key_times else {
+            return Ok(None);
+        };
+        let times = t.get_ref();
+        if times.len() != n {
+            return Err(self.err(
+                t.span(),
+                format!("{} key times for {n} key shapes", times.len()),
+            ));
+        }
+        if times.windows(2).any(|w| !(w[1] > w[0]))
+            || times.iter().any(|x| !(0.0..=1.0).contains(x))
+        {
+            return Err(self.err(
+                t.span(),
+                "key times must increase strictly and lie in [0, 1]",
+            ));
+        }
+        let equal = times
+            .iter()
+            .enumerate()
+            .all(|(i, &x)| (x - i as f32 / (n - 1) as f32).abs() < 1e-6);
+        if equal {
+            return Ok(None);
+        }
+        let steps = resampled_steps(times, n);
+        self.features.insert(format!(
+            "unequally spaced key shapes resampled onto {steps} equal time steps"
+        ));
+        Ok(Some(times.clone()))
+    }
+
+    /// A `[start, end]` sub-interval of the normalised time [0, 1] (default: all of it).
+    pub(super) fn time_interval(
+        &self,
+        v: &Option<Spanned<[f32; 2]>>,
+        what: &str,
+    ) -> Result<(f32, f32), SceneError> {
+        let Some(r) = v else { return Ok((0.0, 1.0)) };
+        let [a, b] = *r.get_ref();
+        if !(0.0..=1.0).contains(&a) || !(0.0..=1.0).contains(&b) || !(a <= b) {
+            return Err(self.err(
+                r.span(),
+                format!("{what}, both in [0, 1] and in order; got [{a}, {b}]"),
+            ));
+        }
+        Ok((a, b))
+    }
+
+    fn trs(&self, t: &TransformDesc) -> Result<Trs, SceneError> {
+        let scale = match &t.scale {
+            None => Vec3::ONE,
+            Some(desc::ScaleDesc::Uniform(s)) => Vec3::splat(*s),
+            Some(desc::ScaleDesc::Axes(a)) => Vec3::from(*a),
+        };
+        let rotation = match &t.rotate {
+            None => Quat::IDENTITY,
+            Some(r) => {
+                let [x, y, z, deg] = *r.get_ref();
+                let axis = Vec3::new(x, y, z);
+                if !(axis.length_squared() > 0.0) || !deg.is_finite() || !axis.is_finite() {
+                    return Err(self.err(
+                        r.span(),
+                        "rotate is [axis_x, axis_y, axis_z, degrees] with a non-zero axis",
+                    ));
+                }
+                Quat::from_axis_angle(axis.normalize(), deg.to_radians())
+            }
+        };
+        if !scale.is_finite() || scale.cmpeq(Vec3::ZERO).any() {
+            return Err(SceneError::invalid(
+                self.path,
+                "scale must be finite and non-zero",
+            ));
+        }
+        Ok(Trs {
+            scale,
+            rotation,
+            translation: t.translate.map_or(Vec3::ZERO, |v| Vec3::from(v.0)),
+        })
+    }
+}
+
+/// How many equally spaced steps key shapes at `times` (`n` of them) are resampled onto:
+/// enough that the closest two keys are a step apart.
+fn resampled_steps(times: &[f32], n: usize) -> usize {
+    let min_gap = times
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f32::INFINITY, f32::min);
+    ((1.0 / min_gap).ceil() as usize + 1).clamp(n, MAX_TIME_STEPS)
+}
+
+/// Resamples key arrays given at increasing `times` onto equally spaced steps over [0, 1]
+/// (holding the first and last key outside their range).
+pub(super) fn resample(keys: &[Vec<Vec3>], times: &[f32]) -> Vec<Vec<Vec3>> {
+    let steps = resampled_steps(times, keys.len());
+    (0..steps)
+        .map(|j| {
+            let t = j as f32 / (steps - 1) as f32;
+            let k = times.partition_point(|&x| x <= t).clamp(1, times.len() - 1) - 1;
+            let w = ((t - times[k]) / (times[k + 1] - times[k])).clamp(0.0, 1.0);
+            keys[k]
+                .iter()
+                .zip(&keys[k + 1])
+                .map(|(a, b)| a.lerp(*b, w))
+                .collect()
+        })
+        .collect()
+}
+
+/// Applies a fixed transform to positions and normals.
+fn bake(part: &mut Part, t: &Trs) {
+    let m = t.matrix();
+    part.keys
+        .iter_mut()
+        .flatten()
+        .for_each(|p| *p = m.transform_point3(*p));
+    let nm = m.matrix3.inverse().transpose();
+    if let Some(n) = &mut part.normals {
+        n.iter_mut()
+            .flatten()
+            .for_each(|v| *v = Vec3::from(nm * glam::Vec3A::from(*v)).normalize_or_zero());
+    }
+    if m.matrix3.determinant() < 0.0 {
+        // A mirroring transform flips the winding: keep the front side.
+        for t in &mut part.indices {
+            t.swap(1, 2);
+        }
+    }
+}

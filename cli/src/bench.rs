@@ -257,23 +257,85 @@ impl AccelTask for RecordMix<'_> {
     }
 }
 
+/// Moves every mesh by 1 % of the scene's size over the shutter (`--motion`): the same
+/// scene, with every triangle moving.
+fn displace_for_motion(scene: &mut Scene) {
+    let shift = scene.geometry.bounds().diagonal() * 0.01;
+    for m in &mut scene.geometry.meshes {
+        let moved: Vec<_> = m.keys[0].iter().map(|p| *p + shift).collect();
+        m.keys.truncate(1);
+        m.keys.push(moved);
+    }
+    for s in &mut scene.shading {
+        if let Some(n) = &mut s.normals {
+            n.truncate(1);
+            let k = n[0].clone();
+            n.push(k);
+        }
+    }
+}
+
+/// The median of each rate over runs `r` at `t` threads.
+fn median_rates(t: usize, r: &[Rates]) -> Rates {
+    let med = |f: fn(&Rates) -> f64| median(r.iter().map(f).collect());
+    Rates {
+        threads: t,
+        camera_mrays_s: med(|r| r.camera_mrays_s),
+        bounce_mrays_s: med(|r| r.bounce_mrays_s),
+        shadow_mrays_s: med(|r| r.shadow_mrays_s),
+        render_msamples_s: r[0]
+            .render_msamples_s
+            .map(|_| med(|r| r.render_msamples_s.unwrap_or(f64::NAN))),
+        render_busy: r[0]
+            .render_busy
+            .map(|_| med(|r| r.render_busy.unwrap_or(f64::NAN))),
+        ceiling: r[0].ceiling.as_ref().map(|_| {
+            let of = |f: fn(&Ceiling) -> MixRates| {
+                MixRates::median(
+                    &r.iter()
+                        .filter_map(|x| x.ceiling.as_ref().map(f))
+                        .collect::<Vec<_>>(),
+                )
+            };
+            Ceiling {
+                packets: of(|c| c.packets),
+                sorted_packets: of(|c| c.sorted_packets),
+                ..Ceiling::default()
+            }
+        }),
+        ..Rates::default()
+    }
+}
+
+/// Writes the `--json` report.
+fn write_report(
+    path: &std::path::Path,
+    a: &BenchArgs,
+    scene: &Scene,
+    mix: &RayMix,
+    results: Vec<BackendResult>,
+) -> Result<()> {
+    let report = Report {
+        scene: a
+            .scene
+            .as_ref()
+            .map_or("<built-in cornell-box>".into(), |p| p.display().to_string()),
+        triangles: scene.geometry.triangle_count(),
+        moving: scene.has_motion(),
+        rays: [mix.camera.len(), mix.bounce.len(), mix.shadow.len()],
+        runs: a.runs,
+        backends: results,
+    };
+    std::fs::write(path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
 /// Runs `ember bench`.
 pub fn run(a: BenchArgs) -> Result<()> {
     let mut scene = crate::render::load_scene_arg(&a.scene, a.res)?;
     if a.motion {
-        let shift = scene.geometry.bounds().diagonal() * 0.01;
-        for m in &mut scene.geometry.meshes {
-            let moved: Vec<_> = m.keys[0].iter().map(|p| *p + shift).collect();
-            m.keys.truncate(1);
-            m.keys.push(moved);
-        }
-        for s in &mut scene.shading {
-            if let Some(n) = &mut s.normals {
-                n.truncate(1);
-                let k = n[0].clone();
-                n.push(k);
-            }
-        }
+        displace_for_motion(&mut scene);
     }
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = if a.threads.is_empty() {
@@ -339,34 +401,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
             }
         }
         for (i, r) in runs.into_iter().enumerate() {
-            let med = |f: fn(&Rates) -> f64| median(r.iter().map(f).collect());
-            results[i].rates.push(Rates {
-                threads: t,
-                camera_mrays_s: med(|r| r.camera_mrays_s),
-                bounce_mrays_s: med(|r| r.bounce_mrays_s),
-                shadow_mrays_s: med(|r| r.shadow_mrays_s),
-                render_msamples_s: r[0]
-                    .render_msamples_s
-                    .map(|_| med(|r| r.render_msamples_s.unwrap_or(f64::NAN))),
-                render_busy: r[0]
-                    .render_busy
-                    .map(|_| med(|r| r.render_busy.unwrap_or(f64::NAN))),
-                ceiling: r[0].ceiling.as_ref().map(|_| {
-                    let of = |f: fn(&Ceiling) -> MixRates| {
-                        MixRates::median(
-                            &r.iter()
-                                .filter_map(|x| x.ceiling.as_ref().map(f))
-                                .collect::<Vec<_>>(),
-                        )
-                    };
-                    Ceiling {
-                        packets: of(|c| c.packets),
-                        sorted_packets: of(|c| c.sorted_packets),
-                        ..Ceiling::default()
-                    }
-                }),
-                ..Rates::default()
-            });
+            results[i].rates.push(median_rates(t, &r));
             if let Some(x) = results[i].rates.last_mut() {
                 x.derive_shares(&mix);
             }
@@ -376,19 +411,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     print_breakdown(&results);
     print_ceiling(&results);
     if let Some(path) = &a.json {
-        let report = Report {
-            scene: a
-                .scene
-                .as_ref()
-                .map_or("<built-in cornell-box>".into(), |p| p.display().to_string()),
-            triangles: scene.geometry.triangle_count(),
-            moving: scene.has_motion(),
-            rays: [mix.camera.len(), mix.bounce.len(), mix.shadow.len()],
-            runs: a.runs,
-            backends: results,
-        };
-        std::fs::write(path, serde_json::to_string_pretty(&report)?)
-            .with_context(|| format!("writing {}", path.display()))?;
+        write_report(path, &a, &scene, &mix, results)?;
     }
     Ok(())
 }

@@ -147,6 +147,22 @@ pub struct TileSamples {
     discards: Discards,
 }
 
+impl Film {
+    /// Replaces the sums of `tile`'s pixels by the pass's.
+    fn set_tile(&mut self, tile: &Tile, samples: &TileSamples) {
+        let w = self.resolution().0;
+        let mut k = 0;
+        for y in tile.y0..tile.y1 {
+            for x in tile.x0..tile.x1 {
+                let p = (y * w + x) as usize;
+                self.sum[p] = samples.sum[k];
+                self.sum_sq[p] = samples.sum_sq[k];
+                k += 1;
+            }
+        }
+    }
+}
+
 impl TileSamples {
     fn new(film: &Film, tile: Tile, samples: Range<u32>) -> TileSamples {
         let w = film.resolution().0;
@@ -237,6 +253,60 @@ fn render_tile<A: Accel, E: Engine>(
     }
 }
 
+/// What every tile of a pass shares.
+struct Pass<'a, A, E> {
+    scene: &'a Scene,
+    accel: &'a A,
+    engine: &'a E,
+    film: &'a Film,
+    tiles: &'a [Tile],
+    control: &'a RenderControl<'a>,
+    /// Samples done so far (for progress).
+    done: &'a AtomicU64,
+    planned: u64,
+    first_tile: &'a std::sync::OnceLock<Duration>,
+    start: Instant,
+}
+
+/// Renders samples `samples` of every tile on `threads` workers. Tiles are handed out
+/// from one queue in `order`: the previous pass's costliest first
+/// (longest-processing-time-first), so that a pass ends on cheap tiles and no core waits
+/// long for another's last tile. One atomic add per tile, none per sample.
+fn run_pass<A: Accel, E: Engine>(
+    pass: &Pass<A, E>,
+    order: &[usize],
+    samples: Range<u32>,
+    threads: usize,
+) -> Vec<(usize, TileResult)> {
+    let next = AtomicUsize::new(0);
+    let finished: Vec<Vec<(usize, TileResult)>> = (0..threads)
+        .into_par_iter()
+        .map(|_| {
+            let mut mine = Vec::new();
+            while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
+                let t = &pass.tiles[i];
+                let r = render_tile(
+                    pass.scene,
+                    pass.accel,
+                    pass.engine,
+                    pass.film,
+                    t,
+                    samples.clone(),
+                );
+                pass.first_tile.get_or_init(|| pass.start.elapsed());
+                let n = t.pixels() as u64 * samples.len() as u64;
+                let d = pass.done.fetch_add(n, Ordering::Relaxed);
+                if let Some(p) = pass.control.progress {
+                    p(d, pass.planned);
+                }
+                mine.push((i, r));
+            }
+            mine
+        })
+        .collect();
+    finished.into_iter().flatten().collect()
+}
+
 fn tiles(width: u32, height: u32) -> Vec<Tile> {
     let mut t = Vec::new();
     for y0 in (0..height).step_by(TILE_SIZE as usize) {
@@ -284,44 +354,28 @@ pub fn render_with<A: Accel, E: Engine>(
         let count = pass_spp.min(total - film.spp());
         let pass_start = Instant::now();
         let first = film.spp();
-        // Tiles are handed out from one queue in `order`: the previous pass's costliest
-        // first (longest-processing-time-first), so that a pass ends on cheap tiles and no
-        // core waits long for another's last tile. One atomic add per tile, none per sample.
-        let next = AtomicUsize::new(0);
-        let finished: Vec<Vec<(usize, TileResult)>> = (0..stats.threads)
-            .into_par_iter()
-            .map(|_| {
-                let mut mine = Vec::new();
-                while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
-                    let t = &tiles[i];
-                    let r = render_tile(scene, accel, engine, &film, t, first..first + count);
-                    first_tile.get_or_init(|| start.elapsed());
-                    let d = done.fetch_add(
-                        ((t.x1 - t.x0) * (t.y1 - t.y0) * count) as u64,
-                        Ordering::Relaxed,
-                    );
-                    if let Some(p) = control.progress {
-                        p(d, planned);
-                    }
-                    mine.push((i, r));
-                }
-                mine
-            })
-            .collect();
+        let finished = run_pass(
+            &Pass {
+                scene,
+                accel,
+                engine,
+                film: &film,
+                tiles: &tiles,
+                control,
+                done: &done,
+                planned,
+                first_tile: &first_tile,
+                start,
+            },
+            &order,
+            first..first + count,
+            stats.threads,
+        );
         // The queue hands out every index of `order` once: each tile is merged once.
         let mut cost = vec![Duration::ZERO; tiles.len()];
-        for (i, r) in finished.into_iter().flatten() {
-            let t = &tiles[i];
+        for (i, r) in finished {
             cost[i] = r.busy;
-            let mut k = 0;
-            for y in t.y0..t.y1 {
-                for x in t.x0..t.x1 {
-                    let p = (y * w + x) as usize;
-                    film.sum[p] = r.samples.sum[k];
-                    film.sum_sq[p] = r.samples.sum_sq[k];
-                    k += 1;
-                }
-            }
+            film.set_tile(&tiles[i], &r.samples);
             stats.rays += r.samples.rays;
             stats.discards.add(&r.samples.discards);
             stats.busy += r.busy;

@@ -112,6 +112,58 @@ fn prescan(path: &Path, text: &[u8]) -> Result<Option<usize>, SceneError> {
     Ok(mtllib)
 }
 
+/// A warning for every texture map the materials name (textures are not read yet).
+fn texture_warnings(materials: &[tobj::Material], dir: &Path) -> Vec<String> {
+    let mut warnings = Vec::new();
+    for m in materials {
+        for (what, tex) in [
+            ("map_Kd", &m.diffuse_texture),
+            ("map_Ks", &m.specular_texture),
+            ("map_Bump", &m.normal_texture),
+        ] {
+            if let Some(t) = tex {
+                let exists = dir.join(t).is_file();
+                warnings.push(format!(
+                    "material `{}`: {what} `{t}`{}; textures are not supported, using the constant colour",
+                    m.name,
+                    if exists { "" } else { " is missing" }
+                ));
+            }
+        }
+    }
+
+    warnings
+}
+
+/// One tobj model as a group of triangles.
+fn group(model: tobj::Model) -> ObjGroup {
+    let mesh = model.mesh;
+    let to_vec3 = |v: &[f32]| -> Vec<Vec3> {
+        v.chunks_exact(3)
+            .map(|c| Vec3::new(c[0], c[1], c[2]))
+            .collect()
+    };
+    ObjGroup {
+        name: model.name,
+        positions: to_vec3(&mesh.positions),
+        normals: (mesh.normals.len() == mesh.positions.len() && !mesh.normals.is_empty())
+            .then(|| to_vec3(&mesh.normals)),
+        uvs: (mesh.texcoords.len() * 3 == mesh.positions.len() * 2 && !mesh.texcoords.is_empty())
+            .then(|| {
+                mesh.texcoords
+                    .chunks_exact(2)
+                    .map(|c| Vec2::new(c[0], c[1]))
+                    .collect()
+            }),
+        indices: mesh
+            .indices
+            .chunks_exact(3)
+            .map(|t| [t[0], t[1], t[2]])
+            .collect(),
+        material: mesh.material_id,
+    }
+}
+
 /// Loads `path`; MTL files are resolved relative to it.
 pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
     let text = std::fs::read(path).map_err(|source| SceneError::Io {
@@ -171,55 +223,8 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
     }
     let materials = materials.map_err(|e| SceneError::invalid(path, format!("materials: {e}")))?;
 
-    let mut warnings = Vec::new();
-    for m in &materials {
-        for (what, tex) in [
-            ("map_Kd", &m.diffuse_texture),
-            ("map_Ks", &m.specular_texture),
-            ("map_Bump", &m.normal_texture),
-        ] {
-            if let Some(t) = tex {
-                let exists = dir.join(t).is_file();
-                warnings.push(format!(
-                    "material `{}`: {what} `{t}`{}; textures are not supported, using the constant colour",
-                    m.name,
-                    if exists { "" } else { " is missing" }
-                ));
-            }
-        }
-    }
-
-    let groups = models
-        .into_iter()
-        .map(|model| {
-            let mesh = model.mesh;
-            let to_vec3 = |v: &[f32]| -> Vec<Vec3> {
-                v.chunks_exact(3)
-                    .map(|c| Vec3::new(c[0], c[1], c[2]))
-                    .collect()
-            };
-            ObjGroup {
-                name: model.name,
-                positions: to_vec3(&mesh.positions),
-                normals: (mesh.normals.len() == mesh.positions.len() && !mesh.normals.is_empty())
-                    .then(|| to_vec3(&mesh.normals)),
-                uvs: (mesh.texcoords.len() * 3 == mesh.positions.len() * 2
-                    && !mesh.texcoords.is_empty())
-                .then(|| {
-                    mesh.texcoords
-                        .chunks_exact(2)
-                        .map(|c| Vec2::new(c[0], c[1]))
-                        .collect()
-                }),
-                indices: mesh
-                    .indices
-                    .chunks_exact(3)
-                    .map(|t| [t[0], t[1], t[2]])
-                    .collect(),
-                material: mesh.material_id,
-            }
-        })
-        .collect();
+    let warnings = texture_warnings(&materials, &dir);
+    let groups = models.into_iter().map(group).collect();
     Ok(ObjFile {
         groups,
         materials,

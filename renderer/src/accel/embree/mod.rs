@@ -1,0 +1,319 @@
+//! The safe Embree layer: the only module of the workspace that uses `unsafe`.
+//!
+//! RAII wrappers own every Embree handle from the moment it is created ([`Device`],
+//! the scene under construction, geometries, and the committed [`EmbreeAccel`]), so no
+//! error path leaks. An error callback that never panics records Embree's messages; every
+//! build step returns a `Result` with Embree's code and message. Queries do no per-ray
+//! error checks: queries on valid rays cannot fail, and invalid rays (NaN/Inf origin or
+//! direction) are rejected before they reach Embree, whose Debian build has no
+//! invalid-ray filtering.
+//!
+//! The Embree 3 / 4 differences (`rtcIntersect1` with an intersect context vs with
+//! intersect arguments, the header directory and library name) are selected by
+//! `cfg(embree3)` / `cfg(embree4)`, set by `build.rs` from `embree-sys`'s metadata.
+//!
+//! The floating-point environment (FTZ/DAZ, which Embree recommends for speed) is left
+//! alone on purpose: changing MXCSR from Rust is undefined behaviour, and Embree is correct
+//! without it.
+#![allow(unsafe_code)]
+
+mod build;
+mod device;
+
+pub use device::{Device, EmbreeError};
+
+use super::{Accel, BuildOptions, SceneGeometry};
+use crate::geometry::{Hit, Ray};
+use build::{instance_geometry, triangle_geometry, RawScene};
+use embree_sys as sys;
+use embree_sys::inline::RTC_INVALID_GEOMETRY_ID;
+
+/// A committed Embree scene built from a [`SceneGeometry`]; answers queries from any
+/// number of threads at once.
+pub struct EmbreeAccel {
+    top: RawScene,
+    /// Child scenes of instances, kept alive (the instances also retain them).
+    _children: Vec<RawScene>,
+    /// Instance geometry id (in the top scene) → mesh index.
+    instance_mesh: Vec<u32>,
+    /// Geometry ids of instances start here (after all top-level meshes).
+    instance_base: u32,
+    device: Device,
+}
+
+// SAFETY: a committed scene is thread-safe for rtcIntersect1/rtcOccluded1 ("multiple
+// threads can trace rays into a committed scene", rtcCommitScene(3)); it is never modified
+// after commit.
+unsafe impl Send for EmbreeAccel {}
+// SAFETY: as above.
+unsafe impl Sync for EmbreeAccel {}
+
+impl EmbreeAccel {
+    /// Builds the scene: world-space meshes keep their index as geometry id; each instance
+    /// gets a child scene with its mesh (id 0) and a top-level geometry id after the meshes.
+    pub fn build(
+        device: &Device,
+        geometry: &SceneGeometry,
+        opts: &BuildOptions,
+    ) -> Result<EmbreeAccel, EmbreeError> {
+        let top = RawScene::new(device, opts)?;
+        let instanced = geometry.instanced_mask();
+        for (id, mesh) in geometry.meshes.iter().enumerate() {
+            // A mesh without triangles has nothing to hit (and Embree would see a
+            // one-element buffer of garbage): leave it out.
+            if !instanced[id] && !mesh.indices.is_empty() {
+                let g = triangle_geometry(device, mesh, id as u32)?;
+                top.attach(device, g, id as u32)?;
+            }
+        }
+        let instance_base = geometry.meshes.len() as u32;
+        let mut children = Vec::new();
+        let mut instance_mesh = Vec::new();
+        for (i, inst) in geometry.instances.iter().enumerate() {
+            let mesh = geometry.meshes.get(inst.mesh as usize).ok_or_else(|| {
+                EmbreeError::ember(
+                    "EMBER_INVALID_INSTANCE",
+                    format!(
+                        "instance {i} names mesh {} of {}",
+                        inst.mesh,
+                        geometry.meshes.len()
+                    ),
+                )
+            })?;
+            instance_mesh.push(inst.mesh);
+            if mesh.indices.is_empty() {
+                continue;
+            }
+            let child = RawScene::new(device, opts)?;
+            let g = triangle_geometry(device, mesh, inst.mesh)?;
+            child.attach(device, g, 0)?;
+            child.commit(device)?;
+            let ig = instance_geometry(device, inst, &child)?;
+            top.attach(device, ig, instance_base + i as u32)?;
+            children.push(child);
+        }
+        top.commit(device)?;
+        Ok(EmbreeAccel {
+            top,
+            _children: children,
+            instance_mesh,
+            instance_base,
+            device: device.clone(),
+        })
+    }
+
+    /// Embree's version number (e.g. 31305).
+    pub fn embree_version(&self) -> u32 {
+        self.device.version()
+    }
+
+    fn ray(ray: &Ray, t_max: f32) -> sys::RTCRay {
+        sys::RTCRay {
+            org_x: ray.o.x,
+            org_y: ray.o.y,
+            org_z: ray.o.z,
+            tnear: 0.0,
+            dir_x: ray.d.x,
+            dir_y: ray.d.y,
+            dir_z: ray.d.z,
+            time: ray.clamped_time(),
+            tfar: t_max,
+            mask: u32::MAX,
+            id: 0,
+            flags: 0,
+        }
+    }
+
+    /// The backend-neutral hit from Embree's hit fields (None when nothing was hit).
+    fn hit(&self, t: f32, geom: u32, inst: u32, prim: u32, u: f32, v: f32) -> Option<Hit> {
+        if geom == RTC_INVALID_GEOMETRY_ID {
+            return None;
+        }
+        let (mesh, instance) = if inst == RTC_INVALID_GEOMETRY_ID {
+            (geom, None)
+        } else {
+            let i = inst - self.instance_base;
+            (self.instance_mesh[i as usize], Some(i))
+        };
+        Some(Hit {
+            t,
+            mesh,
+            prim,
+            b1: u,
+            b2: v,
+            instance,
+        })
+    }
+
+    fn accepts(ray: &Ray, t_max: f32) -> bool {
+        // `!(t_max > 0)` also rejects a NaN t_max.
+        ray.is_valid() && t_max > 0.0
+    }
+}
+
+impl Accel for EmbreeAccel {
+    fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        if !Self::accepts(ray, t_max) {
+            return None;
+        }
+        let mut rh = sys::RTCRayHit {
+            ray: Self::ray(ray, t_max),
+            hit: sys::RTCHit {
+                geomID: RTC_INVALID_GEOMETRY_ID,
+                ..Default::default()
+            },
+        };
+        rh.hit.instID.fill(RTC_INVALID_GEOMETRY_ID);
+        #[cfg(embree3)]
+        {
+            let mut ctx = sys::inline::rtcInitIntersectContext();
+            // SAFETY: committed scene; `ctx` and `rh` are valid, aligned, live for the call.
+            unsafe { sys::rtcIntersect1(self.top.raw, &mut ctx, &mut rh) };
+        }
+        #[cfg(embree4)]
+        {
+            let mut ctx = sys::inline::rtcInitRayQueryContext();
+            let mut args = sys::inline::rtcInitIntersectArguments();
+            args.context = &mut ctx;
+            // SAFETY: committed scene; `args`, `ctx` and `rh` are valid and live for the call.
+            unsafe { sys::rtcIntersect1(self.top.raw, &mut rh, &mut args) };
+        }
+        self.hit(
+            rh.ray.tfar,
+            rh.hit.geomID,
+            rh.hit.instID[0],
+            rh.hit.primID,
+            rh.hit.u,
+            rh.hit.v,
+        )
+    }
+
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        if !Self::accepts(ray, t_max) {
+            return false;
+        }
+        let mut r = Self::ray(ray, t_max);
+        #[cfg(embree3)]
+        {
+            let mut ctx = sys::inline::rtcInitIntersectContext();
+            // SAFETY: committed scene; `ctx` and `r` are valid, aligned, live for the call.
+            unsafe { sys::rtcOccluded1(self.top.raw, &mut ctx, &mut r) };
+        }
+        #[cfg(embree4)]
+        {
+            let mut ctx = sys::inline::rtcInitRayQueryContext();
+            let mut args = sys::inline::rtcInitOccludedArguments();
+            args.context = &mut ctx;
+            // SAFETY: committed scene; `args`, `ctx` and `r` are valid and live for the call.
+            unsafe { sys::rtcOccluded1(self.top.raw, &mut r, &mut args) };
+        }
+        // Embree sets tfar to -inf on a hit.
+        r.tfar < 0.0
+    }
+
+    fn intersect_batch(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
+        for (rays, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
+            // SAFETY: RTCRayHit16 is plain old data (floats and integers): all zeros is a
+            // valid value; every lane Embree reads is filled below or masked off.
+            let mut rh: sys::RTCRayHit16 = unsafe { std::mem::zeroed() };
+            let valid = fill_packet(&mut rh.ray, rays);
+            rh.hit.geomID.fill(RTC_INVALID_GEOMETRY_ID);
+            for level in rh.hit.instID.iter_mut() {
+                level.fill(RTC_INVALID_GEOMETRY_ID);
+            }
+            #[cfg(embree3)]
+            {
+                let mut ctx = sys::inline::rtcInitIntersectContext();
+                // SAFETY: committed scene; `valid`, `ctx` and `rh` are valid, 64-byte aligned
+                // (ValidMask's and the bindings' alignment) and live for the call.
+                unsafe { sys::rtcIntersect16(valid.0.as_ptr(), self.top.raw, &mut ctx, &mut rh) };
+            }
+            #[cfg(embree4)]
+            {
+                let mut ctx = sys::inline::rtcInitRayQueryContext();
+                let mut args = sys::inline::rtcInitIntersectArguments();
+                args.context = &mut ctx;
+                // SAFETY: committed scene; `valid`, `args`, `ctx` and `rh` are valid,
+                // aligned and live for the call.
+                unsafe { sys::rtcIntersect16(valid.0.as_ptr(), self.top.raw, &mut rh, &mut args) };
+            }
+            for (i, o) in out.iter_mut().enumerate().take(rays.len()) {
+                *o = self.hit(
+                    rh.ray.tfar[i],
+                    rh.hit.geomID[i],
+                    rh.hit.instID[0][i],
+                    rh.hit.primID[i],
+                    rh.hit.u[i],
+                    rh.hit.v[i],
+                );
+            }
+        }
+    }
+
+    fn occluded_batch(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
+        for (rays, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
+            // SAFETY: as in `intersect_batch`.
+            let mut r: sys::RTCRay16 = unsafe { std::mem::zeroed() };
+            let valid = fill_packet(&mut r, rays);
+            #[cfg(embree3)]
+            {
+                let mut ctx = sys::inline::rtcInitIntersectContext();
+                // SAFETY: as in `intersect_batch`.
+                unsafe { sys::rtcOccluded16(valid.0.as_ptr(), self.top.raw, &mut ctx, &mut r) };
+            }
+            #[cfg(embree4)]
+            {
+                let mut ctx = sys::inline::rtcInitRayQueryContext();
+                let mut args = sys::inline::rtcInitOccludedArguments();
+                args.context = &mut ctx;
+                // SAFETY: as in `intersect_batch`.
+                unsafe { sys::rtcOccluded16(valid.0.as_ptr(), self.top.raw, &mut r, &mut args) };
+            }
+            for (i, o) in out.iter_mut().enumerate().take(rays.len()) {
+                // Masked-off lanes keep their tfar, which may be negative: they are not
+                // occluded, as `occluded` says of rays it does not trace.
+                *o = valid.0[i] != 0 && r.tfar[i] < 0.0;
+            }
+        }
+    }
+}
+
+/// Rays per Embree packet query (`rtcIntersect16`: AVX-512 width; Embree splits it on
+/// narrower ISAs).
+const PACKET: usize = 16;
+
+/// A packet's lane mask (-1: trace the lane, 0: leave it): Embree requires it aligned
+/// like the packet (rtcIntersect16(3)).
+#[repr(C, align(64))]
+struct ValidMask([i32; PACKET]);
+
+/// Writes `rays` (at most [`PACKET`]) into the first lanes of a packet; returns the mask
+/// of the lanes Embree may trace: those whose ray [`EmbreeAccel::accepts`].
+fn fill_packet(p: &mut sys::RTCRay16, rays: &[(Ray, f32)]) -> ValidMask {
+    let mut valid = ValidMask([0; PACKET]);
+    for (i, (ray, t_max)) in rays.iter().enumerate() {
+        fill_lane(p, i, ray, *t_max);
+        valid.0[i] = if EmbreeAccel::accepts(ray, *t_max) {
+            -1
+        } else {
+            0
+        };
+    }
+    valid
+}
+
+/// Writes one ray into lane `i` of a packet.
+fn fill_lane(p: &mut sys::RTCRay16, i: usize, ray: &Ray, t_max: f32) {
+    p.org_x[i] = ray.o.x;
+    p.org_y[i] = ray.o.y;
+    p.org_z[i] = ray.o.z;
+    p.tnear[i] = 0.0;
+    p.dir_x[i] = ray.d.x;
+    p.dir_y[i] = ray.d.y;
+    p.dir_z[i] = ray.d.z;
+    p.time[i] = ray.clamped_time();
+    p.tfar[i] = t_max;
+    p.mask[i] = u32::MAX;
+    p.id[i] = i as u32;
+    p.flags[i] = 0;
+}

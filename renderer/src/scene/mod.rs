@@ -260,17 +260,20 @@ impl Scene {
 
     /// Estimated bytes that building the acceleration structure and rendering still need
     /// (the loaded meshes are already in memory): the accelerator's copy of the vertices
-    /// and indices, its BVH (about 64 bytes per triangle and time step, Embree's and the
-    /// Rust BVH's order of magnitude, the motion-blur BVHs included), and the film
-    /// (48 bytes per pixel). Used to refuse a scene too large for the machine before
-    /// building it.
+    /// and indices, its BVH (80 bytes per triangle and time step: Embree 3.13.5 and 4.3.3
+    /// hold 62–72 bytes per triangle of BVH after a static build, at every build quality,
+    /// on icospheres of 5 120 to 81 920 triangles and a 20 000-triangle grid; the Rust BVH
+    /// about 56; Embree's motion-blur BVH holds less per step, but the Rust BVH's time
+    /// slices of a deforming mesh hold more: 13.3 MB for 20 000 triangles through 4 keys,
+    /// against 7.3 MB estimated), and the film (48 bytes per pixel). Used to refuse a
+    /// scene too large for the machine before building it.
     pub fn memory_estimate(&self) -> u64 {
         let mut bytes = 0u64;
         for m in &self.geometry.meshes {
             let verts = m.keys.first().map_or(0, Vec::len) as u64;
             let steps = m.keys.len() as u64;
             let tris = m.indices.len() as u64;
-            bytes += steps * verts * 16 + tris * 12 + tris * steps * 64;
+            bytes += steps * verts * 16 + tris * 12 + tris * steps * 80;
         }
         bytes + self.settings.width as u64 * self.settings.height as u64 * 48
     }

@@ -64,16 +64,50 @@ fn cornell_at(scale: f64, offset: f64) -> Scene {
     s
 }
 
+/// Relative difference allowed between two pixels whose samples trace the same paths (same
+/// seed, a scene only scaled): the paths' arithmetic differs by f32 rounding alone, a few
+/// hundred operations of relative error ≤ 6e-8 each (measured: at most 5e-6, both backends,
+/// Embree 3 and 4). One of a pixel's 64 samples taking another path would move it by about
+/// 1e-2, a hundred times more.
+const SAME_PATHS_REL: f64 = 1e-4;
+
+/// Standard errors allowed per pixel when paths differ: two-sided 5.7e-7 per pixel, so under
+/// 1e-3 over the 1 152 pixels compared. The variance of a difference is bounded by the sum
+/// of the two variances, since the shared seed correlates the two renders positively.
+const Z_PIXEL: f64 = 5.0;
+
 #[test]
 fn cornell_box_at_every_scale_and_far_from_the_origin() {
     let reference = ImageStats::of(&both(&cornell_at(1.0, 0.0))[0]);
     for (scale, offset) in [(1e-4, 0.0), (1e5, 0.0), (1.0, 1e5)] {
         for (i, f) in both(&cornell_at(scale, offset)).iter().enumerate() {
-            let z = ImageStats::of(f).z_against(&reference);
-            assert!(
-                z.abs() < Z_MAX,
-                "scale {scale} offset {offset} backend {i}: z {z:.2}"
-            );
+            let st = ImageStats::of(f);
+            let what = format!("scale {scale} offset {offset} backend {i}");
+            let z = st.z_against(&reference);
+            assert!(z.abs() < Z_MAX, "{what}: image mean z {z:.2}");
+            // Pixel by pixel: both renders use seed 0, so pixel p's samples draw the same
+            // numbers in both.
+            for (p, (m, r)) in st.pixel_mean.iter().zip(&reference.pixel_mean).enumerate() {
+                let d = m - r;
+                if offset == 0.0 {
+                    // Scaling alone: the same paths, so equal up to rounding.
+                    assert!(
+                        d.abs() <= SAME_PATHS_REL * r.abs().max(1e-6),
+                        "{what}: pixel {p} is {m}, {r} at scale 1 (relative {:.1e})",
+                        d.abs() / r.abs()
+                    );
+                } else {
+                    // Far from the origin, positions are rounded to 1/128 of a unit (a box
+                    // of 2 units): paths diverge, and the pixels agree within their noise.
+                    let se = (st.pixel_var[p] + reference.pixel_var[p]).sqrt();
+                    let se = se.max(SAME_PATHS_REL * r.abs()).max(1e-12);
+                    assert!(
+                        d.abs() < Z_PIXEL * se,
+                        "{what}: pixel {p} is {m}, {r} at the origin (z {:.2})",
+                        d / se
+                    );
+                }
+            }
         }
     }
 }

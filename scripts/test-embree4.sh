@@ -9,16 +9,33 @@
 # `ember` binary the CLI tests start, through that folder's dynamic loader (a cargo target
 # runner). A separate target directory keeps the Embree 3 build intact.
 #
+# The loaded Embree must report version 4.x: EMBER_EXPECT_EMBREE_MAJOR=4 makes the test
+# `embree_version` fail otherwise (a build that silently fell back to the system's Embree 3
+# would pass every other test). Clippy runs here too, since `cfg(embree4)` code is linted
+# only in this configuration.
+#
 # Usage: scripts/test-embree4.sh [extra cargo test arguments]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-eval "$(scripts/fetch-embree4.sh)"
+# Captured first: inside `eval "$(...)"` a failed fetch would go unnoticed (eval of an
+# empty string succeeds).
+if ! fetched="$(scripts/fetch-embree4.sh)"; then
+    echo "test-embree4: fetching Embree 4 failed" >&2
+    exit 1
+fi
+eval "$fetched"
+if [[ "${EMBREE4_VERSION:-}" != 4.* ]]; then
+    echo "test-embree4: the fetched headers are Embree '${EMBREE4_VERSION:-}', not 4.x" >&2
+    exit 1
+fi
 export EMBREE_INCLUDE_DIR EMBREE_LIB_DIR
+export EMBER_EXPECT_EMBREE_MAJOR=4
 unset EMBREE_DIR
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-target}/embree4"
 export RUSTFLAGS="${RUSTFLAGS:-} -C link-arg=-Wl,--allow-shlib-undefined"
 export CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUNNER="$EMBREE4_LD_SO --library-path $EMBREE4_LIBRARY_PATH"
 
 echo "test-embree4: Embree $EMBREE4_VERSION from $EMBREE4_ROOT" >&2
+cargo clippy --workspace --all-targets -- -D warnings
 cargo test --workspace "$@"

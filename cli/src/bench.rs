@@ -8,7 +8,7 @@ use clap::Args;
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions, BuildQuality};
 use renderer::bench::{median, record_ray_mix, trace_rate, Query, RayMix};
-use renderer::render::RenderControl;
+use renderer::render::{render_kind, EngineKind, RenderControl};
 use renderer::scene::Scene;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -50,6 +50,9 @@ pub struct BenchArgs {
     /// Trace the ray mix with the backends' batch queries (Embree: 16-ray packets)
     #[arg(long)]
     pub batched: bool,
+    /// The engine of the full render (path or wavefront)
+    #[arg(long, default_value_t = EngineKind::Path)]
+    pub engine: EngineKind,
     /// Also measure the traversal ceiling: the mix traced in packets as recorded and
     /// sorted for coherence (as a wavefront renderer could order it, sorting not timed),
     /// and the samples/s the render could reach if everything but traversal cost nothing
@@ -173,6 +176,8 @@ struct Plan<'a> {
     sorted: Option<&'a RayMix>,
     render: bool,
     batched: bool,
+    /// The engine of the full render.
+    engine: EngineKind,
 }
 
 #[derive(Serialize, Clone)]
@@ -224,7 +229,7 @@ fn rates<A: Accel>(accel: &A, scene: &Scene, plan: Plan) -> Rates {
         ..Rates::default()
     };
     if plan.render {
-        let stats = renderer::render::render(scene, accel, &RenderControl::default()).1;
+        let stats = render_kind(scene, accel, plan.engine, &RenderControl::default()).1;
         r.render_msamples_s = Some(stats.samples_per_second() / 1e6);
         r.render_busy = Some(stats.utilisation());
     }
@@ -360,6 +365,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         sorted: sorted.as_ref(),
         render: a.render_spp > 0,
         batched: a.batched,
+        engine: a.engine,
     };
     scene.settings.spp = a.render_spp.max(1);
     eprintln!(

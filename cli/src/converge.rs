@@ -18,7 +18,7 @@ use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions};
 use renderer::film::{read_exr, RgbImage};
 use renderer::metrics::{compare_pixels, fit_line, LineFit, REL_EPSILON};
-use renderer::render::{render, RenderControl};
+use renderer::render::{render_kind, EngineKind, RenderControl};
 use renderer::sampler::SamplerKind;
 use renderer::scene::{IntegratorKind, RouletteKind, Scene};
 use serde::Serialize;
@@ -65,6 +65,7 @@ pub struct ConvergeArgs {
 struct Config {
     label: String,
     accel: AccelKind,
+    engine: EngineKind,
     apply: fn(&mut Scene, &str),
     value: String,
 }
@@ -73,6 +74,7 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
     let none = || Config {
         label: "default".into(),
         accel: AccelKind::Embree,
+        engine: EngineKind::Path,
         apply: |_, _| {},
         value: String::new(),
     };
@@ -84,10 +86,10 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
         "integrator" => |s, v| s.settings.integrator = v.parse().unwrap_or_default(),
         "roulette" => |s, v| s.settings.roulette = v.parse().unwrap_or_default(),
         "sampler" => |s, v| s.settings.sampler = v.parse().unwrap_or_default(),
-        "accel" => |_, _| {},
+        "accel" | "engine" => |_, _| {},
         _ => {
             return Err(UsageError(format!(
-                "--vary: unknown key `{key}` (integrator, roulette, sampler, accel)"
+                "--vary: unknown key `{key}` (integrator, roulette, sampler, accel, engine)"
             ))
             .into())
         }
@@ -99,6 +101,7 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
                 "integrator" => val.parse::<IntegratorKind>().is_ok(),
                 "roulette" => val.parse::<RouletteKind>().is_ok(),
                 "sampler" => val.parse::<SamplerKind>().is_ok(),
+                "engine" => val.parse::<EngineKind>().is_ok(),
                 _ => val.parse::<AccelKind>().is_ok(),
             };
             if !ok {
@@ -107,6 +110,7 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
             Ok(Config {
                 label: format!("{key}={val}"),
                 accel: val.parse().unwrap_or_default(),
+                engine: val.parse().unwrap_or_default(),
                 apply,
                 value: val.to_string(),
             })
@@ -225,7 +229,7 @@ fn run_config<A: Accel>(scene: &Scene, accel: &A, cfg: &Config, study: &Study, o
                 time_limit: time.map(Duration::from_secs_f64),
                 ..RenderControl::default()
             };
-            let (film, stats) = pool.install(|| render(&s, accel, &control));
+            let (film, stats) = pool.install(|| render_kind(&s, accel, cfg.engine, &control));
             let mean = film.mean();
             let m =
                 compare_pixels(&mean, reference, film.resolution()).expect("sizes checked before");
@@ -296,6 +300,27 @@ fn csv<T: Serialize>(rows: &[T]) -> Result<String> {
     Ok(out)
 }
 
+/// Slopes of the relative RMSE against spp and time, and the last step's figures, of
+/// configuration `c`.
+fn fit(c: &Config, summary: &[StepSummary]) -> ConfigFit {
+    let rows: Vec<&StepSummary> = summary.iter().filter(|s| s.config == c.label).collect();
+    let ly: Vec<f64> = rows
+        .iter()
+        .map(|s| 0.5 * s.relmse.max(1e-300).log10())
+        .collect();
+    let lspp: Vec<f64> = rows.iter().map(|s| s.spp.log10()).collect();
+    let lt: Vec<f64> = rows.iter().map(|s| s.seconds.max(1e-9).log10()).collect();
+    let last = rows.last();
+    ConfigFit {
+        config: c.label.clone(),
+        rel_rmse_vs_spp: fit_line(&lspp, &ly),
+        rel_rmse_vs_time: fit_line(&lt, &ly),
+        efficiency_last_step: last.map_or(f64::NAN, |s| s.efficiency),
+        bias2_rel_last_step: last.map_or(f64::NAN, |s| s.bias2_rel),
+        bias2_rel_se_last_step: last.map_or(f64::NAN, |s| s.bias2_rel_se),
+    }
+}
+
 /// Runs `ember converge`.
 pub fn run(a: ConvergeArgs) -> Result<()> {
     let mut scene = crate::render::load_scene_arg(&a.scene, a.res)?;
@@ -345,27 +370,7 @@ pub fn run(a: ConvergeArgs) -> Result<()> {
         }
     }
     let Results { samples, summary } = results;
-    let fits: Vec<ConfigFit> = configs
-        .iter()
-        .map(|c| {
-            let rows: Vec<&StepSummary> = summary.iter().filter(|s| s.config == c.label).collect();
-            let ly: Vec<f64> = rows
-                .iter()
-                .map(|s| 0.5 * s.relmse.max(1e-300).log10())
-                .collect();
-            let lspp: Vec<f64> = rows.iter().map(|s| s.spp.log10()).collect();
-            let lt: Vec<f64> = rows.iter().map(|s| s.seconds.max(1e-9).log10()).collect();
-            let last = rows.last();
-            ConfigFit {
-                config: c.label.clone(),
-                rel_rmse_vs_spp: fit_line(&lspp, &ly),
-                rel_rmse_vs_time: fit_line(&lt, &ly),
-                efficiency_last_step: last.map_or(f64::NAN, |s| s.efficiency),
-                bias2_rel_last_step: last.map_or(f64::NAN, |s| s.bias2_rel),
-                bias2_rel_se_last_step: last.map_or(f64::NAN, |s| s.bias2_rel_se),
-            }
-        })
-        .collect();
+    let fits: Vec<ConfigFit> = configs.iter().map(|c| fit(c, &summary)).collect();
     let out = &a.output;
     std::fs::write(out.join("samples.csv"), csv(&samples)?)?;
     std::fs::write(out.join("summary.csv"), csv(&summary)?)?;

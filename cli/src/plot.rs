@@ -30,14 +30,11 @@ fn font_available() -> bool {
     })
 }
 
-/// Draws `plot.png`: for each configuration (label), rel-RMSE = sqrt(relMSE) against
-/// seconds (left) and spp (right).
-pub fn error_plot<T>(
-    path: &Path,
-    rows: &[T],
-    get: impl Fn(&T) -> (String, f64, f64, f64),
-) -> Result<()> {
-    let mut series: BTreeMap<String, Vec<(f64, f64, f64)>> = BTreeMap::new();
+/// The plotted points by label: (spp, seconds, relative RMSE), positive ones only.
+type Series = BTreeMap<String, Vec<(f64, f64, f64)>>;
+
+fn collect_series<T>(rows: &[T], get: impl Fn(&T) -> (String, f64, f64, f64)) -> Series {
+    let mut series = Series::new();
     for r in rows {
         let (label, spp, secs, relmse) = get(r);
         if relmse > 0.0 && secs > 0.0 && spp > 0.0 {
@@ -47,6 +44,17 @@ pub fn error_plot<T>(
                 .push((spp, secs, relmse.sqrt()));
         }
     }
+    series
+}
+
+/// Draws `plot.png`: for each configuration (label), rel-RMSE = sqrt(relMSE) against
+/// seconds (left) and spp (right).
+pub fn error_plot<T>(
+    path: &Path,
+    rows: &[T],
+    get: impl Fn(&T) -> (String, f64, f64, f64),
+) -> Result<()> {
+    let series = collect_series(rows, get);
     let all: Vec<&(f64, f64, f64)> = series.values().flatten().collect();
     if all.is_empty() {
         return Err(anyhow!("nothing to plot"));

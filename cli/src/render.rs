@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions, BuildQuality};
 use renderer::film::write_image;
-use renderer::render::{render, RenderControl, RenderStats};
+use renderer::render::{render_kind, EngineKind, RenderControl, RenderStats};
 use renderer::sampler::SamplerKind;
 use renderer::scene::{builtin_cornell_box, load_scene, IntegratorKind, RouletteKind, Scene};
 use std::path::PathBuf;
@@ -71,6 +71,10 @@ pub struct RenderArgs {
     /// of sorted rays on some scenes, not this renderer's single rays: `ember bench`)
     #[arg(long, default_value = "medium")]
     pub build_quality: BuildQuality,
+    /// Integrator engine: path (one path at a time) or wavefront (batches of paths, rays
+    /// traced in packets); both give the same image
+    #[arg(long, default_value_t = EngineKind::Path)]
+    pub engine: EngineKind,
 }
 
 pub(crate) fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
@@ -278,7 +282,7 @@ impl AccelTask for Finish<'_> {
         let s = &scene.settings;
         if !a.quiet {
             eprintln!(
-                "rendering {}x{} at {} spp, max depth {}, seed {}, {:?} / {:?}, {accel_label}, {} threads",
+                "rendering {}x{} at {} spp, max depth {}, seed {}, {:?} / {:?}, {} engine, {accel_label}, {} threads",
                 s.width,
                 s.height,
                 if a.time_limit.is_some() && a.spp.is_none() { "as many".to_string() } else { s.spp.to_string() },
@@ -286,6 +290,7 @@ impl AccelTask for Finish<'_> {
                 s.seed,
                 s.integrator,
                 s.sampler,
+                a.engine,
                 pool.current_num_threads()
             );
         }
@@ -294,6 +299,13 @@ impl AccelTask for Finish<'_> {
         write_image(&film, output, &meta, scene.settings.exposure, a.variance)
             .with_context(|| format!("writing {}", output.display()))?;
         report(output, scene, phases, &stats, film.spp());
+        if a.engine.state_bytes() > 0 {
+            eprintln!(
+                "engine state: {:.1} KiB per thread ({} engine)",
+                a.engine.state_bytes() as f64 / 1024.0,
+                a.engine
+            );
+        }
         Ok(())
     }
 }
@@ -340,7 +352,7 @@ fn render_with_progress<A: Accel>(
         cancel: Some(&cancel),
         progress: Some(&progress),
     };
-    let out = pool.install(|| render(scene, accel, &control));
+    let out = pool.install(|| render_kind(scene, accel, a.engine, &control));
     bar.finish_and_clear();
     Ok(out)
 }
@@ -375,6 +387,7 @@ fn metadata(
         ("discarded_samples", stats.discarded.to_string()),
         ("stopped_early", stats.stopped_early.to_string()),
         ("accel", accel.to_string()),
+        ("engine", a.engine.to_string()),
         ("version", env!("CARGO_PKG_VERSION").to_string()),
     ]
     .into_iter()

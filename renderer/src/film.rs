@@ -9,8 +9,9 @@
 use crate::math::Rgb;
 use std::path::{Path, PathBuf};
 
-/// Per-pixel accumulation of one image.
-#[derive(Clone, Debug)]
+/// Per-pixel accumulation of one image. Two films are equal when their sums, sums of
+/// squares and sample counts are identical bit for bit.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Film {
     width: u32,
     height: u32,

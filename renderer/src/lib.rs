@@ -19,6 +19,7 @@ pub mod math;
 pub mod memory;
 pub mod metrics;
 pub mod motion;
+mod names;
 pub mod render;
 pub mod sample_dims;
 pub mod sampler;

@@ -13,7 +13,7 @@
 
 use crate::accel::Accel;
 use crate::film::Film;
-use crate::integrator::{PathEngine, PathFault, RayCounts};
+use crate::integrator::{PathEngine, PathFault, RayCounts, WavefrontEngine};
 use crate::math::Rgb;
 use crate::scene::Scene;
 use rayon::prelude::*;
@@ -326,6 +326,45 @@ fn tiles(width: u32, height: u32) -> Vec<Tile> {
 /// rayon pool, with the path engine.
 pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (Film, RenderStats) {
     render_with(scene, accel, &PathEngine, control)
+}
+
+/// The engines, as the command line names them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum EngineKind {
+    /// One path at a time ([`PathEngine`]).
+    #[default]
+    Path,
+    /// Batches of paths, rays traced in packets ([`WavefrontEngine`], default batch).
+    Wavefront,
+}
+
+crate::names::named_enum!(EngineKind, "engine", {
+    Path => "path",
+    Wavefront => "wavefront",
+});
+
+impl EngineKind {
+    /// Bytes of per-thread state the engine keeps beside the film (0 for the path
+    /// engine, whose state is on the stack).
+    pub fn state_bytes(self) -> usize {
+        match self {
+            EngineKind::Path => 0,
+            EngineKind::Wavefront => WavefrontEngine::default().state_bytes(),
+        }
+    }
+}
+
+/// [`render`] with the engine `kind`.
+pub fn render_kind<A: Accel>(
+    scene: &Scene,
+    accel: &A,
+    kind: EngineKind,
+    control: &RenderControl,
+) -> (Film, RenderStats) {
+    match kind {
+        EngineKind::Path => render_with(scene, accel, &PathEngine, control),
+        EngineKind::Wavefront => render_with(scene, accel, &WavefrontEngine::default(), control),
+    }
 }
 
 /// [`render`] with a chosen engine.

@@ -19,34 +19,10 @@ pub enum AccelKind {
     Bvh,
 }
 
-impl AccelKind {
-    /// Every backend, in the order commands list them.
-    pub const ALL: [AccelKind; 2] = [AccelKind::Embree, AccelKind::Bvh];
-
-    /// The name used on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            AccelKind::Embree => "embree",
-            AccelKind::Bvh => "bvh",
-        }
-    }
-}
-
-impl std::fmt::Display for AccelKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for AccelKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Self::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| format!("unknown backend `{s}` (expected embree or bvh)"))
-    }
-}
+crate::names::named_enum!(AccelKind, "backend", {
+    Embree => "embree",
+    Bvh => "bvh",
+});
 
 /// Code to run on a built accelerator, whichever backend it is.
 pub trait AccelTask {

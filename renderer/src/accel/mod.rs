@@ -152,34 +152,11 @@ pub enum BuildQuality {
     High,
 }
 
-impl BuildQuality {
-    const ALL: [BuildQuality; 3] = [BuildQuality::Low, BuildQuality::Medium, BuildQuality::High];
-
-    /// The name used on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            BuildQuality::Low => "low",
-            BuildQuality::Medium => "medium",
-            BuildQuality::High => "high",
-        }
-    }
-}
-
-impl std::fmt::Display for BuildQuality {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for BuildQuality {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Self::ALL
-            .into_iter()
-            .find(|q| q.name() == s)
-            .ok_or_else(|| format!("unknown build quality `{s}` (expected low, medium or high)"))
-    }
-}
+crate::names::named_enum!(BuildQuality, "build quality", {
+    Low => "low",
+    Medium => "medium",
+    High => "high",
+});
 
 /// Options for building an accelerator.
 #[derive(Clone, Copy, Debug, Default)]

@@ -16,8 +16,10 @@
 //! solid-angle densities.
 
 mod path;
+mod wavefront;
 
 pub use path::{camera_ray, radiance, sample_pixel, PathEngine};
+pub use wavefront::WavefrontEngine;
 
 use crate::accel::Accel;
 use crate::bsdf::Bsdf;

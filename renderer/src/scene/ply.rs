@@ -157,6 +157,43 @@ fn parse_error(path: &Path, e: &ParseError, expected: &str) -> SceneError {
 const HEADER: &str = "a header of `ply`, `format`, `element` and `property` lines and `end_header`";
 const PAYLOAD: &str = "each element to hold the properties its header declares";
 
+/// The faces as triangles (fans), checking every index against `n` vertices.
+fn triangulate(path: &Path, faces: &[PlyFace], n: usize) -> Result<Vec<[u32; 3]>, SceneError> {
+    let mut indices = Vec::with_capacity(faces.len());
+    for (f, face) in faces.iter().enumerate() {
+        let face = face.indices();
+        if face.len() < 3 {
+            return Err(SceneError::invalid(
+                path,
+                format!(
+                    "face {f} has {} vertex indices; a face needs at least 3",
+                    face.len()
+                ),
+            ));
+        }
+        let mut idx = [0u32; 3];
+        for (k, &i) in face.iter().enumerate() {
+            if i < 0 || i as u64 >= n as u64 {
+                return Err(SceneError::invalid(
+                    path,
+                    format!("face {f}: vertex index {i} out of range (the file has {n} vertices)"),
+                ));
+            }
+            // Fan triangulation: (0, k-1, k) for every k >= 2.
+            match k {
+                0 => idx[0] = i as u32,
+                1 => idx[2] = i as u32,
+                _ => {
+                    idx[1] = idx[2];
+                    idx[2] = i as u32;
+                    indices.push(idx);
+                }
+            }
+        }
+    }
+    Ok(indices)
+}
+
 /// Loads the PLY file at `path` as one group.
 pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
     let file = std::fs::File::open(path).map_err(|source| SceneError::Io {
@@ -200,38 +237,7 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
     let faces =
         faces.ok_or_else(|| SceneError::invalid(path, "a PLY mesh needs a `face` element"))?;
     let n = vertices.len();
-    let mut indices = Vec::with_capacity(faces.len());
-    for (f, face) in faces.iter().enumerate() {
-        let face = face.indices();
-        if face.len() < 3 {
-            return Err(SceneError::invalid(
-                path,
-                format!(
-                    "face {f} has {} vertex indices; a face needs at least 3",
-                    face.len()
-                ),
-            ));
-        }
-        let mut idx = [0u32; 3];
-        for (k, &i) in face.iter().enumerate() {
-            if i < 0 || i as u64 >= n as u64 {
-                return Err(SceneError::invalid(
-                    path,
-                    format!("face {f}: vertex index {i} out of range (the file has {n} vertices)"),
-                ));
-            }
-            // Fan triangulation: (0, k-1, k) for every k >= 2.
-            match k {
-                0 => idx[0] = i as u32,
-                1 => idx[2] = i as u32,
-                _ => {
-                    idx[1] = idx[2];
-                    idx[2] = i as u32;
-                    indices.push(idx);
-                }
-            }
-        }
-    }
+    let indices = triangulate(path, &faces, n)?;
     let all_normals = n > 0 && vertices.iter().all(|v| v.has_n == 0b111);
     let all_uvs = n > 0 && vertices.iter().all(|v| v.has_uv == 0b11);
     let name = path

@@ -2,6 +2,7 @@
 //! benchmarks): the chi-square harness, and z-tests on rendered images.
 
 pub mod chi2;
+mod gamma;
 
 /// Number of chi-square tests in the whole suite, for the Šidák correction of each test's
 /// significance level: keep it at least the number of `chi2_test_sphere` calls.

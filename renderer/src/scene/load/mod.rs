@@ -16,6 +16,7 @@ mod lights;
 mod materials;
 mod meshes;
 mod motion;
+mod parts;
 
 use super::desc::{SceneDesc, FORMAT_VERSION};
 use super::error::SceneError;

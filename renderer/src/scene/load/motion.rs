@@ -1,7 +1,7 @@
 //! Placement and motion: fixed transforms (baked), rigid motion keys (instances), time
 //! ranges, and key shapes resampled onto equally spaced time steps.
 
-use super::meshes::{clean, orient_to_normals, split_static};
+use super::parts::{bake, clean, orient_to_normals, split_static};
 use super::{Builder, Part, MAX_TIME_STEPS};
 use crate::geometry::TriangleMesh;
 use crate::motion::{Instance, Trs};
@@ -252,25 +252,4 @@ pub(super) fn resample(keys: &[Vec<Vec3>], times: &[f32]) -> Vec<Vec<Vec3>> {
                 .collect()
         })
         .collect()
-}
-
-/// Applies a fixed transform to positions and normals.
-fn bake(part: &mut Part, t: &Trs) {
-    let m = t.matrix();
-    part.keys
-        .iter_mut()
-        .flatten()
-        .for_each(|p| *p = m.transform_point3(*p));
-    let nm = m.matrix3.inverse().transpose();
-    if let Some(n) = &mut part.normals {
-        n.iter_mut()
-            .flatten()
-            .for_each(|v| *v = Vec3::from(nm * glam::Vec3A::from(*v)).normalize_or_zero());
-    }
-    if m.matrix3.determinant() < 0.0 {
-        // A mirroring transform flips the winding: keep the front side.
-        for t in &mut part.indices {
-            t.swap(1, 2);
-        }
-    }
 }

@@ -1,0 +1,171 @@
+//! The wavefront engine: many paths of a tile at once, advanced one segment per step, so
+//! that each step hands the accelerator a batch of rays (Embree: 16-ray packets) instead
+//! of one ray at a time.
+//!
+//! A tile's camera samples are taken in batches of at most [`WavefrontEngine::batch`]
+//! paths. Per step, the live paths' rays are traced together, each path is shaded with
+//! the same estimator steps as the path engine ([`super`]), the shadow rays of the step
+//! are traced together, and paths that ended are dropped from the live list
+//! (compaction). Results are added to the film in (pixel, sample) order, and every
+//! random number comes from its fixed dimension, so the image is the path engine's
+//! wherever the backend's batched queries answer exactly as its single ones.
+
+use super::{emission, escaped, next_event, scatter, within_depth, PathState, ShadowQuery, Vertex};
+use crate::accel::Accel;
+use crate::geometry::{Hit, Ray};
+use crate::integrator::camera_ray;
+use crate::render::{Engine, SampleResult, Tile, TileSamples};
+use crate::sampler::PixelSampler;
+use crate::scene::Scene;
+
+/// Traces a batch of paths breadth first.
+#[derive(Clone, Copy, Debug)]
+pub struct WavefrontEngine {
+    /// Most paths in flight per thread.
+    pub batch: usize,
+}
+
+impl Default for WavefrontEngine {
+    fn default() -> Self {
+        WavefrontEngine {
+            batch: Self::DEFAULT_BATCH,
+        }
+    }
+}
+
+/// One path in flight: its state and its sampler.
+struct Lane {
+    state: PathState,
+    sampler: PixelSampler,
+}
+
+impl WavefrontEngine {
+    /// The default batch: a few thousand paths stay in a core's L2 cache.
+    pub const DEFAULT_BATCH: usize = 1024;
+
+    /// Bytes of batch state one thread holds: the lanes, the ray and hit lists, and the
+    /// shadow queries.
+    pub fn state_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.batch
+            * (size_of::<Lane>()
+                + size_of::<u32>() * 2
+                + size_of::<(Ray, f32)>() * 2
+                + size_of::<Option<Hit>>()
+                + size_of::<(u32, ShadowQuery)>()
+                + size_of::<bool>())
+    }
+}
+
+/// The pixel and sample index of job `j` of a tile (pixels in row order, each pixel's
+/// samples consecutive).
+fn job(tile: &Tile, samples: &std::ops::Range<u32>, j: usize) -> (u32, u32, u32) {
+    let per_pixel = samples.len();
+    let (p, s) = (j / per_pixel, j % per_pixel);
+    let w = (tile.x1 - tile.x0) as usize;
+    (
+        tile.x0 + (p % w) as u32,
+        tile.y0 + (p / w) as u32,
+        samples.start + s as u32,
+    )
+}
+
+/// Scratch lists reused from step to step.
+#[derive(Default)]
+struct Buffers {
+    live: Vec<u32>,
+    next_live: Vec<u32>,
+    rays: Vec<(Ray, f32)>,
+    hits: Vec<Option<Hit>>,
+    shadows: Vec<(u32, ShadowQuery)>,
+    shadow_rays: Vec<(Ray, f32)>,
+    occluded: Vec<bool>,
+}
+
+impl Engine for WavefrontEngine {
+    fn render_tile<A: Accel>(&self, scene: &Scene, accel: &A, tile: &Tile, out: &mut TileSamples) {
+        let s = &scene.settings;
+        let samples = out.samples();
+        let jobs = tile.pixels() * samples.len();
+        let batch = self.batch.max(1);
+        let mut buf = Buffers::default();
+        let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));
+        for first in (0..jobs).step_by(batch) {
+            let chunk = first..(first + batch).min(jobs);
+            lanes.clear();
+            lanes.extend(chunk.clone().map(|j| {
+                let (x, y, index) = job(tile, &samples, j);
+                let mut sampler = PixelSampler::new(s.sampler, s.seed, x, y, index);
+                let ray = camera_ray(&scene.camera, x, y, &mut sampler);
+                Lane {
+                    state: PathState::new(ray),
+                    sampler,
+                }
+            }));
+            buf.live.clear();
+            buf.live.extend(0..lanes.len() as u32);
+            while !buf.live.is_empty() {
+                step(scene, accel, &mut lanes, &mut buf, out);
+            }
+            for (j, lane) in chunk.zip(&lanes) {
+                let (x, y, _) = job(tile, &samples, j);
+                out.add(x, y, SampleResult::of(&lane.state));
+            }
+        }
+    }
+}
+
+/// Advances every live path by one segment: trace, shade, trace the shadow rays.
+fn step<A: Accel>(
+    scene: &Scene,
+    accel: &A,
+    lanes: &mut [Lane],
+    buf: &mut Buffers,
+    out: &mut TileSamples,
+) {
+    buf.rays.clear();
+    buf.rays.extend(
+        buf.live
+            .iter()
+            .map(|&i| (lanes[i as usize].state.ray, f32::INFINITY)),
+    );
+    buf.hits.clear();
+    buf.hits.resize(buf.rays.len(), None);
+    accel.intersect_batch(&buf.rays, &mut buf.hits);
+    out.rays.intersect += buf.rays.len() as u64;
+    buf.shadows.clear();
+    buf.next_live.clear();
+    for (&i, hit) in buf.live.iter().zip(&buf.hits) {
+        let lane = &mut lanes[i as usize];
+        let Some(hit) = hit else {
+            escaped(scene, &mut lane.state);
+            continue;
+        };
+        let v = Vertex::new(scene, &lane.state.ray, hit);
+        emission(scene, &mut lane.state, &v);
+        if !within_depth(scene, &lane.state) {
+            continue;
+        }
+        if let Some(q) = next_event(scene, &lane.state, &v, &mut lane.sampler) {
+            buf.shadows.push((i, q));
+        }
+        if scatter(scene, &mut lane.state, &v, &mut lane.sampler) {
+            buf.next_live.push(i);
+        }
+    }
+    // Shadow contributions were computed before scattering; adding them now keeps each
+    // path's sum in the path engine's order (emission, then NEE, at every vertex).
+    buf.shadow_rays.clear();
+    buf.shadow_rays
+        .extend(buf.shadows.iter().map(|(_, q)| (q.ray, q.t_max)));
+    buf.occluded.clear();
+    buf.occluded.resize(buf.shadow_rays.len(), false);
+    accel.occluded_batch(&buf.shadow_rays, &mut buf.occluded);
+    out.rays.shadow += buf.shadow_rays.len() as u64;
+    for ((i, q), &blocked) in buf.shadows.iter().zip(&buf.occluded) {
+        if !blocked {
+            lanes[*i as usize].state.l += q.contribution;
+        }
+    }
+    std::mem::swap(&mut buf.live, &mut buf.next_live);
+}

@@ -292,12 +292,15 @@ struct ValidMask([i32; PACKET]);
 fn fill_packet(p: &mut sys::RTCRay16, rays: &[(Ray, f32)]) -> ValidMask {
     let mut valid = ValidMask([0; PACKET]);
     for (i, (ray, t_max)) in rays.iter().enumerate() {
-        fill_lane(p, i, ray, *t_max);
-        valid.0[i] = if EmbreeAccel::accepts(ray, *t_max) {
-            -1
+        if EmbreeAccel::accepts(ray, *t_max) {
+            fill_lane(p, i, ray, *t_max);
+            valid.0[i] = -1;
         } else {
-            0
-        };
+            // Masked-off lanes still hold a well-formed ray: Debian's Embree 3.13.5 asserts
+            // that packet rays are valid (`bvh_intersector_hybrid.cpp:141`) on AVX2, where it
+            // traces a 16-ray packet as narrower ones, and a NaN lane aborted the process.
+            fill_lane(p, i, &Ray::new(glam::Vec3::ZERO, glam::Vec3::Z, 0.0), 0.0);
+        }
     }
     valid
 }

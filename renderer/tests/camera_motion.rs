@@ -220,7 +220,7 @@ fn panning_camera_blurs_a_static_strip_into_its_coverage() {
 /// Yaw of the camera's two keys, degrees: forward = (sin θ, 0, -cos θ), so that a positive
 /// yaw turns towards image right.
 const YAW: (f64, f64) = (0.0, 120.0);
-/// Azimuth range of the thin marker (degrees, same convention), and its distance.
+/// Azimuth range of the thin marker (degrees, same convention).
 const MARKER: (f64, f64) = (28.0, 32.0);
 const YAW_FOV: f64 = 20.0;
 const YAW_RES: (u32, u32) = (64, 16);
@@ -308,13 +308,12 @@ fn slerp_yaw(t: f64) -> f64 {
 #[test]
 fn yawing_camera_turns_at_constant_angular_velocity() {
     // Still images at instants of the shutter. At t = 0.25 slerp looks at 30° (the marker
-    // in the middle of the image); interpolating the look-at points (or the forward vectors,
-    // or nlerping the quaternions) would look at atan2(0.25 sin 120°, 0.75 + 0.25 cos 120°)
-    // = 19.1°, putting the marker about 9 columns right of the middle.
+    // in the middle of the image); interpolating the look-at points (or the forward
+    // vectors) would look at atan2(0.25 sin 120°, 0.75 + 0.25 cos 120°) = 19.1°, putting
+    // the marker about 9 columns right of the middle. (At t = 0.5 both look at 60°.)
     let spp = 64;
     for t in [0.0, 0.25, 0.5, 0.75] {
-        let s = scene_at(spp, t);
-        let (film, _) = render_scene(&s);
+        let (film, _) = render_scene(&yaw_scene(spp, (t, t)));
         assert_columns(&film, spp, &format!("yaw at t = {t}"), |px| {
             marker_coverage(px, slerp_yaw(t))
         });
@@ -330,10 +329,6 @@ fn yawing_camera_turns_at_constant_angular_velocity() {
     assert_columns(&film, spp, "yaw over the shutter", |px| {
         average(0.0, 1.0, 4000, |t| marker_coverage(px, slerp_yaw(t)))
     });
-}
-
-fn scene_at(spp: u32, t: f64) -> Scene {
-    yaw_scene(spp, (t, t))
 }
 
 // --- deformation through three key shapes ---

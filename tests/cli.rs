@@ -333,3 +333,62 @@ fn bench_reports_rates_shares_and_the_traversal_ceiling() {
         }
     }
 }
+
+#[test]
+fn an_unwritable_output_is_refused_before_the_scene_is_read() {
+    // The scene does not exist either: the output's error coming first shows that the
+    // check runs before any loading (let alone rendering).
+    let o = run(&[
+        "render",
+        "no-such-scene.toml",
+        "--spp",
+        "100000",
+        "-o",
+        "/nonexistent/dir/x.exr",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("/nonexistent/dir") && e.contains("does not exist"),
+        "{e}"
+    );
+    assert!(!e.contains("no-such-scene"), "{e}");
+}
+
+#[test]
+fn a_render_whose_output_fails_at_the_end_is_saved_elsewhere() {
+    let dir = tempfile::tempdir().unwrap();
+    // A folder where the image should go: the early check passes (its parent is
+    // writable), the final rename fails, even for root.
+    let out = dir.path().join("taken.exr");
+    std::fs::create_dir(&out).unwrap();
+    let o = ember()
+        .current_dir(dir.path())
+        .args([
+            "render",
+            "--spp",
+            "3",
+            "--res",
+            "16x16",
+            "-q",
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("saved to") && e.contains("ember-rescue-taken-"),
+        "{e}"
+    );
+    let saved: Vec<PathBuf> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|f| f.unwrap().path())
+        .filter(|p| p.to_string_lossy().contains("ember-rescue-taken-"))
+        .collect();
+    assert_eq!(saved.len(), 1, "{e}");
+    let img = renderer::film::read_exr(&saved[0]).unwrap();
+    assert_eq!((img.width, img.height), (16, 16));
+    assert!(img.variance.is_some());
+}

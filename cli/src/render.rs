@@ -7,7 +7,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions, BuildQuality};
-use renderer::film::write_image;
+use renderer::film::{check_writable, write_image};
 use renderer::render::{render_kind, EngineKind, RenderControl, RenderStats};
 use renderer::sampler::SamplerKind;
 use renderer::scene::{builtin_cornell_box, load_scene, IntegratorKind, RouletteKind, Scene};
@@ -211,6 +211,8 @@ pub fn run(a: RenderArgs) -> Result<()> {
             .into())
         }
     }
+    // A render whose image cannot be written is refused before any work is done.
+    check_writable(&output).map_err(|e| UsageError(e.to_string()))?;
     let t0 = Instant::now();
     let mut scene = load_scene_arg(&a.scene, None)?;
     apply_overrides(&mut scene, &a)?;
@@ -247,6 +249,28 @@ pub fn run(a: RenderArgs) -> Result<()> {
         phases: &phases,
         accel_label: &label,
     })
+}
+
+/// Writes the film of a render whose output could not be written to a fallback EXR (all
+/// of the data: mean and variance): in the current folder, else in the temporary folder.
+fn rescue(
+    film: &renderer::film::Film,
+    output: &std::path::Path,
+    meta: &renderer::film::Metadata,
+) -> std::result::Result<PathBuf, String> {
+    let stem = output
+        .file_stem()
+        .map_or("render".into(), |s| s.to_string_lossy().into_owned());
+    let name = format!("ember-rescue-{stem}-{}.exr", std::process::id());
+    let mut why = Vec::new();
+    for dir in [PathBuf::from("."), std::env::temp_dir()] {
+        let path = dir.join(&name);
+        match write_image(film, &path, meta, 0.0, true) {
+            Ok(()) => return Ok(path),
+            Err(e) => why.push(e.to_string()),
+        }
+    }
+    Err(why.join("; "))
 }
 
 /// What happened before rendering, for the report.
@@ -296,8 +320,17 @@ impl AccelTask for Finish<'_> {
         }
         let (film, stats) = render_with_progress(scene, accel, pool, a)?;
         let meta = metadata(scene, a, &stats, &film, accel_label);
-        write_image(&film, output, &meta, scene.settings.exposure, a.variance)
-            .with_context(|| format!("writing {}", output.display()))?;
+        if let Err(e) = write_image(&film, output, &meta, scene.settings.exposure, a.variance) {
+            let rescue = rescue(&film, output, &meta);
+            return Err(anyhow::Error::new(e).context(format!(
+                "writing {} failed; {}",
+                output.display(),
+                match rescue {
+                    Ok(p) => format!("the render was saved to {} instead", p.display()),
+                    Err(why) => format!("saving it elsewhere failed too: {why}"),
+                }
+            )));
+        }
         report(output, scene, phases, &stats, film.spp());
         if a.engine.state_bytes() > 0 {
             eprintln!(

@@ -113,6 +113,41 @@ impl Film {
 /// Metadata stored with an image: `(key, value)` pairs, written as `ember.<key>`.
 pub type Metadata = Vec<(String, String)>;
 
+/// The temporary file next to `path` that [`write_image`] writes before renaming it.
+fn temporary_path(path: &Path) -> PathBuf {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    dir.join(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+/// Checks, before any work, that [`write_image`] will be able to write `path`: its
+/// folder exists and a file can be created there (the temporary file is created and
+/// removed again).
+pub fn check_writable(path: &Path) -> Result<(), ImageError> {
+    let tmp = temporary_path(path);
+    let dir = tmp.parent().unwrap_or(Path::new("."));
+    let fail = |why: String| ImageError::Io {
+        path: path.to_path_buf(),
+        message: why,
+    };
+    if !dir.is_dir() {
+        return Err(fail(format!(
+            "the output folder {} does not exist",
+            dir.display()
+        )));
+    }
+    std::fs::File::create(&tmp)
+        .map_err(|e| fail(format!("cannot create a file in {}: {e}", dir.display())))?;
+    let _ = std::fs::remove_file(&tmp);
+    Ok(())
+}
+
 /// Writes `film` to `path` by extension; `variance` adds the variance-of-the-mean layer to
 /// EXR files. `exposure` (stops) applies to PNG only.
 pub fn write_image(
@@ -130,15 +165,7 @@ pub fn write_image(
         path: path.to_path_buf(),
         message: e.to_string(),
     };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let tmp = temporary_path(path);
     let result = match ext.as_deref() {
         Some("exr") => write_exr(film, &tmp, metadata, variance).map_err(|e| io(&e)),
         Some("png") => write_png(film, &tmp, exposure).map_err(|e| io(&e)),

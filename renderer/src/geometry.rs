@@ -63,6 +63,7 @@ pub struct Hit {
 
 /// Vertex `i` of per-key vertex arrays `keys` (positions or normals) at the key interval
 /// and weight `(k, w)` of [`TriangleMesh::key_at`]: `(1-w)·keys[k][i] + w·keys[k+1][i]`.
+#[inline]
 pub fn vertex_at(keys: &[Vec<Vec3>], (k, w): (usize, f32), i: u32) -> Vec3 {
     let p0 = keys[k][i as usize];
     if w == 0.0 {
@@ -148,15 +149,22 @@ impl TriangleMesh {
     /// The key interval and blend weight at `time`: positions are
     /// `(1-w)·keys[k] + w·keys[k+1]`. Mirrors Embree's mapping of ray time onto steps within
     /// the geometry's time range.
+    #[inline]
     pub fn key_at(&self, time: f32) -> (usize, f32) {
         crate::motion::key_blend(time, self.keys.len(), self.time_range)
     }
 
     /// The three corners of triangle `prim` at `time`.
+    #[inline]
     pub fn triangle_at(&self, prim: u32, time: f32) -> [Vec3; 3] {
         let idx = self.indices[prim as usize];
         let key = self.key_at(time);
-        idx.map(|i| vertex_at(&self.keys, key, i))
+        // Written out: `idx.map(..)` costs 3 % of a Cornell render's instructions here.
+        [
+            vertex_at(&self.keys, key, idx[0]),
+            vertex_at(&self.keys, key, idx[1]),
+            vertex_at(&self.keys, key, idx[2]),
+        ]
     }
 
     /// Bounds over all time steps (conservative for linear motion).

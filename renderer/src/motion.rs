@@ -16,6 +16,7 @@
 use glam::{Affine3A, Quat, Vec3};
 
 /// `time` clamped to the shutter [0, 1]; NaN becomes 0.
+#[inline]
 pub fn clamp_time(time: f32) -> f32 {
     if time.is_nan() {
         0.0
@@ -27,6 +28,7 @@ pub fn clamp_time(time: f32) -> f32 {
 /// The key interval and blend weight of `time` for `n` keys equally spaced over
 /// `range` (`(0, 1)`: the whole shutter). With fewer than two keys: `(0, 0.0)`. Times
 /// outside the range hold the first or last key; a zero-length range holds the first.
+#[inline]
 pub fn key_blend(time: f32, n: usize, range: (f32, f32)) -> (usize, f32) {
     if n < 2 {
         return (0, 0.0);

@@ -125,6 +125,7 @@ pub struct Vertex {
 
 impl Vertex {
     /// Prepares `hit` of `ray` for shading.
+    #[inline]
     pub fn new(scene: &Scene, ray: &Ray, hit: &Hit) -> Vertex {
         let it = scene.interaction(ray, hit);
         let wo = -ray.d.normalize();
@@ -144,6 +145,7 @@ impl Vertex {
 
     /// Whether `wi` leaves on the geometric side its lobe (transmission or not) says:
     /// this keeps shading normals from leaking light through surfaces.
+    #[inline]
     pub fn valid(&self, wi: Vec3, transmission: bool) -> bool {
         let wi_ng = wi.dot(self.ng_side);
         if transmission {
@@ -167,6 +169,7 @@ pub struct ShadowQuery {
 }
 
 /// Step: the path escaped the scene; adds the environment's radiance.
+#[inline]
 pub fn escaped(scene: &Scene, state: &mut PathState) {
     let dir = state.ray.d.normalize();
     let le = scene.lights.environment_radiance(dir);
@@ -191,6 +194,7 @@ pub fn escaped(scene: &Scene, state: &mut PathState) {
 }
 
 /// Step: emission of the surface the path landed on, weighted against light sampling.
+#[inline]
 pub fn emission(scene: &Scene, state: &mut PathState, v: &Vertex) {
     let le = scene.emitted(&v.it, v.wo);
     if le == Rgb::ZERO {
@@ -209,12 +213,14 @@ pub fn emission(scene: &Scene, state: &mut PathState, v: &Vertex) {
 }
 
 /// Whether the path may go on past the surface it landed on.
+#[inline]
 pub fn within_depth(scene: &Scene, state: &PathState) -> bool {
     state.segment < scene.settings.max_depth
 }
 
 /// Step: next-event estimation. Samples a light and returns the shadow ray that decides
 /// whether its contribution counts (None when there is nothing to test).
+#[inline]
 pub fn next_event(
     scene: &Scene,
     state: &PathState,
@@ -256,6 +262,7 @@ pub fn next_event(
 
 /// Step: BSDF sampling and Russian roulette. Extends the path by one segment (its next
 /// ray in `state.ray`) and returns true, or returns false when the path ends.
+#[inline]
 pub fn scatter(
     scene: &Scene,
     state: &mut PathState,
@@ -294,6 +301,7 @@ pub fn scatter(
 
 /// Step: Russian roulette once the path is past `roulette_depth` segments; false ends
 /// the path, true keeps it (with its throughput raised to stay unbiased).
+#[inline]
 pub fn roulette(scene: &Scene, state: &mut PathState, u: f32) -> bool {
     let s = &scene.settings;
     if state.segment <= s.roulette_depth {
@@ -314,6 +322,7 @@ pub fn roulette(scene: &Scene, state: &mut PathState, u: f32) -> bool {
 }
 
 /// Traces a [`ShadowQuery`] and adds its contribution when unoccluded.
+#[inline]
 pub fn resolve_shadow<A: Accel>(
     accel: &A,
     state: &mut PathState,

@@ -18,6 +18,7 @@ use glam::Vec2;
 pub struct PathEngine;
 
 /// The camera ray of sample `sampler` of pixel `(x, y)`.
+#[inline]
 pub fn camera_ray(camera: &Camera, x: u32, y: u32, sampler: &mut PixelSampler) -> Ray {
     let p_film = Vec2::new(x as f32, y as f32) + sampler.get_2d(sample_dims::FILM);
     let time = camera.time(sampler.get_1d(sample_dims::TIME));
@@ -25,6 +26,7 @@ pub fn camera_ray(camera: &Camera, x: u32, y: u32, sampler: &mut PixelSampler) -
 }
 
 /// The path of camera ray `ray`: its radiance estimate and how it ended.
+#[inline]
 pub fn radiance<A: Accel>(
     scene: &Scene,
     accel: &A,
@@ -55,6 +57,7 @@ pub fn radiance<A: Accel>(
 }
 
 /// Camera sample `index` of pixel `(x, y)`, traced to its end.
+#[inline]
 pub fn sample_pixel<A: Accel>(
     scene: &Scene,
     accel: &A,

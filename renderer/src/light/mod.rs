@@ -145,6 +145,7 @@ impl Lights {
     }
 
     /// Samples a light as seen from `it` (at its time) with `uc` (choice) and `u` (point).
+    #[inline]
     pub fn sample(
         &self,
         geometry: &SceneGeometry,

@@ -77,6 +77,7 @@ impl TriangleLight {
     }
 
     /// The shape at `time`.
+    #[inline]
     fn shape(&self, geometry: &SceneGeometry, time: f32) -> TriangleShape {
         match self.fixed {
             Some(shape) => shape,
@@ -91,6 +92,7 @@ impl TriangleLight {
 
     /// A point on the triangle seen from `it`, uniform by area; `pmf` is the probability
     /// the light was chosen.
+    #[inline]
     pub fn sample(
         &self,
         geometry: &SceneGeometry,

@@ -169,6 +169,7 @@ impl Scene {
     /// Reconstructs the shading point of `hit` on `ray` (pbrt-v4's triangle interaction):
     /// the point from barycentrics with its error bound, normals at the ray's time,
     /// texture coordinates and their derivatives.
+    #[inline]
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> Interaction {
         let time = ray.clamped_time();
         let mesh = &self.geometry.meshes[hit.mesh as usize];

@@ -86,10 +86,11 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
         "integrator" => |s, v| s.settings.integrator = v.parse().unwrap_or_default(),
         "roulette" => |s, v| s.settings.roulette = v.parse().unwrap_or_default(),
         "sampler" => |s, v| s.settings.sampler = v.parse().unwrap_or_default(),
+        "roulette_depth" => |s, v| s.settings.roulette_depth = v.parse().unwrap_or(3),
         "accel" | "engine" => |_, _| {},
         _ => {
             return Err(UsageError(format!(
-                "--vary: unknown key `{key}` (integrator, roulette, sampler, accel, engine)"
+                "--vary: unknown key `{key}` (integrator, roulette, roulette_depth, sampler, accel, engine)"
             ))
             .into())
         }
@@ -102,6 +103,7 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
                 "roulette" => val.parse::<RouletteKind>().is_ok(),
                 "sampler" => val.parse::<SamplerKind>().is_ok(),
                 "engine" => val.parse::<EngineKind>().is_ok(),
+                "roulette_depth" => val.parse::<u32>().is_ok(),
                 _ => val.parse::<AccelKind>().is_ok(),
             };
             if !ok {

@@ -9,6 +9,7 @@ pub mod accel;
 pub mod bench;
 pub mod bsdf;
 pub mod camera;
+pub mod engine;
 pub mod film;
 pub mod geometry;
 pub mod integrator;

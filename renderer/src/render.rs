@@ -12,9 +12,9 @@
 //! `film.spp()` samples in every pixel.
 
 use crate::accel::Accel;
+use crate::engine::{Discards, Engine, Tile, TileSamples};
 use crate::film::Film;
-use crate::integrator::{PathEngine, PathFault, RayCounts, WavefrontEngine};
-use crate::math::Rgb;
+use crate::integrator::{PathEngine, RayCounts, WavefrontEngine};
 use crate::scene::Scene;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -83,70 +83,6 @@ impl RenderStats {
     }
 }
 
-/// Samples discarded, by reason.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Discards {
-    /// The sample's value was NaN or infinite.
-    pub non_finite_value: u64,
-    /// The sample's value had a negative channel.
-    pub negative_value: u64,
-    /// The path's throughput became NaN or infinite.
-    pub non_finite_throughput: u64,
-}
-
-impl Discards {
-    /// All discarded samples.
-    pub fn total(&self) -> u64 {
-        self.non_finite_value + self.negative_value + self.non_finite_throughput
-    }
-
-    fn add(&mut self, o: &Discards) {
-        self.non_finite_value += o.non_finite_value;
-        self.negative_value += o.negative_value;
-        self.non_finite_throughput += o.non_finite_throughput;
-    }
-}
-
-/// What one camera sample gave.
-#[derive(Clone, Copy, Debug)]
-pub enum SampleResult {
-    /// A radiance estimate (still checked for NaN, infinities and negative values).
-    Value(Rgb),
-    /// The path broke down: the sample is discarded.
-    Fault(PathFault),
-}
-
-/// A rectangle of pixels, half-open: `[x0, x1) × [y0, y1)`.
-#[derive(Clone, Copy, Debug)]
-pub struct Tile {
-    /// Left column.
-    pub x0: u32,
-    /// Top row.
-    pub y0: u32,
-    /// One past the right column.
-    pub x1: u32,
-    /// One past the bottom row.
-    pub y1: u32,
-}
-
-impl Tile {
-    /// Number of pixels.
-    pub fn pixels(&self) -> usize {
-        ((self.x1 - self.x0) * (self.y1 - self.y0)) as usize
-    }
-}
-
-/// A tile's running sums during a pass: what an [`Engine`] adds its samples to.
-pub struct TileSamples {
-    tile: Tile,
-    samples: Range<u32>,
-    sum: Vec<[f64; 3]>,
-    sum_sq: Vec<[f64; 3]>,
-    /// Rays traced for the tile.
-    pub rays: RayCounts,
-    discards: Discards,
-}
-
 impl Film {
     /// Replaces the sums of `tile`'s pixels by the pass's.
     fn set_tile(&mut self, tile: &Tile, samples: &TileSamples) {
@@ -161,74 +97,6 @@ impl Film {
             }
         }
     }
-}
-
-impl TileSamples {
-    fn new(film: &Film, tile: Tile, samples: Range<u32>) -> TileSamples {
-        let w = film.resolution().0;
-        let (mut sum, mut sum_sq) = (
-            Vec::with_capacity(tile.pixels()),
-            Vec::with_capacity(tile.pixels()),
-        );
-        for y in tile.y0..tile.y1 {
-            for x in tile.x0..tile.x1 {
-                let p = (y * w + x) as usize;
-                sum.push(film.sum[p]);
-                sum_sq.push(film.sum_sq[p]);
-            }
-        }
-        TileSamples {
-            tile,
-            samples,
-            sum,
-            sum_sq,
-            rays: RayCounts::default(),
-            discards: Discards::default(),
-        }
-    }
-
-    /// The sample indices to render in every pixel of the tile.
-    pub fn samples(&self) -> Range<u32> {
-        self.samples.clone()
-    }
-
-    /// Adds a sample of pixel `(x, y)` (inside the tile). Each pixel's samples must be
-    /// added in sample order for the image not to depend on the engine's schedule.
-    #[inline]
-    pub fn add(&mut self, x: u32, y: u32, r: SampleResult) {
-        let l = match r {
-            SampleResult::Fault(PathFault::NonFiniteThroughput) => {
-                self.discards.non_finite_throughput += 1;
-                return;
-            }
-            SampleResult::Value(l) if !l.is_finite() => {
-                self.discards.non_finite_value += 1;
-                return;
-            }
-            SampleResult::Value(l) if l.min_element() < 0.0 => {
-                self.discards.negative_value += 1;
-                return;
-            }
-            SampleResult::Value(l) => l,
-        };
-        let t = &self.tile;
-        let k = ((y - t.y0) * (t.x1 - t.x0) + (x - t.x0)) as usize;
-        let (s, q) = (&mut self.sum[k], &mut self.sum_sq[k]);
-        for c in 0..3 {
-            let v = l[c] as f64;
-            s[c] += v;
-            q[c] += v * v;
-        }
-    }
-}
-
-/// Renders the samples of a tile: one path at a time ([`PathEngine`]), or many at once.
-/// Every engine draws its numbers from the same dimensions ([`crate::sample_dims`]) and
-/// runs the same estimator, so engines differ only in speed (and in float summation
-/// order where they finish a pixel's samples out of order).
-pub trait Engine: Sync {
-    /// Renders samples `out.samples()` of every pixel of `tile`, adding them to `out`.
-    fn render_tile<A: Accel>(&self, scene: &Scene, accel: &A, tile: &Tile, out: &mut TileSamples);
 }
 
 struct TileResult {

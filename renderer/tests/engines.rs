@@ -8,9 +8,10 @@ mod common;
 
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions};
+use renderer::engine::Engine;
 use renderer::film::Film;
 use renderer::integrator::{PathEngine, WavefrontEngine};
-use renderer::render::{render_with, Engine, RenderControl, RenderStats};
+use renderer::render::{render_with, RenderControl, RenderStats};
 use renderer::scene::{load_scene, Scene, SceneError};
 use renderer::testing::ImageStats;
 use std::path::{Path, PathBuf};

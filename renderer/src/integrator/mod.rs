@@ -23,6 +23,7 @@ pub use wavefront::WavefrontEngine;
 
 use crate::accel::Accel;
 use crate::bsdf::Bsdf;
+pub use crate::engine::{PathFault, RayCounts};
 use crate::geometry::{Hit, Ray};
 use crate::interaction::Interaction;
 use crate::light::LightPoint;
@@ -36,30 +37,6 @@ use glam::Vec3;
 /// Survival probability cap of throughput-driven roulette: below 1 so that paths between
 /// perfect mirrors still end.
 pub const ROULETTE_MAX_SURVIVAL: f32 = 0.95;
-
-/// Rays traced by one thread (kept per tile, summed at the end: no shared counters).
-#[derive(Clone, Copy, Debug, Default)]
-pub struct RayCounts {
-    /// Camera and bounce rays (closest hit).
-    pub intersect: u64,
-    /// Shadow rays (occlusion).
-    pub shadow: u64,
-}
-
-impl std::ops::AddAssign for RayCounts {
-    fn add_assign(&mut self, o: RayCounts) {
-        self.intersect += o.intersect;
-        self.shadow += o.shadow;
-    }
-}
-
-/// How a path ended, when it ended for a reason other than its estimator.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PathFault {
-    /// Its throughput became NaN or infinite (a BSDF or pdf bug, or a numerical
-    /// breakdown): the sample is discarded and counted.
-    NonFiniteThroughput,
-}
 
 /// The state one path carries from vertex to vertex.
 #[derive(Clone, Copy, Debug)]

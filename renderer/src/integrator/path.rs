@@ -6,8 +6,8 @@ use super::{
 };
 use crate::accel::Accel;
 use crate::camera::Camera;
+use crate::engine::{Engine, SampleResult, Tile, TileSamples};
 use crate::geometry::Ray;
-use crate::render::{Engine, SampleResult, Tile, TileSamples};
 use crate::sample_dims;
 use crate::sampler::PixelSampler;
 use crate::scene::Scene;

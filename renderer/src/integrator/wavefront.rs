@@ -12,9 +12,9 @@
 
 use super::{emission, escaped, next_event, scatter, within_depth, PathState, ShadowQuery, Vertex};
 use crate::accel::Accel;
+use crate::engine::{Engine, SampleResult, Tile, TileSamples};
 use crate::geometry::{Hit, Ray};
 use crate::integrator::camera_ray;
-use crate::render::{Engine, SampleResult, Tile, TileSamples};
 use crate::sampler::PixelSampler;
 use crate::scene::Scene;
 

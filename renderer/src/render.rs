@@ -351,3 +351,81 @@ pub fn render_with<A: Accel, E: Engine>(
     stats.first_tile = first_tile.get().copied().unwrap_or(stats.time);
     (film, stats)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accel::brute::BruteForce;
+    use crate::scene::load_scene_str;
+    use std::path::Path;
+
+    /// What the test engine gives for sample `index` of pixel `(x, y)`: every kind of
+    /// discard, and kept values, in a pattern that differs between pixels and samples.
+    fn planted(x: u32, y: u32, index: u32) -> SampleResult {
+        match (x + 3 * y + 7 * index) % 6 {
+            0 => SampleResult::Fault(PathFault::NonFiniteThroughput),
+            1 => SampleResult::Value(Rgb::new(0.5, f32::NAN, 0.5)),
+            2 => SampleResult::Value(Rgb::new(f32::INFINITY, 0.0, 0.0)),
+            3 => SampleResult::Value(Rgb::new(0.25, -1e-3, 0.25)),
+            _ => SampleResult::Value(Rgb::splat(1.0 + index as f32)),
+        }
+    }
+
+    /// Adds [`planted`] samples, whatever the scene.
+    struct PlantedEngine;
+
+    impl Engine for PlantedEngine {
+        fn render_tile<A: Accel>(&self, _: &Scene, _: &A, tile: &Tile, out: &mut TileSamples) {
+            for y in tile.y0..tile.y1 {
+                for x in tile.x0..tile.x1 {
+                    for index in out.samples() {
+                        out.add(x, y, planted(x, y, index));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Each discarded sample is counted once, under its reason (a faulted path as
+    /// `non_finite_throughput`, not as a bad value), in every tile and pass; kept
+    /// samples reach the film and discarded ones do not.
+    #[test]
+    fn discarded_samples_are_counted_by_reason() {
+        let mut scene = load_scene_str(
+            "version = 1\n[camera]\nlook_from = [0, 0, 5]\nlook_at = [0, 0, 0]\n",
+            Path::new("discards.toml"),
+        )
+        .unwrap();
+        // Partial tiles on both edges; several passes.
+        let (w, h, spp) = (TILE_SIZE + 5, TILE_SIZE + 3, 9);
+        scene.set_resolution(w, h);
+        scene.settings.spp = spp;
+        let accel = BruteForce::new(&scene.geometry);
+        let (film, stats) = render_with(&scene, &accel, &PlantedEngine, &RenderControl::default());
+        let mut expected = Discards::default();
+        let mut kept = vec![0.0f64; (w * h) as usize];
+        for y in 0..h {
+            for x in 0..w {
+                for index in 0..spp {
+                    match (x + 3 * y + 7 * index) % 6 {
+                        0 => expected.non_finite_throughput += 1,
+                        1 | 2 => expected.non_finite_value += 1,
+                        3 => expected.negative_value += 1,
+                        _ => kept[(y * w + x) as usize] += 1.0 + index as f64,
+                    }
+                }
+            }
+        }
+        assert!(expected.non_finite_throughput > 0);
+        assert_eq!(stats.discards, expected);
+        assert_eq!(stats.discarded, expected.total());
+        assert_eq!(stats.samples, (w * h * spp) as u64);
+        for (p, (m, k)) in film.mean().iter().zip(&kept).enumerate() {
+            let want = (k / spp as f64) as f32;
+            assert!(
+                m.is_finite() && (m.x - want).abs() <= 1e-6 * want && m.y == m.x && m.z == m.x,
+                "pixel {p}: {m:?}, expected {want}"
+            );
+        }
+    }
+}

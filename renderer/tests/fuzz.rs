@@ -1,7 +1,8 @@
 //! Property-based fuzzing of everything a user writes: scene files (mutations of valid
 //! scenes) and OBJ files (random statements, numbers and indices, valid or not). Loading
 //! must return a scene or an error, never panic; a loaded scene must build on both
-//! backends and render a few samples to finite values.
+//! backends and render a few samples to finite values, discarding none (see
+//! [`assert_discards`] for the one legitimate exception).
 //!
 //! `PROPTEST_CASES=100000 cargo test --release -p renderer --test fuzz` fuzzes for longer.
 
@@ -9,9 +10,48 @@ use proptest::prelude::*;
 use renderer::accel::bvh::BvhAccel;
 use renderer::accel::embree::{Device, EmbreeAccel};
 use renderer::accel::BuildOptions;
-use renderer::render::{render, RenderControl};
+use renderer::render::{render, RenderControl, RenderStats};
 use renderer::scene::{load_scene_str, Scene};
 use std::path::Path;
+
+/// Radiances up to this leave a margin of 1e23 below `f32::MAX` for the geometric
+/// factor of a light sample (area·cos·cos/distance²): it would take a receiver 1e-7 from
+/// a light of area 1e9 to exceed it.
+const TAME_RADIANCE: f32 = 1e15;
+
+/// What a fuzzed scene may discard. The loader accepts any finite number, so a fuzzed
+/// radiance may come within a few orders of magnitude of `f32::MAX` (an edit inserting
+/// `e37` into an emission); its estimate may then overflow, and discarding that value
+/// is the guard doing its job (checked by hand: a floor 1e-3 below a light of radiance
+/// 1e37, rendered with NEE, discards 12 of 65536 samples as non-finite values and none
+/// for throughput). Nothing else may discard: the throughput is a product of BSDF
+/// weights (bounded) and of roulette factors (the base scenes use throughput-driven
+/// roulette, which keeps it below 1/0.95), whatever the geometry, and no BSDF value or
+/// radiance is negative. (200 cases per run; 40 000 per fuzz target gave no discard.)
+fn assert_discards(scene: &Scene, stats: &RenderStats, backend: &str) {
+    let env = scene
+        .lights
+        .environment()
+        .and_then(|e| e.constant_radiance());
+    let brightest = scene
+        .shading
+        .iter()
+        .filter_map(|s| s.emission)
+        .chain(env)
+        .map(|le| le.max_element())
+        .fold(0.0, f32::max);
+    let d = stats.discards;
+    assert_eq!(stats.discarded, d.total());
+    if brightest <= TAME_RADIANCE {
+        assert_eq!(stats.discarded, 0, "{backend}: {d:?}");
+    } else {
+        assert_eq!(
+            (d.non_finite_throughput, d.negative_value),
+            (0, 0),
+            "{backend}: {d:?}"
+        );
+    }
+}
 
 fn exercise(scene: &mut Scene) {
     scene.set_resolution(4, 4);
@@ -20,12 +60,14 @@ fn exercise(scene: &mut Scene) {
     let device = Device::new("").unwrap();
     // A geometry Embree refuses is an error, not a crash.
     if let Ok(e) = EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()) {
-        let (film, _) = render(scene, &e, &RenderControl::default());
+        let (film, stats) = render(scene, &e, &RenderControl::default());
         assert!(film.mean().iter().all(|p| p.is_finite()));
+        assert_discards(scene, &stats, "embree");
     }
     let b = BvhAccel::build(&scene.geometry);
-    let (film, _) = render(scene, &b, &RenderControl::default());
+    let (film, stats) = render(scene, &b, &RenderControl::default());
     assert!(film.mean().iter().all(|p| p.is_finite()));
+    assert_discards(scene, &stats, "bvh");
 }
 
 #[derive(Debug, Clone)]

@@ -5,7 +5,10 @@
 mod common;
 
 use renderer::film::Film;
-use renderer::scene::{load_scene_str, Scene, BUILTIN_CORNELL_BOX};
+use renderer::material::{DiffuseMaterial, Material, Param};
+use renderer::math::Rgb;
+use renderer::render::{render, RenderControl};
+use renderer::scene::{load_scene_str, IntegratorKind, Scene, BUILTIN_CORNELL_BOX};
 use renderer::testing::{square_light_irradiance, square_light_scene, ImageStats};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -208,4 +211,48 @@ fn tiny_bright_light_converges_to_its_irradiance() {
     let [fe, fb] = both(&s);
     assert_mean(&fe, expected, "tiny light (embree)");
     assert_mean(&fb, expected, "tiny light (bvh)");
+}
+
+/// The negative control of the `discarded == 0` checks above: a NaN planted in one
+/// wall's BSDF value (its reflectance, set directly, which no scene file can do: the
+/// loader rejects non-finite numbers, so no hook is compiled into the renderer) makes
+/// paths that scatter there fault, and the guard discards and counts those samples as
+/// non-finite throughput, on both backends and with every estimator. The rest of the
+/// image stays finite.
+#[test]
+fn a_nan_in_a_bsdf_value_is_discarded_and_counted() {
+    let mut s = scene(BUILTIN_CORNELL_BOX);
+    s.set_resolution(16, 16);
+    s.settings.spp = 8;
+    let green = s
+        .info
+        .material_names
+        .iter()
+        .position(|n| n == "green")
+        .expect("the Cornell box's green material");
+    s.materials[green] = Material::Diffuse(DiffuseMaterial {
+        reflectance: Param::Constant(Rgb::new(0.1, f32::NAN, 0.1)),
+    });
+    for integrator in [
+        IntegratorKind::Bsdf,
+        IntegratorKind::Nee,
+        IntegratorKind::Mis,
+    ] {
+        s.settings.integrator = integrator;
+        let e = common::embree(&s);
+        let b = renderer::accel::bvh::BvhAccel::build(&s.geometry);
+        for (backend, (film, stats)) in [
+            ("embree", render(&s, &e, &RenderControl::default())),
+            ("bvh", render(&s, &b, &RenderControl::default())),
+        ] {
+            let d = stats.discards;
+            assert!(
+                d.non_finite_throughput > 0 && d.non_finite_throughput < stats.samples,
+                "{integrator:?} on {backend}: {d:?} of {} samples",
+                stats.samples
+            );
+            assert_eq!(stats.discarded, d.total());
+            assert!(film.mean().iter().all(|p| p.is_finite()));
+        }
+    }
 }

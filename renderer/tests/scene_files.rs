@@ -1,9 +1,13 @@
 //! Scene parsing: strict keys and types with line and column, name resolution, MTL
-//! mapping, and every shipped scene loading.
+//! mapping, and every shipped scene loading and rendering without a discarded sample.
 
+use renderer::accel::backend::{AccelKind, AccelTask, Backend};
+use renderer::accel::{Accel, BuildOptions};
 use renderer::bsdf::Bsdf;
-use renderer::scene::{load_scene, load_scene_str, Location, SceneError};
+use renderer::render::{render, RenderControl, RenderStats};
+use renderer::scene::{load_scene, load_scene_str, Location, Scene, SceneError};
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 fn scenes_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes")
@@ -127,6 +131,84 @@ fn every_shipped_scene_loads() {
         }
     }
     assert!(n >= 5, "only {n} scenes found");
+}
+
+/// The mesh file a load error says is missing, if that is the error.
+fn missing_mesh(e: &SceneError) -> Option<PathBuf> {
+    match e {
+        SceneError::Invalid { message, .. } => {
+            let (_, rest) = message.split_once("not found (looked for ")?;
+            Some(PathBuf::from(rest.strip_suffix(')')?))
+        }
+        _ => None,
+    }
+}
+
+struct Render<'a>(&'a Scene);
+
+impl AccelTask for Render<'_> {
+    type Output = RenderStats;
+    fn run<A: Accel>(self, accel: &A) -> RenderStats {
+        render(self.0, accel, &RenderControl::default()).1
+    }
+}
+
+/// Every shipped scene whose meshes are present renders on both backends without a
+/// discarded sample: no NaN, infinity or negative value, no broken path. A shared scene
+/// (`scenes/shared/`) is skipped when a mesh it names is absent (they live in
+/// ../shared, or are generated); any other load error fails.
+#[test]
+fn every_shipped_scene_renders_without_discards_on_both_backends() {
+    let (mut rendered, mut skipped) = (Vec::new(), Vec::new());
+    let mut files: Vec<PathBuf> = walk(&scenes_dir())
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    for file in files {
+        let start = Instant::now();
+        let mut scene = match load_scene(&file) {
+            Ok(s) => s,
+            Err(e) => match missing_mesh(&e) {
+                Some(mesh)
+                    if file.parent().is_some_and(|p| p.ends_with("shared")) && !mesh.exists() =>
+                {
+                    eprintln!("skipped {}: {e}", file.display());
+                    skipped.push(file);
+                    continue;
+                }
+                _ => panic!("{}: {e}", file.display()),
+            },
+        };
+        scene.set_resolution(32, 32);
+        scene.settings.spp = 16;
+        let triangles: usize = scene.geometry.meshes.iter().map(|m| m.indices.len()).sum();
+        for kind in AccelKind::ALL {
+            let backend = Backend::build(kind, &scene.geometry, &BuildOptions::default(), 0)
+                .unwrap_or_else(|e| panic!("{} on {kind}: {e}", file.display()));
+            let stats = backend.run(Render(&scene));
+            assert_eq!(stats.samples, 32 * 32 * scene.settings.spp as u64);
+            assert_eq!(
+                stats.discarded,
+                0,
+                "{} on {kind}: discarded {:?}",
+                file.display(),
+                stats.discards
+            );
+        }
+        eprintln!(
+            "{}: {triangles} triangles, {:.2} s",
+            file.display(),
+            start.elapsed().as_secs_f64()
+        );
+        rendered.push(file);
+    }
+    eprintln!("rendered {}, skipped {skipped:?}", rendered.len());
+    assert!(
+        rendered.len() >= 10,
+        "only {} scenes rendered",
+        rendered.len()
+    );
 }
 
 fn walk(dir: &Path) -> Vec<PathBuf> {

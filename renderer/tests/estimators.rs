@@ -4,6 +4,7 @@
 mod common;
 
 use common::{render_scene, render_threads, scene};
+use renderer::film::Film;
 use renderer::sampler::SamplerKind;
 use renderer::scene::{builtin_cornell_box, IntegratorKind, RouletteKind, Scene};
 use renderer::testing::ImageStats;
@@ -22,7 +23,12 @@ fn cornell(spp: u32) -> Scene {
 fn assert_agree(a: &Scene, b: &Scene, what: &str) {
     let (fa, _) = render_scene(a);
     let (fb, _) = render_scene(b);
-    let (sa, sb) = (ImageStats::of(&fa), ImageStats::of(&fb));
+    assert_films_agree(&fa, &fb, what);
+}
+
+/// [`assert_agree`] on rendered films.
+fn assert_films_agree(fa: &Film, fb: &Film, what: &str) {
+    let (sa, sb) = (ImageStats::of(fa), ImageStats::of(fb));
     let z = sa.z_against(&sb);
     assert!(
         z.abs() < Z_MAX,
@@ -82,6 +88,85 @@ fn russian_roulette_is_unbiased() {
     }
 }
 
+/// A GGX conductor at α = 0.05 on a glossy floor, lit by two area lights of very
+/// different size and power (a large panel with 24 times the power of a small square
+/// close to the floor, and 89 times its area) and an environment: light pdfs far above,
+/// near and far below the BSDF's, light choice probabilities from 0.42 (the environment)
+/// down to 0.012 (each triangle of the small square), the environment also found by
+/// escaping rays. BSDF sampling, NEE and MIS, each with its own seed, must agree in the
+/// image mean and in every block.
+const GLOSSY_LIGHTS: &str = r#"
+    version = 1
+    [render]
+    resolution = [24, 24]
+    max_depth = 3
+    sampler = "independent"
+    [camera]
+    look_from = [0, 1.4, 4]
+    look_at = [0, 0.3, 0]
+    fov = 45
+    [environment]
+    radiance = [0.15, 0.18, 0.25]
+    [materials.metal]
+    type = "conductor"
+    f0 = [0.95, 0.8, 0.6]
+    roughness = 0.05
+    [materials.floor]
+    type = "glossy"
+    diffuse = [0.4, 0.4, 0.35]
+    specular = 0.3
+    roughness = 0.15
+    [materials.black]
+    type = "diffuse"
+    reflectance = 0
+    [[shapes]]
+    type = "quad"
+    corners = [[-4, 0, 4], [4, 0, 4], [4, 0, -4], [-4, 0, -4]]
+    material = "floor"
+    [[shapes]]
+    type = "sphere"
+    center = [-0.3, 0.6, 0]
+    radius = 0.6
+    subdivisions = 3
+    material = "metal"
+    # large panel behind the sphere, facing the camera: power 8 (area × luminance)
+    [[shapes]]
+    type = "quad"
+    corners = [[-2, 0.2, -2], [2, 0.2, -2], [2, 2.2, -2], [-2, 2.2, -2]]
+    material = "black"
+    emission = [1, 1, 1]
+    # small square just above the floor, right of the sphere, facing down: power 0.33
+    [[shapes]]
+    type = "quad"
+    corners = [[0.5, 0.6, 0.5], [0.8, 0.6, 0.5], [0.8, 0.6, 0.8], [0.5, 0.6, 0.8]]
+    material = "black"
+    emission = [4, 3.6, 3.2]
+"#;
+
+#[test]
+fn bsdf_nee_and_mis_agree_on_glossy_surfaces_with_several_lights() {
+    let with = |integrator, spp, seed| {
+        let mut s = scene(GLOSSY_LIGHTS);
+        s.settings.integrator = integrator;
+        s.settings.spp = spp;
+        s.settings.seed = seed;
+        s
+    };
+    // Sample counts: NEE alone is unbiased but heavy-tailed here (the sharp lobe rarely
+    // points at a sampled light point): with 256 samples its worst block reached |z| 3.8
+    // in 6 seeds, with 4096 at most 3.5 in 12. Measured power with these counts and
+    // seeds: the balance heuristic in `next_event` only fails "mis vs nee" at z 6.9, in
+    // `emission` only "mis vs bsdf" at z -5.3; a uniform light choice pmf in the MIS
+    // bookkeeping only (`LightSampler::pmf`) fails a block at z 6.7, in light sampling
+    // only (`LightSampler::sample`) the image at z -54.
+    let (mis, _) = render_scene(&with(IntegratorKind::Mis, 1024, 0));
+    let (nee, _) = render_scene(&with(IntegratorKind::Nee, 4096, 1));
+    let (bsdf, _) = render_scene(&with(IntegratorKind::Bsdf, 4096, 2));
+    assert_films_agree(&mis, &nee, "mis vs nee");
+    assert_films_agree(&mis, &bsdf, "mis vs bsdf");
+    assert_films_agree(&nee, &bsdf, "nee vs bsdf");
+}
+
 /// A glossy floor reflecting a large dim light (BSDF sampling wins) and a small bright
 /// light (light sampling wins): MIS has lower variance than either strategy alone.
 #[test]
@@ -130,23 +215,57 @@ fn mis_beats_both_strategies_with_small_and_large_lights() {
         material = "black"
         emission = [3000, 3000, 3000]
     "#;
-    let mut vars = Vec::new();
-    for integrator in [
-        IntegratorKind::Bsdf,
-        IntegratorKind::Nee,
-        IntegratorKind::Mis,
-    ] {
+    let render = |integrator, seed| {
         let mut s = scene(base);
         s.settings.integrator = integrator;
-        let (film, _) = render_scene(&s);
-        let st = ImageStats::of(&film);
-        vars.push(st.pixel_var.iter().sum::<f64>());
-    }
-    let (bsdf, nee, mis) = (vars[0], vars[1], vars[2]);
-    assert!(
-        mis < bsdf && mis < nee,
-        "summed pixel variance: bsdf {bsdf:.3e}, nee {nee:.3e}, mis {mis:.3e}"
+        s.settings.seed = seed;
+        ImageStats::of(&render_scene(&s).0)
+    };
+    // The variances are compared on common random numbers (one seed): a paired
+    // comparison, far less noisy than one of independent renders (with independent seeds
+    // MIS and NEE came out in either order).
+    let (bsdf, nee, mis) = (
+        render(IntegratorKind::Bsdf, 0),
+        render(IntegratorKind::Nee, 0),
+        render(IntegratorKind::Mis, 0),
     );
+    let var = |s: &ImageStats| s.pixel_var.iter().sum::<f64>();
+    let (vb, vn, vm) = (var(&bsdf), var(&nee), var(&mis));
+    assert!(
+        vm < vb && vm < vn,
+        "summed pixel variance: bsdf {vb:.3e}, nee {vn:.3e}, mis {vm:.3e}"
+    );
+    // Lower variance is worth nothing with a wrong mean: the three agree, by z-tests on
+    // independent renders (common random numbers would hide a difference) with more
+    // samples (at 64 the standard error is 15% of the mean, the light's pixels being so
+    // noisy; at 1024 it is 4%). Measured power: a light sample pdf off by a constant
+    // factor (choice pmf 0.5) gives z ≈ 5; subtle MIS weight errors are not visible
+    // here, they are the glossy test's job.
+    let render = |integrator, seed| {
+        let mut s = scene(base);
+        s.settings.integrator = integrator;
+        s.settings.seed = seed;
+        s.settings.spp = 1024;
+        ImageStats::of(&render_scene(&s).0)
+    };
+    let (bsdf, nee, mis) = (
+        render(IntegratorKind::Bsdf, 1),
+        render(IntegratorKind::Nee, 2),
+        render(IntegratorKind::Mis, 3),
+    );
+    for (a, b, what) in [
+        (&bsdf, &mis, "bsdf vs mis"),
+        (&nee, &mis, "nee vs mis"),
+        (&bsdf, &nee, "bsdf vs nee"),
+    ] {
+        let z = a.z_against(b);
+        assert!(
+            z.abs() < Z_MAX,
+            "{what}: means {:.5} vs {:.5}, z = {z:.2}",
+            a.mean(),
+            b.mean()
+        );
+    }
 }
 
 #[test]

@@ -285,4 +285,169 @@ mod tests {
         );
         assert!(out.passed, "{}", out.report);
     }
+
+    /// A deterministic stream of uniform numbers in [0, 1) (splitmix64).
+    struct Uniform(u64);
+
+    impl Uniform {
+        fn next(&mut self) -> f32 {
+            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
+    /// The pdf a light sample carries is the one MIS computes for the same point when BSDF
+    /// sampling finds it: `Scene::light_pdf` at the hit reconstructed by tracing the
+    /// sample's direction (triangle lights), `Lights::pdf_environment` for the
+    /// environment; and its radiance is what the hit emits. For random receivers at random
+    /// shutter times, on a static quad, a sphere, a rigidly moving two-sided quad (motion
+    /// keys), a deforming quad whose area changes over the shutter (mesh keys), and the
+    /// environment, on both backends.
+    #[test]
+    fn light_sample_pdf_matches_the_pdf_of_reaching_its_point() {
+        use crate::accel::bvh::BvhAccel;
+        use crate::light::LightPoint;
+        let dir = tempfile::tempdir().unwrap();
+        // Key 1 is key 0 moved, tilted and stretched (area × 2.4 at the end): a
+        // parallelogram at every time, so both triangles always have the same area.
+        std::fs::write(
+            dir.path().join("d0.obj"),
+            "v -0.4 0.2 -2\nv 0.4 0.2 -2\nv 0.4 1.0 -2\nv -0.4 1.0 -2\nf 1 2 3\nf 1 3 4\n",
+        )
+        .unwrap();
+        std::fs::write(
+            dir.path().join("d1.obj"),
+            "v -0.6 0.0 -1.6\nv 0.6 0.0 -1.8\nv 0.8 1.2 -2.2\nv -0.4 1.2 -2.0\nf 1 2 3\nf 1 3 4\n",
+        )
+        .unwrap();
+        let scene = load_scene_str(
+            r#"
+            version = 1
+            [camera]
+            look_from = [0, 0, 5]
+            look_at = [0, 0, 0]
+            [environment]
+            radiance = [0.3, 0.2, 0.1]
+            [[shapes]]
+            type = "quad"
+            corners = [[-1, 2, 1], [1, 2, 1], [1, 2, -1], [-1, 2, -1]]
+            flip_normals = true
+            emission = [5, 5, 5]
+            [[shapes]]
+            type = "sphere"
+            center = [2, 0.5, 0]
+            radius = 0.5
+            subdivisions = 1
+            emission = [2, 1, 1]
+            [[shapes]]
+            type = "quad"
+            corners = [[-0.3, -0.3, 0], [0.3, -0.3, 0], [0.3, 0.3, 0], [-0.3, 0.3, 0]]
+            two_sided = true
+            emission = [1, 3, 1]
+            motion = [
+              { translate = [-2, 0.5, 0], rotate = [0, 1, 0, 0] },
+              { translate = [-2, 1, 0.5], rotate = [0, 1, 0, 60] },
+            ]
+            [[shapes]]
+            type = "mesh"
+            keys = ["d0.obj", "d1.obj"]
+            emission = [1, 1, 4]
+            "#,
+            &dir.path().join("lights.toml"),
+        )
+        .unwrap();
+        assert_eq!(scene.lights.triangle_count(), 2 + 80 + 2 + 2);
+        assert!(scene.geometry.meshes.iter().any(|m| m.is_deforming()));
+        assert!(scene.geometry.instances.iter().any(|i| i.is_moving()));
+        let device = Device::new("").unwrap();
+        let embree =
+            EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()).unwrap();
+        let bvh = BvhAccel::build(&scene.geometry);
+        type Intersect<'a> = &'a dyn Fn(&Ray) -> Option<crate::geometry::Hit>;
+        let accels: [(&str, Intersect); 2] = [
+            ("embree", &|r| embree.intersect(r, f32::INFINITY)),
+            ("bvh", &|r| bvh.intersect(r, f32::INFINITY)),
+        ];
+        let mut u = Uniform(7);
+        // Samples checked per light (by its mesh; u32::MAX: the environment).
+        let mut checked = std::collections::BTreeMap::<u32, usize>::new();
+        let mut worst = 0.0f64;
+        for _ in 0..200 {
+            let n = crate::math::sample_uniform_sphere(Vec2::new(u.next(), u.next()));
+            let sp = SurfacePoint {
+                p: Vec3::new(
+                    2.0 * u.next() - 1.0,
+                    1.5 * u.next() - 0.5,
+                    2.0 * u.next() - 1.0,
+                ),
+                p_error: Vec3::ZERO,
+                n,
+            };
+            let it = Interaction {
+                sp,
+                ns: n,
+                time: u.next(),
+                uv: Vec2::ZERO,
+                dpdu: Vec3::ZERO,
+                dpdv: Vec3::ZERO,
+                mesh: u32::MAX,
+                prim: 0,
+            };
+            for _ in 0..16 {
+                let (uc, ul) = (u.next(), Vec2::new(u.next(), u.next()));
+                let Some(ls) = scene.lights.sample(&scene.geometry, &it, uc, ul) else {
+                    continue;
+                };
+                // (backend, pdf of reaching the point, its radiance, its light).
+                let mut reached = Vec::new();
+                match ls.point {
+                    LightPoint::Infinite => reached.push((
+                        "environment",
+                        scene.lights.pdf_environment(&sp, ls.wi),
+                        scene.lights.environment_radiance(ls.wi),
+                        u32::MAX,
+                    )),
+                    LightPoint::Surface(p) => {
+                        let dist = (p.p - sp.p).length();
+                        for (name, intersect) in &accels {
+                            // Past whatever lies between (another light), to the point.
+                            let mut ray = Ray::new(sp.p, ls.wi, it.time);
+                            let h = loop {
+                                let hit = intersect(&ray).unwrap_or_else(|| {
+                                    panic!("{name}: the ray to {:?} hits nothing", p.p)
+                                });
+                                let h = scene.interaction(&ray, &hit);
+                                if (h.sp.p - p.p).length() <= 1e-4 * dist {
+                                    break h;
+                                }
+                                ray = h.sp.spawn_ray(ls.wi, it.time);
+                            };
+                            let pdf = scene.light_pdf(&sp, &h);
+                            reached.push((*name, pdf, scene.emitted(&h, -ls.wi), h.mesh));
+                        }
+                    }
+                }
+                for (name, expected, le, light) in reached {
+                    let rel = ((ls.pdf - expected) / expected).abs() as f64;
+                    worst = worst.max(rel);
+                    assert!(
+                        rel <= 1e-4,
+                        "{name}: light {light} at time {}: sampled pdf {} vs {expected} \
+                         (relative {rel:.2e})",
+                        it.time,
+                        ls.pdf
+                    );
+                    assert_eq!(ls.le, le, "{name}: light {light}");
+                    *checked.entry(light).or_default() += 1;
+                }
+            }
+        }
+        eprintln!("checked {checked:?}, worst relative difference {worst:.2e}");
+        // Every light was sampled (and so checked) many times.
+        assert_eq!(checked.len(), 5, "{checked:?}");
+        assert!(checked.values().all(|&n| n >= 50), "{checked:?}");
+    }
 }

@@ -1,6 +1,7 @@
 //! Numerical stability on hard cases, each with a known or differential answer, on both
 //! backends. Every render here must also discard no sample (no NaN, Inf or negative value
-//! reaches the film).
+//! reaches the film), except the negative control at the end, which plants a NaN to show
+//! that the discard count does fire.
 
 mod common;
 

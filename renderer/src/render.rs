@@ -317,6 +317,8 @@ pub fn render_with<A: Accel, E: Engine>(
 mod tests {
     use super::*;
     use crate::accel::brute::BruteForce;
+    use crate::engine::{PathFault, SampleResult};
+    use crate::math::Rgb;
     use crate::scene::load_scene_str;
     use std::path::Path;
 

@@ -6,84 +6,38 @@
 
 mod common;
 
-use renderer::accel::backend::{AccelKind, AccelTask, Backend};
-use renderer::accel::{Accel, BuildOptions};
+use common::{shipped_scenes, RenderTask};
+use renderer::accel::backend::{AccelKind, Backend};
+use renderer::accel::BuildOptions;
 use renderer::engine::Engine;
 use renderer::film::Film;
 use renderer::integrator::{PathEngine, WavefrontEngine};
-use renderer::render::{render_with, RenderControl, RenderStats};
-use renderer::scene::{load_scene, Scene, SceneError};
+use renderer::render::RenderStats;
 use renderer::testing::ImageStats;
-use std::path::{Path, PathBuf};
 
-struct Render<'a, E> {
-    scene: &'a Scene,
-    engine: &'a E,
-}
-
-impl<E: Engine> AccelTask for Render<'_, E> {
-    type Output = (Film, RenderStats);
-    fn run<A: Accel>(self, accel: &A) -> (Film, RenderStats) {
-        render_with(self.scene, accel, self.engine, &RenderControl::default())
-    }
-}
-
-fn render<E: Engine>(scene: &Scene, backend: &Backend, engine: &E) -> (Film, RenderStats) {
-    backend.run(Render { scene, engine })
-}
-
-fn same_film(a: &Film, b: &Film) -> bool {
-    a == b
-}
-
-fn scene_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            scene_files(&p, out);
-        } else if p.extension().is_some_and(|x| x == "toml") {
-            out.push(p);
-        }
-    }
-}
-
-/// Every shipped scene whose meshes are present (benchmark scenes read theirs from
-/// `../shared`, and one needs a generated PLY), at a small size.
-fn shipped_scenes() -> Vec<(PathBuf, Scene)> {
-    let mut files = Vec::new();
-    scene_files(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes"),
-        &mut files,
-    );
-    files.sort();
-    let mut scenes = Vec::new();
-    for f in files {
-        match load_scene(&f) {
-            Ok(mut s) => {
-                s.set_resolution(24, 24);
-                s.settings.spp = 4;
-                scenes.push((f, s));
-            }
-            // A mesh file that is not there: the scene is skipped, as the README says.
-            Err(e @ SceneError::Invalid { .. }) if e.to_string().contains("not found") => {}
-            Err(e) => panic!("{}: {e}", f.display()),
-        }
-    }
-    assert!(scenes.len() >= 12, "only {} scenes loaded", scenes.len());
-    scenes
+fn render<E: Engine>(
+    scene: &renderer::scene::Scene,
+    backend: &Backend,
+    engine: &E,
+) -> (Film, RenderStats) {
+    backend.run(RenderTask { scene, engine })
 }
 
 #[test]
 fn wavefront_engine_matches_the_path_engine_on_every_shipped_scene() {
     let wavefront = WavefrontEngine { batch: 256 };
-    for (file, scene) in shipped_scenes() {
+    let scenes = shipped_scenes();
+    assert!(scenes.len() >= 12, "only {} scenes loaded", scenes.len());
+    for (file, mut scene) in scenes {
+        scene.set_resolution(24, 24);
+        scene.settings.spp = 4;
         for kind in AccelKind::ALL {
             let backend = Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0)
                 .expect("backend");
             let (a, sa) = render(&scene, &backend, &PathEngine);
             let (b, sb) = render(&scene, &backend, &wavefront);
             assert_eq!(sa.discarded, sb.discarded, "{}", file.display());
-            if same_film(&a, &b) {
+            if a == b {
                 continue;
             }
             assert_eq!(
@@ -140,7 +94,7 @@ fn wavefront_engine_is_the_same_for_any_thread_count_and_batch_size() {
             .unwrap();
         let film = pool.install(|| render(&scene, &backend, &WavefrontEngine { batch }).0);
         assert!(
-            same_film(&film, &reference),
+            film == reference,
             "{threads} threads, batch {batch}: the image differs"
         );
     }

@@ -1,17 +1,15 @@
 //! Scene parsing: strict keys and types with line and column, name resolution, MTL
 //! mapping, and every shipped scene loading and rendering without a discarded sample.
 
-use renderer::accel::backend::{AccelKind, AccelTask, Backend};
-use renderer::accel::{Accel, BuildOptions};
-use renderer::bsdf::Bsdf;
-use renderer::render::{render, RenderControl, RenderStats};
-use renderer::scene::{load_scene, load_scene_str, Location, Scene, SceneError};
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+mod common;
 
-fn scenes_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes")
-}
+use common::{scenes_dir, shipped_scenes, RenderTask};
+use renderer::accel::backend::{AccelKind, Backend};
+use renderer::accel::BuildOptions;
+use renderer::bsdf::Bsdf;
+use renderer::integrator::PathEngine;
+use renderer::scene::{load_scene, load_scene_str, Location, SceneError};
+use std::time::Instant;
 
 fn parse(text: &str) -> Result<renderer::scene::Scene, SceneError> {
     load_scene_str(text, &scenes_dir().join("inline.toml"))
@@ -113,44 +111,8 @@ fn mtl_materials_map_to_bsdfs() {
 /// Every scene that ships loads (this keeps `scenes/` from rotting).
 #[test]
 fn every_shipped_scene_loads() {
-    let mut n = 0;
-    for entry in walk(&scenes_dir()) {
-        if entry.extension().is_some_and(|e| e == "toml") {
-            match load_scene(&entry) {
-                Ok(_) => n += 1,
-                // Benchmark scenes use meshes from ../shared (or generated ones): they load
-                // when those are present.
-                Err(e)
-                    if entry.parent().is_some_and(|p| p.ends_with("shared"))
-                        && e.to_string().contains("not found") =>
-                {
-                    eprintln!("skipped {}: {e}", entry.display());
-                }
-                Err(e) => panic!("{e}"),
-            }
-        }
-    }
+    let n = shipped_scenes().len();
     assert!(n >= 5, "only {n} scenes found");
-}
-
-/// The mesh file a load error says is missing, if that is the error.
-fn missing_mesh(e: &SceneError) -> Option<PathBuf> {
-    match e {
-        SceneError::Invalid { message, .. } => {
-            let (_, rest) = message.split_once("not found (looked for ")?;
-            Some(PathBuf::from(rest.strip_suffix(')')?))
-        }
-        _ => None,
-    }
-}
-
-struct Render<'a>(&'a Scene);
-
-impl AccelTask for Render<'_> {
-    type Output = RenderStats;
-    fn run<A: Accel>(self, accel: &A) -> RenderStats {
-        render(self.0, accel, &RenderControl::default()).1
-    }
 }
 
 /// Every shipped scene whose meshes are present renders on both backends without a
@@ -159,34 +121,19 @@ impl AccelTask for Render<'_> {
 /// ../shared, or are generated); any other load error fails.
 #[test]
 fn every_shipped_scene_renders_without_discards_on_both_backends() {
-    let (mut rendered, mut skipped) = (Vec::new(), Vec::new());
-    let mut files: Vec<PathBuf> = walk(&scenes_dir())
-        .into_iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .collect();
-    files.sort();
-    for file in files {
+    let mut rendered = Vec::new();
+    for (file, mut scene) in shipped_scenes() {
         let start = Instant::now();
-        let mut scene = match load_scene(&file) {
-            Ok(s) => s,
-            Err(e) => match missing_mesh(&e) {
-                Some(mesh)
-                    if file.parent().is_some_and(|p| p.ends_with("shared")) && !mesh.exists() =>
-                {
-                    eprintln!("skipped {}: {e}", file.display());
-                    skipped.push(file);
-                    continue;
-                }
-                _ => panic!("{}: {e}", file.display()),
-            },
-        };
         scene.set_resolution(32, 32);
         scene.settings.spp = 16;
         let triangles: usize = scene.geometry.meshes.iter().map(|m| m.indices.len()).sum();
-        for kind in AccelKind::ALL {
+        for &kind in AccelKind::ALL {
             let backend = Backend::build(kind, &scene.geometry, &BuildOptions::default(), 0)
                 .unwrap_or_else(|e| panic!("{} on {kind}: {e}", file.display()));
-            let stats = backend.run(Render(&scene));
+            let (_, stats) = backend.run(RenderTask {
+                scene: &scene,
+                engine: &PathEngine,
+            });
             assert_eq!(stats.samples, 32 * 32 * scene.settings.spp as u64);
             assert_eq!(
                 stats.discarded,
@@ -203,23 +150,10 @@ fn every_shipped_scene_renders_without_discards_on_both_backends() {
         );
         rendered.push(file);
     }
-    eprintln!("rendered {}, skipped {skipped:?}", rendered.len());
+    eprintln!("rendered {}", rendered.len());
     assert!(
         rendered.len() >= 10,
         "only {} scenes rendered",
         rendered.len()
     );
-}
-
-fn walk(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir(dir).unwrap().flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            out.extend(walk(&p));
-        } else {
-            out.push(p);
-        }
-    }
-    out
 }

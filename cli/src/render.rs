@@ -473,9 +473,10 @@ fn report(output: &std::path::Path, scene: &Scene, phases: &Phases, stats: &Rend
         );
     }
     if stats.discarded > 0 {
+        let d = &stats.discards;
         eprintln!(
-            "warning: {} sample(s) were NaN, infinite or negative and were discarded",
-            stats.discarded
+            "warning: {} sample(s) were discarded: {} NaN or infinite, {} negative, {} with a non-finite path throughput",
+            stats.discarded, d.non_finite_value, d.negative_value, d.non_finite_throughput
         );
     } else {
         eprintln!("discarded samples: 0");

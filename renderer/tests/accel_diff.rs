@@ -401,3 +401,105 @@ fn renders_agree_between_backends() {
         assert!(z.abs() < 4.0, "{file}: z = {z}");
     }
 }
+
+/// A soup whose triangles move along random piecewise-linear paths through `keys` equally
+/// spaced keys over `time_range`; each key moves every vertex of a triangle by the same
+/// random step (up to `step` per axis) plus a small deformation.
+fn deforming_soup(
+    n: usize,
+    keys: usize,
+    step: f32,
+    time_range: (f32, f32),
+    seed: u64,
+) -> TriangleMesh {
+    let mut m = soup(n, 1.0, Vec3::ZERO, 0.2, seed);
+    let mut r = Rng::new(seed + 1000);
+    for _ in 1..keys {
+        let prev = m.keys.last().unwrap().clone();
+        let mut next = prev.clone();
+        for t in 0..n {
+            let d = (r.v() * 2.0 - 1.0) * step;
+            for v in 0..3 {
+                next[3 * t + v] = prev[3 * t + v] + d + (r.v() - 0.5) * 0.05;
+            }
+        }
+        m.keys.push(next);
+    }
+    m.time_range = time_range;
+    m
+}
+
+/// The motion BVH against brute force, hit for hit: both use the same triangle test on the
+/// same interpolated triangle, so t must be bit-identical and the hit primitive the same
+/// (up to ties at the same t). Deforming soups with 2, 3 and 9 keys (piecewise-linear
+/// motion that bends at interior keys, which linear bounds over an interval spanning
+/// them must still contain), some with time ranges inside the shutter, rays at random
+/// times (including outside the ranges and the shutter).
+#[test]
+fn motion_bvh_matches_brute_force_hit_for_hit() {
+    for (keys, step, seed) in [(2usize, 0.8f32, 31u64), (3, 0.5, 32), (9, 0.3, 33)] {
+        let g = SceneGeometry {
+            meshes: vec![
+                deforming_soup(1500, keys, step, (0.0, 1.0), seed),
+                deforming_soup(400, keys, step, (0.2, 0.65), seed + 10),
+                // Time-limited but static.
+                {
+                    let mut s = soup(300, 1.0, Vec3::ZERO, 0.2, seed + 20);
+                    s.time_range = (0.5, 0.9);
+                    s
+                },
+            ],
+            instances: vec![],
+        };
+        let bvh = BvhAccel::build(&g);
+        let (_, _, depth, temporal) = bvh.motion_bvh().stats();
+        eprintln!("{keys} keys: depth {depth}, {temporal} temporal splits");
+        let brute = BruteForce::new(&g);
+        let rays = rays(20_000, Vec3::ZERO, 1.0, seed + 30);
+        let mut hits = 0;
+        for (i, (ray, t_max)) in rays.iter().enumerate() {
+            let (b, r) = (bvh.intersect(ray, *t_max), brute.intersect(ray, *t_max));
+            match (&b, &r) {
+                (Some(x), Some(y)) => {
+                    assert_eq!(x.t, y.t, "{keys} keys, ray {i} {ray:?}: {x:?} vs {y:?}");
+                    hits += 1;
+                }
+                _ => assert_eq!(b, r, "{keys} keys, ray {i} {ray:?}"),
+            }
+            assert_eq!(
+                bvh.occluded(ray, *t_max),
+                r.is_some(),
+                "{keys} keys, occlusion, ray {i}"
+            );
+            // A mesh is never hit outside its time range.
+            if let Some(h) = b {
+                assert!(g.meshes[h.mesh as usize].exists_at(ray.clamped_time()));
+            }
+        }
+        assert!(hits > rays.len() / 10, "{keys} keys: only {hits} hits");
+        if keys > 2 {
+            // Why: motion this large relative to the triangles makes time splits pay.
+            assert!(temporal > 0, "{keys} keys: no temporal split");
+        }
+    }
+}
+
+/// Deforming meshes reached through moving instances (object-space motion BVH).
+#[test]
+fn deforming_instanced_meshes_match_brute_force() {
+    let spin = (0..3)
+        .map(|k| Trs {
+            scale: Vec3::ONE,
+            rotation: Quat::from_rotation_y(0.7 * k as f32),
+            translation: Vec3::new(0.3 * k as f32, 0.0, 0.0),
+        })
+        .collect();
+    let g = SceneGeometry {
+        meshes: vec![deforming_soup(600, 3, 0.4, (0.1, 0.9), 41)],
+        instances: vec![Instance {
+            mesh: 0,
+            keys: spin,
+        }],
+    };
+    compare(&g, &rays(30_000, Vec3::ZERO, 1.0, 42), 5);
+}

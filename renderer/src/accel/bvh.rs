@@ -1,17 +1,19 @@
-//! The pure-Rust backend: `obvhs`' compressed wide BVH8 (CWBVH, PLOC build) with our
-//! watertight triangle test in the traversal closure.
+//! The pure-Rust backend: `obvhs`' compressed wide BVH8 (CWBVH, PLOC build) for static
+//! triangles and our motion BVH ([`super::mbvh`]) for moving or time-limited ones, both
+//! with our watertight triangle test.
 //!
 //! Same semantics as the Embree backend: the same meshes and numbering, both faces hit,
 //! `t` in `(0, t_max)` in units of `|d|`, ray time clamped to [0, 1]. Motion follows
-//! Embree's model: equally spaced time steps with linear vertex interpolation (per
-//! primitive bounds are the union over the steps, conservative for linear motion), time
-//! ranges outside which a mesh does not exist, and instances with a TRS transform per time
+//! Embree's model: equally spaced time steps with linear vertex interpolation (bounded by
+//! linear bounds over each motion-BVH node's time interval), time ranges outside which a
+//! mesh does not exist, and instances with a TRS transform per time
 //! step (scale and translation lerped, rotation slerped). Instances are a second level:
 //! each instanced mesh has its own BVH in object space, and the ray is transformed into it
 //! at its time.
 //!
 //! Why obvhs: it is the fastest well-kept pure-Rust BVH we measured (README, "Rust BVH").
 
+use super::mbvh::{MotionBuildOptions, MotionBvh};
 use super::{Accel, SceneGeometry};
 use crate::geometry::{Aabb, Hit, Ray, TriangleMesh};
 use crate::motion::Instance;
@@ -217,6 +219,8 @@ impl Blas {
 /// An instance: its mesh's object-space BVH and its world bounds over the shutter.
 struct InstanceAccel {
     blas: Blas,
+    /// The motion BVH instead, when the instanced mesh deforms or is time-limited.
+    moving: Option<MotionBvh>,
     bounds: obvhs::aabb::Aabb,
     instance: Instance,
     /// The inverse transform, when it does not change over the shutter.
@@ -225,35 +229,32 @@ struct InstanceAccel {
 
 /// The pure-Rust accelerator.
 ///
-/// World-space triangles are split in two: static ones in one BVH, and moving (or
-/// time-limited) ones in one BVH per time slice of the shutter, each bounding its
-/// triangles over its slice only. Bounds over the whole shutter would make a fast-moving
-/// triangle's box cover its whole path and the BVH degrade to a near-linear search (the
-/// killeroo pair traced 45× slower than Embree that way); slices keep boxes tight at the
-/// cost of one BVH per slice for the moving triangles.
+/// World-space triangles are split in two: static ones in one obvhs BVH, and moving (or
+/// time-limited) ones in one motion BVH ([`MotionBvh`]: linear bounds lerped at the ray's
+/// time, temporal splits). Bounds over the whole shutter in one static BVH made a
+/// fast-moving triangle's box cover its whole path and the BVH degrade to a near-linear
+/// search (the killeroo pair traced 45× slower than Embree that way).
 pub struct BvhAccel {
     geometry: SceneGeometry,
     world: Blas,
-    moving: Vec<Blas>,
+    moving: MotionBvh,
     instances: Vec<InstanceAccel>,
 }
 
-/// Time slices for moving geometry: four per key interval, at most 16.
-fn slice_count(geometry: &SceneGeometry) -> usize {
-    let keys = geometry
-        .meshes
-        .iter()
-        .map(|m| m.keys.len())
-        .max()
-        .unwrap_or(1);
-    (4 * keys.saturating_sub(1)).clamp(2, 16)
+/// Whether a mesh's triangles must be fetched and bounded at the ray's time.
+fn timed(m: &TriangleMesh) -> bool {
+    m.is_deforming() || m.time_range != (0.0, 1.0)
 }
 
 impl BvhAccel {
     /// Builds the BVHs (in parallel with rayon).
     pub fn build(geometry: &SceneGeometry) -> BvhAccel {
+        Self::build_with(geometry, MotionBuildOptions::default())
+    }
+
+    /// Builds with the given motion-BVH options (for ablations).
+    pub fn build_with(geometry: &SceneGeometry, opts: MotionBuildOptions) -> BvhAccel {
         let instanced = geometry.instanced_mask();
-        let timed = |m: &TriangleMesh| m.is_deforming() || m.time_range != (0.0, 1.0);
         type Prims = Vec<(u32, u32)>;
         let (moving_prims, static_prims): (Prims, Prims) = geometry
             .meshes
@@ -262,29 +263,30 @@ impl BvhAccel {
             .filter(|(m, _)| !instanced[*m])
             .flat_map(|(m, mesh)| (0..mesh.indices.len() as u32).map(move |p| (m as u32, p)))
             .partition(|&(m, _)| timed(&geometry.meshes[m as usize]));
-        let world = Blas::build(&geometry.meshes, static_prims, (0.0, 1.0));
-        let moving = if moving_prims.is_empty() {
-            Vec::new()
-        } else {
-            let n = slice_count(geometry);
-            (0..n)
-                .map(|i| {
-                    let span = (i as f32 / n as f32, (i + 1) as f32 / n as f32);
-                    Blas::build(&geometry.meshes, moving_prims.clone(), span)
-                })
-                .collect()
-        };
+        let (world, moving) = rayon::join(
+            || Blas::build(&geometry.meshes, static_prims, (0.0, 1.0)),
+            || MotionBvh::build(&geometry.meshes, &moving_prims, opts),
+        );
         let instances = geometry
             .instances
             .iter()
             .map(|inst| {
                 let mesh = &geometry.meshes[inst.mesh as usize];
-                let prims = (0..mesh.indices.len() as u32)
+                let prims: Vec<(u32, u32)> = (0..mesh.indices.len() as u32)
                     .map(|p| (inst.mesh, p))
                     .collect();
                 let fixed = !inst.is_moving();
+                let (blas, moving) = if timed(mesh) {
+                    (
+                        Blas::build(&geometry.meshes, Vec::new(), (0.0, 1.0)),
+                        Some(MotionBvh::build(&geometry.meshes, &prims, opts)),
+                    )
+                } else {
+                    (Blas::build(&geometry.meshes, prims, (0.0, 1.0)), None)
+                };
                 InstanceAccel {
-                    blas: Blas::build(&geometry.meshes, prims, (0.0, 1.0)),
+                    blas,
+                    moving,
                     bounds: to_obvhs(geometry.instance_bounds(inst)),
                     fixed_inverse: fixed.then(|| inst.keys[0].matrix().inverse()),
                     instance: inst.clone(),
@@ -308,14 +310,17 @@ impl BvhAccel {
                 + b.tris.len() * 36
         };
         blas(&self.world)
-            + self.moving.iter().map(blas).sum::<usize>()
-            + self.instances.iter().map(|i| blas(&i.blas)).sum::<usize>()
+            + self.moving.memory_bytes()
+            + self
+                .instances
+                .iter()
+                .map(|i| blas(&i.blas) + i.moving.as_ref().map_or(0, MotionBvh::memory_bytes))
+                .sum::<usize>()
     }
 
-    /// The BVH of moving triangles for `time`, if there are any.
-    fn moving_at(&self, time: f32) -> Option<&Blas> {
-        let n = self.moving.len();
-        (n > 0).then(|| &self.moving[((time * n as f32) as usize).min(n - 1)])
+    /// The motion BVH of the world's moving triangles.
+    pub fn motion_bvh(&self) -> &MotionBvh {
+        &self.moving
     }
 
     fn to_object(inst: &InstanceAccel, ray: &Ray, time: f32) -> Ray {
@@ -357,11 +362,9 @@ impl Accel for BvhAccel {
             instance: None,
         };
         let mut best = self.world.intersect(meshes, ray, time, t_max).map(to_hit);
-        if let Some(blas) = self.moving_at(time) {
-            let limit = best.map_or(t_max, |h| h.t);
-            if let Some(h) = blas.intersect(meshes, ray, time, limit) {
-                best = Some(to_hit(h));
-            }
+        let limit = best.map_or(t_max, |h| h.t);
+        if let Some(h) = self.moving.intersect(meshes, ray, time, limit) {
+            best = Some(to_hit(h));
         }
         for (i, inst) in self.instances.iter().enumerate() {
             let limit = best.map_or(t_max, |h| h.t);
@@ -369,7 +372,11 @@ impl Accel for BvhAccel {
                 continue;
             }
             let local = Self::to_object(inst, ray, time);
-            if let Some((t, m, p, b1, b2)) = inst.blas.intersect(meshes, &local, time, limit) {
+            let h = match &inst.moving {
+                Some(bvh) => bvh.intersect(meshes, &local, time, limit),
+                None => inst.blas.intersect(meshes, &local, time, limit),
+            };
+            if let Some((t, m, p, b1, b2)) = h {
                 best = Some(Hit {
                     t,
                     mesh: m,
@@ -390,17 +397,19 @@ impl Accel for BvhAccel {
         let time = ray.clamped_time();
         let meshes = &self.geometry.meshes;
         if self.world.occluded(meshes, ray, time, t_max)
-            || self
-                .moving_at(time)
-                .is_some_and(|b| b.occluded(meshes, ray, time, t_max))
+            || self.moving.occluded(meshes, ray, time, t_max)
         {
             return true;
         }
         self.instances.iter().any(|inst| {
-            Self::hits_box(&inst.bounds, ray, t_max)
-                && inst
-                    .blas
-                    .occluded(meshes, &Self::to_object(inst, ray, time), time, t_max)
+            if !Self::hits_box(&inst.bounds, ray, t_max) {
+                return false;
+            }
+            let local = Self::to_object(inst, ray, time);
+            match &inst.moving {
+                Some(bvh) => bvh.occluded(meshes, &local, time, t_max),
+                None => inst.blas.occluded(meshes, &local, time, t_max),
+            }
         })
     }
 }

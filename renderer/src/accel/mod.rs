@@ -10,6 +10,7 @@ pub mod backend;
 pub mod brute;
 pub mod bvh;
 pub mod embree;
+pub mod mbvh;
 
 use crate::geometry::{Aabb, Hit, Ray, TriangleMesh};
 use crate::motion::Instance;

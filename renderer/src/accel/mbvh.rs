@@ -1,0 +1,745 @@
+//! A motion BVH for moving and time-limited triangles: binary nodes whose children carry
+//! **linear bounds** over their time interval, built with binned SAH over time-averaged
+//! bounds and with **temporal splits** (a node may split its time interval instead of
+//! space, as Embree's MSMBlur builder does).
+//!
+//! # Conventions
+//! - Times are normalised shutter times (the ray's clamped time, [`crate::motion`]).
+//! - A child covers the closed time interval `[t0, t1]`; at a ray time `t` in it, its box is
+//!   `lerp(box0, box1, (t - t0) / (t1 - t0))`, where `box0` bounds its triangles at `t0` and
+//!   `box1` at `t1` (a zero-length interval uses `box0`). Rays at times outside `[t0, t1]`
+//!   skip the child. The root covers `[0, 1]`; the two children of a temporal split cover
+//!   `[t0, tm]` and `[tm, t1]` with the same `tm`, so every time reaches some child.
+//! - A triangle's bound over `[t0, t1]` is conservative at every time of the interval at
+//!   which its mesh exists: with keys strictly inside the interval (piecewise-linear
+//!   motion), both ends are grown by the largest violation at those keys; a mesh that
+//!   starts or ends inside the interval gets a constant box over its part of it.
+//! - Boxes are padded for rounding: the lerp of the box, the lerp of the vertices and the
+//!   two different mappings of time onto keys each round by a few ulps of the coordinates
+//!   (and of the motion per unit time); see [`pad`].
+//! - Traversal uses a growable stack ([`NodeStack`]): no depth can overflow it.
+
+use crate::geometry::{Ray, TriangleMesh};
+use crate::triangle::WatertightRay;
+use glam::{Vec3, Vec3A};
+
+/// Leaves hold at most this many triangles (the count is stored in 4 bits).
+const MAX_LEAF: usize = 8;
+/// SAH cost of a node visit relative to one triangle test (which here includes fetching
+/// and interpolating the triangle at the ray's time).
+const C_TRAV: f32 = 1.0;
+/// Nodes shorter in time than this are not split in time again (bounds the duplication of
+/// triangle references).
+const MIN_TEMPORAL_SPAN: f32 = 1.0 / 64.0;
+const BINS: usize = 16;
+const LEAF: u32 = 1 << 31;
+
+/// A box at the start and the end of a time interval.
+#[derive(Clone, Copy, Debug)]
+struct LinearBounds {
+    lo0: Vec3,
+    hi0: Vec3,
+    lo1: Vec3,
+    hi1: Vec3,
+}
+
+impl LinearBounds {
+    const EMPTY: LinearBounds = LinearBounds {
+        lo0: Vec3::splat(f32::INFINITY),
+        hi0: Vec3::splat(f32::NEG_INFINITY),
+        lo1: Vec3::splat(f32::INFINITY),
+        hi1: Vec3::splat(f32::NEG_INFINITY),
+    };
+
+    /// The union: componentwise min/max at both ends, which bounds the lerp of each operand
+    /// at every time in between (a convex combination of smaller ends is smaller).
+    fn union(self, o: LinearBounds) -> LinearBounds {
+        LinearBounds {
+            lo0: self.lo0.min(o.lo0),
+            hi0: self.hi0.max(o.hi0),
+            lo1: self.lo1.min(o.lo1),
+            hi1: self.hi1.max(o.hi1),
+        }
+    }
+
+    fn centroid(&self) -> Vec3 {
+        (self.lo0 + self.hi0 + self.lo1 + self.hi1) * 0.25
+    }
+
+    /// The half area averaged over the interval (Simpson's rule, exact for the quadratic
+    /// area of a linearly moving box).
+    fn expected_half_area(&self) -> f32 {
+        fn half_area(lo: Vec3, hi: Vec3) -> f32 {
+            let d = (hi - lo).max(Vec3::ZERO);
+            d.x * d.y + d.y * d.z + d.z * d.x
+        }
+        let a0 = half_area(self.lo0, self.hi0);
+        let a1 = half_area(self.lo1, self.hi1);
+        let am = half_area((self.lo0 + self.lo1) * 0.5, (self.hi0 + self.hi1) * 0.5);
+        (a0 + 4.0 * am + a1) / 6.0
+    }
+}
+
+/// The padding of a triangle's bounds against rounding: 32 ulps of the largest coordinate
+/// magnitude plus 32 ulps of the distance moved per unit of shutter time. Why 32: the box
+/// lerp, the vertex lerp and the time-to-key mappings (ours and `key_blend`) each round by
+/// at most a few ulps of these magnitudes; 32 covers their sum with a margin and is still
+/// far below any triangle size that can be represented at that magnitude.
+fn pad(magnitude: f32, speed: f32) -> Vec3 {
+    Vec3::splat(32.0 * f32::EPSILON * (magnitude + speed) + f32::MIN_POSITIVE)
+}
+
+/// Key `k`'s time (normalised shutter time) for `n` keys over `range`.
+fn key_time(k: usize, n: usize, (r0, r1): (f32, f32)) -> f32 {
+    r0 + (r1 - r0) * k as f32 / (n - 1) as f32
+}
+
+fn tri_box(tri: &[Vec3; 3]) -> (Vec3, Vec3) {
+    (
+        tri[0].min(tri[1]).min(tri[2]),
+        tri[0].max(tri[1]).max(tri[2]),
+    )
+}
+
+/// Linear bounds of triangle `prim` of `mesh` over `[ta, tb]`, or `None` when the mesh does
+/// not exist at any time of the interval.
+fn prim_bounds(mesh: &TriangleMesh, prim: u32, ta: f32, tb: f32) -> Option<LinearBounds> {
+    let (r0, r1) = mesh.time_range;
+    let (c, d) = (ta.max(r0), tb.min(r1));
+    if !(c <= d) {
+        return None;
+    }
+    let n = mesh.keys.len();
+    let idx = mesh.indices[prim as usize];
+    // Largest coordinate and motion per unit time, for the padding.
+    let mut magnitude = 0.0f32;
+    let mut speed = 0.0f32;
+    for (k, key) in mesh.keys.iter().enumerate() {
+        for &i in &idx {
+            magnitude = magnitude.max(key[i as usize].abs().max_element());
+            if k + 1 < n {
+                let dt = (r1 - r0) / (n - 1) as f32;
+                let dp = (mesh.keys[k + 1][i as usize] - key[i as usize])
+                    .abs()
+                    .max_element();
+                speed = speed.max(if dt > 0.0 { dp / dt } else { dp * 1e7 });
+            }
+        }
+    }
+    let p = pad(magnitude, speed);
+    let interior = |a: f32, b: f32| {
+        (0..n).filter_map(move |k| {
+            let tk = key_time(k, n, (r0, r1));
+            (tk > a && tk < b).then_some(k)
+        })
+    };
+    let spans = c == ta && d == tb && tb > ta;
+    let lb = if n == 1 || !spans {
+        // Static, or the mesh starts or ends inside the interval: a constant box over the
+        // part of the interval where it exists (the ends and every key in between).
+        let (mut lo, mut hi) = tri_box(&mesh.triangle_at(prim, c));
+        let (l, h) = tri_box(&mesh.triangle_at(prim, d));
+        lo = lo.min(l);
+        hi = hi.max(h);
+        if n > 1 {
+            for k in interior(c, d) {
+                for &i in &idx {
+                    lo = lo.min(mesh.keys[k][i as usize]);
+                    hi = hi.max(mesh.keys[k][i as usize]);
+                }
+            }
+        }
+        LinearBounds {
+            lo0: lo,
+            hi0: hi,
+            lo1: lo,
+            hi1: hi,
+        }
+    } else {
+        let (mut lo0, mut hi0) = tri_box(&mesh.triangle_at(prim, ta));
+        let (mut lo1, mut hi1) = tri_box(&mesh.triangle_at(prim, tb));
+        // Keys inside the interval: the motion bends there. Grow both ends by the largest
+        // violation so the lerp contains each key's box, which is enough: between keys
+        // every vertex moves linearly, so the distance to a linear bound is linear too.
+        let (mut vlo, mut vhi) = (Vec3::ZERO, Vec3::ZERO);
+        for k in interior(ta, tb) {
+            let u = (key_time(k, n, (r0, r1)) - ta) / (tb - ta);
+            let key = &mesh.keys[k];
+            let (klo, khi) = tri_box(&idx.map(|i| key[i as usize]));
+            vlo = vlo.max(lo0.lerp(lo1, u) - klo);
+            vhi = vhi.max(khi - hi0.lerp(hi1, u));
+        }
+        lo0 -= vlo;
+        lo1 -= vlo;
+        hi0 += vhi;
+        hi1 += vhi;
+        LinearBounds { lo0, hi0, lo1, hi1 }
+    };
+    Some(LinearBounds {
+        lo0: lb.lo0 - p,
+        hi0: lb.hi0 + p,
+        lo1: lb.lo1 - p,
+        hi1: lb.hi1 + p,
+    })
+}
+
+/// A child reference in its parent: linear bounds over `[t0, t1]` and a link.
+///
+/// `link`: an inner node's index, or `LEAF | start << 4 | count` (a range of
+/// [`MotionBvh::refs`]; a count of 0 is an empty child, whose time interval is empty).
+#[derive(Clone, Copy, Debug)]
+struct Child {
+    lo0: Vec3A,
+    hi0: Vec3A,
+    /// `lo1 - lo0`, so the box at `u` is `lo0 + dlo·u`.
+    dlo: Vec3A,
+    dhi: Vec3A,
+    t0: f32,
+    t1: f32,
+    inv_dt: f32,
+    link: u32,
+}
+
+impl Child {
+    const EMPTY: Child = Child {
+        lo0: Vec3A::ZERO,
+        hi0: Vec3A::ZERO,
+        dlo: Vec3A::ZERO,
+        dhi: Vec3A::ZERO,
+        t0: 1.0,
+        t1: 0.0,
+        inv_dt: 0.0,
+        link: LEAF,
+    };
+
+    fn new(b: &LinearBounds, t0: f32, t1: f32, link: u32) -> Child {
+        Child {
+            lo0: b.lo0.into(),
+            hi0: b.hi0.into(),
+            dlo: (b.lo1 - b.lo0).into(),
+            dhi: (b.hi1 - b.hi0).into(),
+            t0,
+            t1,
+            inv_dt: if t1 > t0 { 1.0 / (t1 - t0) } else { 0.0 },
+            link,
+        }
+    }
+
+    /// The entry distance of the ray into the box at `time`, if it enters before `t_max`.
+    #[inline(always)]
+    fn hit(&self, time: f32, o: Vec3A, inv_d: Vec3A, t_max: f32) -> Option<f32> {
+        if !(time >= self.t0 && time <= self.t1) {
+            return None;
+        }
+        let u = (time - self.t0) * self.inv_dt;
+        let lo = self.lo0 + self.dlo * u;
+        let hi = self.hi0 + self.dhi * u;
+        let a = (lo - o) * inv_d;
+        let b = (hi - o) * inv_d;
+        // Why the factors: each slab distance is one subtraction and one product (of a
+        // rounded reciprocal) away from exact, within 2 ulps of itself; widening both ends
+        // by 4 ulps keeps the interval conservative (pbrt-v4 §6.1.2). Rounding of the box
+        // corners themselves is covered by the padding of the bounds.
+        let near = a.min(b).max_element().max(0.0) * (1.0 - 4.0 * f32::EPSILON);
+        let far = a.max(b).min_element() * (1.0 + 4.0 * f32::EPSILON);
+        (near <= far && near < t_max).then_some(near)
+    }
+}
+
+/// A binary node: two children with their bounds.
+#[derive(Clone, Copy, Debug)]
+#[repr(align(64))]
+struct Node {
+    children: [Child; 2],
+}
+
+/// A traversal stack of (child link, entry distance): 64 entries inline, then a `Vec` (the stack cannot overflow; the
+/// inline part covers every tree of depth ≤ 64, and deeper ones spill to the heap).
+pub struct NodeStack {
+    inline: [(u32, f32); 64],
+    len: usize,
+    spill: Vec<(u32, f32)>,
+}
+
+impl Default for NodeStack {
+    fn default() -> Self {
+        NodeStack {
+            inline: [(0, 0.0); 64],
+            len: 0,
+            spill: Vec::new(),
+        }
+    }
+}
+
+impl NodeStack {
+    /// Pushes a child link with its entry distance.
+    #[inline(always)]
+    pub fn push(&mut self, v: (u32, f32)) {
+        if self.len < self.inline.len() {
+            self.inline[self.len] = v;
+        } else {
+            self.spill.push(v);
+        }
+        self.len += 1;
+    }
+
+    /// Pops the last pushed entry.
+    #[inline(always)]
+    pub fn pop(&mut self) -> Option<(u32, f32)> {
+        if self.len == 0 {
+            return None;
+        }
+        self.len -= 1;
+        if self.len < self.inline.len() {
+            Some(self.inline[self.len])
+        } else {
+            self.spill.pop()
+        }
+    }
+}
+
+/// One triangle reference during the build.
+#[derive(Clone, Copy)]
+struct PrimRef {
+    mesh: u32,
+    prim: u32,
+    bounds: LinearBounds,
+}
+
+/// The motion BVH over a set of `(mesh, triangle)` references.
+#[derive(Default)]
+pub struct MotionBvh {
+    nodes: Vec<Node>,
+    /// Triangle references `(mesh, triangle)` in leaf order (duplicated across temporal
+    /// splits).
+    refs: Vec<(u32, u32)>,
+    /// Deepest node level (the root's children are at depth 1).
+    depth: usize,
+    /// Temporal splits made by the builder.
+    temporal_splits: usize,
+}
+
+/// What the builder chose for a node.
+enum Split {
+    Leaf,
+    /// The partition of references (left part first, this many).
+    Space(usize),
+    /// The split time, with the references of each half.
+    Time(f32, Vec<PrimRef>, Vec<PrimRef>),
+}
+
+/// Builder settings (for ablations).
+#[derive(Clone, Copy, Debug)]
+pub struct MotionBuildOptions {
+    /// Allow temporal splits.
+    pub temporal_splits: bool,
+}
+
+impl Default for MotionBuildOptions {
+    fn default() -> Self {
+        MotionBuildOptions {
+            temporal_splits: true,
+        }
+    }
+}
+
+impl MotionBvh {
+    /// Builds over `prims` (`(mesh, triangle)` indices into `meshes`).
+    pub fn build(
+        meshes: &[TriangleMesh],
+        prims: &[(u32, u32)],
+        opts: MotionBuildOptions,
+    ) -> MotionBvh {
+        let refs: Vec<PrimRef> = prims
+            .iter()
+            .filter_map(|&(m, p)| {
+                prim_bounds(&meshes[m as usize], p, 0.0, 1.0).map(|bounds| PrimRef {
+                    mesh: m,
+                    prim: p,
+                    bounds,
+                })
+            })
+            .collect();
+        let mut bvh = MotionBvh::default();
+        if refs.is_empty() {
+            return bvh;
+        }
+        bvh.nodes.push(Node {
+            children: [Child::EMPTY; 2],
+        });
+        let root = bvh.build_child(meshes, refs, 0.0, 1.0, 1, opts);
+        bvh.nodes[0].children[0] = root;
+        bvh
+    }
+
+    /// Bytes of nodes and references.
+    pub fn memory_bytes(&self) -> usize {
+        self.nodes.len() * std::mem::size_of::<Node>() + self.refs.len() * 8
+    }
+
+    /// (nodes, references, depth, temporal splits), for reports and tests.
+    pub fn stats(&self) -> (usize, usize, usize, usize) {
+        (
+            self.nodes.len(),
+            self.refs.len(),
+            self.depth,
+            self.temporal_splits,
+        )
+    }
+
+    fn build_child(
+        &mut self,
+        meshes: &[TriangleMesh],
+        mut refs: Vec<PrimRef>,
+        ta: f32,
+        tb: f32,
+        depth: usize,
+        opts: MotionBuildOptions,
+    ) -> Child {
+        self.depth = self.depth.max(depth);
+        let bounds = refs
+            .iter()
+            .fold(LinearBounds::EMPTY, |b, r| b.union(r.bounds));
+        match choose_split(meshes, &mut refs, &bounds, ta, tb, opts) {
+            Split::Leaf => {
+                let start = self.refs.len();
+                assert!(
+                    start < (1 << 27),
+                    "motion BVH: more than 2^27 triangle references"
+                );
+                self.refs.extend(refs.iter().map(|r| (r.mesh, r.prim)));
+                Child::new(
+                    &bounds,
+                    ta,
+                    tb,
+                    LEAF | (start as u32) << 4 | refs.len() as u32,
+                )
+            }
+            Split::Space(mid) => {
+                let right = refs.split_off(mid);
+                let node = self.nodes.len();
+                self.nodes.push(Node {
+                    children: [Child::EMPTY; 2],
+                });
+                let l = self.build_child(meshes, refs, ta, tb, depth + 1, opts);
+                let r = self.build_child(meshes, right, ta, tb, depth + 1, opts);
+                self.nodes[node].children = [l, r];
+                Child::new(&bounds, ta, tb, node as u32)
+            }
+            Split::Time(tm, left, right) => {
+                self.temporal_splits += 1;
+                let node = self.nodes.len();
+                self.nodes.push(Node {
+                    children: [Child::EMPTY; 2],
+                });
+                let l = if left.is_empty() {
+                    Child::EMPTY
+                } else {
+                    self.build_child(meshes, left, ta, tm, depth + 1, opts)
+                };
+                let r = if right.is_empty() {
+                    Child::EMPTY
+                } else {
+                    self.build_child(meshes, right, tm, tb, depth + 1, opts)
+                };
+                self.nodes[node].children = [l, r];
+                Child::new(&bounds, ta, tb, node as u32)
+            }
+        }
+    }
+
+    /// Visits the leaves the ray reaches at `time`, nearest child first; `leaf(refs, t_max)`
+    /// tests a leaf's references and returns the new `t_max` (closest hit) or `None` to stop
+    /// (any hit).
+    #[inline]
+    fn traverse(
+        &self,
+        ray: &Ray,
+        time: f32,
+        mut t_max: f32,
+        mut leaf: impl FnMut(&[(u32, u32)], f32) -> Option<f32>,
+    ) {
+        if self.nodes.is_empty() {
+            return;
+        }
+        let o = Vec3A::from(ray.o);
+        // A zero component gives ±inf, clamped to ±MAX so that 0·inv is 0, not NaN: a ray
+        // in a slab's plane then counts as inside it (conservative).
+        let inv_d = (Vec3A::ONE / Vec3A::from(ray.d))
+            .clamp(Vec3A::splat(-f32::MAX), Vec3A::splat(f32::MAX));
+        let mut stack = NodeStack::default();
+        // The root holds one child (the other is empty).
+        let root = &self.nodes[0].children[0];
+        match root.hit(time, o, inv_d, t_max) {
+            Some(t) => stack.push((root.link, t)),
+            None => return,
+        }
+        while let Some((link, near)) = stack.pop() {
+            // Entries whose box is entered beyond the current closest hit are skipped.
+            if near >= t_max {
+                continue;
+            }
+            if link & LEAF != 0 {
+                let start = ((link & !LEAF) >> 4) as usize;
+                let count = (link & 0xF) as usize;
+                match leaf(&self.refs[start..start + count], t_max) {
+                    Some(t) => t_max = t,
+                    None => return,
+                }
+                continue;
+            }
+            let [a, b] = &self.nodes[link as usize].children;
+            match (a.hit(time, o, inv_d, t_max), b.hit(time, o, inv_d, t_max)) {
+                (Some(ta), Some(tb)) => {
+                    // Nearer child on top: visited first.
+                    if ta <= tb {
+                        stack.push((b.link, tb));
+                        stack.push((a.link, ta));
+                    } else {
+                        stack.push((a.link, ta));
+                        stack.push((b.link, tb));
+                    }
+                }
+                (Some(ta), None) => stack.push((a.link, ta)),
+                (None, Some(tb)) => stack.push((b.link, tb)),
+                (None, None) => {}
+            }
+        }
+    }
+
+    /// Closest hit with `t < t_max`: `(t, mesh, triangle, b1, b2)`.
+    pub fn intersect(
+        &self,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+    ) -> Option<(f32, u32, u32, f32, f32)> {
+        let wt = WatertightRay::new(ray.o, ray.d);
+        let mut best = None;
+        self.traverse(ray, time, t_max, |refs, mut limit| {
+            for &(m, p) in refs {
+                let mesh = &meshes[m as usize];
+                if !mesh.exists_at(time) {
+                    continue;
+                }
+                if let Some(h) = wt.intersect(&mesh.triangle_at(p, time), limit) {
+                    limit = h.t;
+                    best = Some((h.t, m, p, h.b1, h.b2));
+                }
+            }
+            Some(limit)
+        });
+        best
+    }
+
+    /// Whether anything is hit with `t < t_max`.
+    pub fn occluded(&self, meshes: &[TriangleMesh], ray: &Ray, time: f32, t_max: f32) -> bool {
+        let wt = WatertightRay::new(ray.o, ray.d);
+        let mut hit = false;
+        self.traverse(ray, time, t_max, |refs, limit| {
+            for &(m, p) in refs {
+                let mesh = &meshes[m as usize];
+                if mesh.exists_at(time) && wt.intersect(&mesh.triangle_at(p, time), limit).is_some()
+                {
+                    hit = true;
+                    return None;
+                }
+            }
+            Some(limit)
+        });
+        hit
+    }
+}
+
+/// Binned SAH over centroids of the time-averaged boxes, and (where allowed) a temporal
+/// split at a key time near the middle of the interval (or the middle), whichever is
+/// cheaper; a leaf when that is cheaper still and small enough.
+fn choose_split(
+    meshes: &[TriangleMesh],
+    refs: &mut [PrimRef],
+    bounds: &LinearBounds,
+    ta: f32,
+    tb: f32,
+    opts: MotionBuildOptions,
+) -> Split {
+    let n = refs.len();
+    let leaf_cost = n as f32;
+    if n == 1 {
+        return Split::Leaf;
+    }
+    let parent_area = bounds.expected_half_area().max(f32::MIN_POSITIVE);
+    // Spatial: binned SAH.
+    let (cmin, cmax) = refs.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), r| {
+            let c = r.bounds.centroid();
+            (lo.min(c), hi.max(c))
+        },
+    );
+    let extent = cmax - cmin;
+    let mut best: Option<(f32, usize, usize)> = None; // (cost, axis, bin boundary)
+    for axis in 0..3 {
+        if !(extent[axis] > 0.0) {
+            continue;
+        }
+        let scale = BINS as f32 / extent[axis];
+        let bin_of = |r: &PrimRef| {
+            (((r.bounds.centroid()[axis] - cmin[axis]) * scale) as usize).min(BINS - 1)
+        };
+        let mut bins = [(LinearBounds::EMPTY, 0usize); BINS];
+        for r in refs.iter() {
+            let b = &mut bins[bin_of(r)];
+            b.0 = b.0.union(r.bounds);
+            b.1 += 1;
+        }
+        let mut right_area = [0.0f32; BINS];
+        let mut acc = (LinearBounds::EMPTY, 0usize);
+        for i in (1..BINS).rev() {
+            acc = (acc.0.union(bins[i].0), acc.1 + bins[i].1);
+            right_area[i] = acc.0.expected_half_area() * acc.1 as f32;
+        }
+        let mut left = (LinearBounds::EMPTY, 0usize);
+        for i in 1..BINS {
+            left = (left.0.union(bins[i - 1].0), left.1 + bins[i - 1].1);
+            if left.1 == 0 || left.1 == n {
+                continue;
+            }
+            let cost = C_TRAV
+                + (left.0.expected_half_area() * left.1 as f32 + right_area[i]) / parent_area;
+            if best.is_none_or(|b| cost < b.0) {
+                best = Some((cost, axis, i));
+            }
+        }
+    }
+    // Temporal: only where something moves and the interval is long enough.
+    let mut temporal: Option<(f32, f32, Vec<PrimRef>, Vec<PrimRef>)> = None;
+    let moving = refs.iter().any(|r| meshes[r.mesh as usize].is_deforming());
+    if opts.temporal_splits && moving && tb - ta >= 2.0 * MIN_TEMPORAL_SPAN {
+        let tm = split_time(meshes, refs, ta, tb);
+        let half = |a: f32, b: f32| -> (Vec<PrimRef>, f32) {
+            let v: Vec<PrimRef> = refs
+                .iter()
+                .filter_map(|r| {
+                    prim_bounds(&meshes[r.mesh as usize], r.prim, a, b)
+                        .map(|bounds| PrimRef { bounds, ..*r })
+                })
+                .collect();
+            let area = v
+                .iter()
+                .fold(LinearBounds::EMPTY, |b, r| b.union(r.bounds))
+                .expected_half_area();
+            let len = v.len() as f32;
+            (v, area * len)
+        };
+        let (l, cl) = half(ta, tm);
+        let (r, cr) = half(tm, tb);
+        let dt = tb - ta;
+        let cost = C_TRAV + ((tm - ta) / dt * cl + (tb - tm) / dt * cr) / parent_area;
+        temporal = Some((cost, tm, l, r));
+    }
+    let spatial_cost = best.map_or(f32::INFINITY, |b| b.0);
+    let temporal_cost = temporal.as_ref().map_or(f32::INFINITY, |t| t.0);
+    if n <= MAX_LEAF && leaf_cost <= spatial_cost.min(temporal_cost) {
+        return Split::Leaf;
+    }
+    if temporal_cost < spatial_cost {
+        let (_, tm, l, r) = temporal.unwrap();
+        return Split::Time(tm, l, r);
+    }
+    match best {
+        Some((_, axis, boundary)) => {
+            let scale = BINS as f32 / extent[axis];
+            let mut i = 0;
+            for j in 0..n {
+                let b = (((refs[j].bounds.centroid()[axis] - cmin[axis]) * scale) as usize)
+                    .min(BINS - 1);
+                if b < boundary {
+                    refs.swap(i, j);
+                    i += 1;
+                }
+            }
+            Split::Space(i)
+        }
+        // All centroids coincide: split the list in half (a leaf is only allowed up to
+        // MAX_LEAF references).
+        None if n <= MAX_LEAF => Split::Leaf,
+        None => Split::Space(n / 2),
+    }
+}
+
+/// The split time of `[ta, tb]`: the key time (of the meshes referenced) nearest the middle
+/// if one lies in its middle half (splitting there makes both halves linear), otherwise
+/// the middle.
+fn split_time(meshes: &[TriangleMesh], refs: &[PrimRef], ta: f32, tb: f32) -> f32 {
+    let mid = 0.5 * (ta + tb);
+    let mut best = mid;
+    let mut best_d = f32::INFINITY;
+    let mut last = u32::MAX;
+    for r in refs {
+        if r.mesh == last {
+            continue;
+        }
+        last = r.mesh;
+        let m = &meshes[r.mesh as usize];
+        let n = m.keys.len();
+        for k in 0..n.max(2) {
+            // Key times, and the ends of the mesh's time range.
+            let tk = if n >= 2 {
+                key_time(k, n, m.time_range)
+            } else if k == 0 {
+                m.time_range.0
+            } else {
+                m.time_range.1
+            };
+            let d = (tk - mid).abs();
+            if tk > ta + 0.25 * (tb - ta) && tk < tb - 0.25 * (tb - ta) && d < best_d {
+                best = tk;
+                best_d = d;
+            }
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn node_stack_spills_past_its_inline_part() {
+        let mut s = NodeStack::default();
+        for i in 0..1000 {
+            s.push((i, i as f32));
+        }
+        for i in (0..1000).rev() {
+            assert_eq!(s.pop(), Some((i, i as f32)));
+        }
+        assert_eq!(s.pop(), None);
+    }
+
+    /// A vertex that goes out and comes back (3 keys): the bound over the whole shutter
+    /// must contain the middle key, which the lerp of the end boxes alone would miss.
+    #[test]
+    fn bounds_contain_interior_keys() {
+        let k0 = vec![Vec3::ZERO, Vec3::X, Vec3::Y];
+        let k1: Vec<Vec3> = k0.iter().map(|p| *p + Vec3::new(0.0, 0.0, 5.0)).collect();
+        let mesh = TriangleMesh {
+            indices: vec![[0, 1, 2]],
+            keys: vec![k0.clone(), k1, k0],
+            time_range: (0.0, 1.0),
+        };
+        let b = prim_bounds(&mesh, 0, 0.0, 1.0).unwrap();
+        for s in 0..=100 {
+            let t = s as f32 / 100.0;
+            let lo = b.lo0.lerp(b.lo1, t);
+            let hi = b.hi0.lerp(b.hi1, t);
+            for p in mesh.triangle_at(0, t) {
+                assert!(
+                    p.cmpge(lo).all() && p.cmple(hi).all(),
+                    "t={t}: {p} not in {lo}..{hi}"
+                );
+            }
+        }
+    }
+}

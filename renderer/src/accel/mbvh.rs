@@ -19,9 +19,9 @@
 //!   (and of the motion per unit time); see [`pad`].
 //! - Traversal uses a growable stack ([`NodeStack`]): no depth can overflow it.
 
-use crate::geometry::{Ray, TriangleMesh};
+use crate::geometry::{vertex_at, Ray, TriangleMesh};
 use crate::triangle::WatertightRay;
-use glam::{Vec3, Vec3A};
+use glam::{Vec3, Vec3A, Vec4};
 
 /// Leaves hold at most this many triangles (the count is stored in 4 bits).
 const MAX_LEAF: usize = 8;
@@ -31,8 +31,15 @@ const C_TRAV: f32 = 1.0;
 /// Nodes shorter in time than this are not split in time again (bounds the duplication of
 /// triangle references).
 const MIN_TEMPORAL_SPAN: f32 = 1.0 / 64.0;
+/// A temporal split is tried where the best spatial split costs more than this fraction of
+/// the node's triangle count (in triangle tests, after the node visit).
+const TEMPORAL_TRY: f32 = 0.7;
 const BINS: usize = 16;
 const LEAF: u32 = 1 << 31;
+/// Set in the stored bits of every link: with bit 30 set the float in that SIMD lane has
+/// a large exponent and is never denormal (arithmetic on denormal lanes is microcoded and
+/// made traversal 2× slower). Links are therefore below 2^30 (leaf starts below 2^26).
+const LINK_TAG: u32 = 1 << 30;
 
 /// A box at the start and the end of a time interval.
 #[derive(Clone, Copy, Debug)]
@@ -101,17 +108,12 @@ fn tri_box(tri: &[Vec3; 3]) -> (Vec3, Vec3) {
     )
 }
 
-/// Linear bounds of triangle `prim` of `mesh` over `[ta, tb]`, or `None` when the mesh does
-/// not exist at any time of the interval.
-fn prim_bounds(mesh: &TriangleMesh, prim: u32, ta: f32, tb: f32) -> Option<LinearBounds> {
+/// The padding of triangle `prim` of `mesh`: from its largest coordinate and its largest
+/// motion per unit time over all keys.
+fn prim_pad(mesh: &TriangleMesh, prim: u32) -> Vec3 {
     let (r0, r1) = mesh.time_range;
-    let (c, d) = (ta.max(r0), tb.min(r1));
-    if !(c <= d) {
-        return None;
-    }
     let n = mesh.keys.len();
     let idx = mesh.indices[prim as usize];
-    // Largest coordinate and motion per unit time, for the padding.
     let mut magnitude = 0.0f32;
     let mut speed = 0.0f32;
     for (k, key) in mesh.keys.iter().enumerate() {
@@ -126,7 +128,19 @@ fn prim_bounds(mesh: &TriangleMesh, prim: u32, ta: f32, tb: f32) -> Option<Linea
             }
         }
     }
-    let p = pad(magnitude, speed);
+    pad(magnitude, speed)
+}
+
+/// Linear bounds of triangle `prim` of `mesh` over `[ta, tb]`, padded by `p`, or `None`
+/// when the mesh does not exist at any time of the interval.
+fn prim_bounds(mesh: &TriangleMesh, prim: u32, ta: f32, tb: f32, p: Vec3) -> Option<LinearBounds> {
+    let (r0, r1) = mesh.time_range;
+    let (c, d) = (ta.max(r0), tb.min(r1));
+    if !(c <= d) {
+        return None;
+    }
+    let n = mesh.keys.len();
+    let idx = mesh.indices[prim as usize];
     let interior = |a: f32, b: f32| {
         (0..n).filter_map(move |k| {
             let tk = key_time(k, n, (r0, r1));
@@ -183,57 +197,70 @@ fn prim_bounds(mesh: &TriangleMesh, prim: u32, ta: f32, tb: f32) -> Option<Linea
     })
 }
 
-/// A child reference in its parent: linear bounds over `[t0, t1]` and a link.
+/// A child reference in its parent: linear bounds over `[t0, t1]` and a link, packed in
+/// four SIMD lanes each (the `w` lanes hold `t0`, `t1`, `1/(t1 - t0)` and the link).
 ///
-/// `link`: an inner node's index, or `LEAF | start << 4 | count` (a range of
+/// The link is an inner node's index, or `LEAF | start << 4 | count` (a range of
 /// [`MotionBvh::refs`]; a count of 0 is an empty child, whose time interval is empty).
 #[derive(Clone, Copy, Debug)]
+#[repr(C)]
 struct Child {
-    lo0: Vec3A,
-    hi0: Vec3A,
-    /// `lo1 - lo0`, so the box at `u` is `lo0 + dlo·u`.
-    dlo: Vec3A,
-    dhi: Vec3A,
-    t0: f32,
-    t1: f32,
-    inv_dt: f32,
-    link: u32,
+    /// Box minimum at `t0`; `w`: `t0`.
+    lo0: Vec4,
+    /// Box maximum at `t0`; `w`: `t1`.
+    hi0: Vec4,
+    /// Minimum at `t1` minus minimum at `t0` (the box at `u` is `lo0 + dlo·u`); `w`:
+    /// `1/(t1 - t0)`, or 0 for a zero-length interval.
+    dlo: Vec4,
+    /// Same for the maximum; `w`: the link's bits.
+    dhi: Vec4,
 }
 
 impl Child {
     const EMPTY: Child = Child {
-        lo0: Vec3A::ZERO,
-        hi0: Vec3A::ZERO,
-        dlo: Vec3A::ZERO,
-        dhi: Vec3A::ZERO,
-        t0: 1.0,
-        t1: 0.0,
-        inv_dt: 0.0,
-        link: LEAF,
+        lo0: Vec4::new(0.0, 0.0, 0.0, 1.0),
+        hi0: Vec4::ZERO,
+        dlo: Vec4::ZERO,
+        dhi: Vec4::new(0.0, 0.0, 0.0, f32::from_bits(LEAF | LINK_TAG)),
     };
 
     fn new(b: &LinearBounds, t0: f32, t1: f32, link: u32) -> Child {
+        let inv_dt = if t1 > t0 { 1.0 / (t1 - t0) } else { 0.0 };
         Child {
-            lo0: b.lo0.into(),
-            hi0: b.hi0.into(),
-            dlo: (b.lo1 - b.lo0).into(),
-            dhi: (b.hi1 - b.hi0).into(),
-            t0,
-            t1,
-            inv_dt: if t1 > t0 { 1.0 / (t1 - t0) } else { 0.0 },
-            link,
+            lo0: b.lo0.extend(t0),
+            hi0: b.hi0.extend(t1),
+            dlo: (b.lo1 - b.lo0).extend(inv_dt),
+            dhi: (b.hi1 - b.hi0).extend(f32::from_bits(link | LINK_TAG)),
         }
+    }
+
+    #[inline(always)]
+    fn link(&self) -> u32 {
+        self.dhi.w.to_bits() & !LINK_TAG
+    }
+
+    fn relocate(&mut self, nodes: u32, refs: u32) {
+        let link = self.link();
+        let moved = if link & LEAF == 0 {
+            link + nodes
+        } else if link & 0xF != 0 {
+            LEAF | ((((link & !LEAF) >> 4) + refs) << 4) | (link & 0xF)
+        } else {
+            link
+        };
+        self.dhi.w = f32::from_bits(moved | LINK_TAG);
     }
 
     /// The entry distance of the ray into the box at `time`, if it enters before `t_max`.
     #[inline(always)]
     fn hit(&self, time: f32, o: Vec3A, inv_d: Vec3A, t_max: f32) -> Option<f32> {
-        if !(time >= self.t0 && time <= self.t1) {
+        if !(time >= self.lo0.w && time <= self.hi0.w) {
             return None;
         }
-        let u = (time - self.t0) * self.inv_dt;
-        let lo = self.lo0 + self.dlo * u;
-        let hi = self.hi0 + self.dhi * u;
+        let u = (time - self.lo0.w) * self.dlo.w;
+        // The w lanes carry garbage from here on; only x, y and z are read.
+        let lo = Vec3A::from_vec4(self.lo0 + self.dlo * u);
+        let hi = Vec3A::from_vec4(self.hi0 + self.dhi * u);
         let a = (lo - o) * inv_d;
         let b = (hi - o) * inv_d;
         // Why the factors: each slab distance is one subtraction and one product (of a
@@ -304,6 +331,7 @@ struct PrimRef {
     mesh: u32,
     prim: u32,
     bounds: LinearBounds,
+    pad: Vec3,
 }
 
 /// The motion BVH over a set of `(mesh, triangle)` references.
@@ -353,10 +381,13 @@ impl MotionBvh {
         let refs: Vec<PrimRef> = prims
             .iter()
             .filter_map(|&(m, p)| {
-                prim_bounds(&meshes[m as usize], p, 0.0, 1.0).map(|bounds| PrimRef {
+                let mesh = &meshes[m as usize];
+                let pad = prim_pad(mesh, p);
+                prim_bounds(mesh, p, 0.0, 1.0, pad).map(|bounds| PrimRef {
                     mesh: m,
                     prim: p,
                     bounds,
+                    pad,
                 })
             })
             .collect();
@@ -404,8 +435,8 @@ impl MotionBvh {
             Split::Leaf => {
                 let start = self.refs.len();
                 assert!(
-                    start < (1 << 27),
-                    "motion BVH: more than 2^27 triangle references"
+                    start < (1 << 26),
+                    "motion BVH: more than 2^26 triangle references"
                 );
                 self.refs.extend(refs.iter().map(|r| (r.mesh, r.prim)));
                 Child::new(
@@ -421,9 +452,8 @@ impl MotionBvh {
                 self.nodes.push(Node {
                     children: [Child::EMPTY; 2],
                 });
-                let l = self.build_child(meshes, refs, ta, tb, depth + 1, opts);
-                let r = self.build_child(meshes, right, ta, tb, depth + 1, opts);
-                self.nodes[node].children = [l, r];
+                self.nodes[node].children =
+                    self.build_pair(meshes, (refs, ta, tb), (right, ta, tb), depth + 1, opts);
                 Child::new(&bounds, ta, tb, node as u32)
             }
             Split::Time(tm, left, right) => {
@@ -432,20 +462,70 @@ impl MotionBvh {
                 self.nodes.push(Node {
                     children: [Child::EMPTY; 2],
                 });
-                let l = if left.is_empty() {
-                    Child::EMPTY
-                } else {
-                    self.build_child(meshes, left, ta, tm, depth + 1, opts)
-                };
-                let r = if right.is_empty() {
-                    Child::EMPTY
-                } else {
-                    self.build_child(meshes, right, tm, tb, depth + 1, opts)
-                };
-                self.nodes[node].children = [l, r];
+                self.nodes[node].children =
+                    self.build_pair(meshes, (left, ta, tm), (right, tm, tb), depth + 1, opts);
                 Child::new(&bounds, ta, tb, node as u32)
             }
         }
+    }
+
+    /// Builds two subtrees (an empty reference list gives an empty child); large ones in
+    /// parallel, each into its own arrays, appended and relocated afterwards.
+    fn build_pair(
+        &mut self,
+        meshes: &[TriangleMesh],
+        l: (Vec<PrimRef>, f32, f32),
+        r: (Vec<PrimRef>, f32, f32),
+        depth: usize,
+        opts: MotionBuildOptions,
+    ) -> [Child; 2] {
+        const PARALLEL: usize = 4096;
+        let one = |bvh: &mut MotionBvh, (refs, a, b): (Vec<PrimRef>, f32, f32)| {
+            if refs.is_empty() {
+                Child::EMPTY
+            } else {
+                bvh.build_child(meshes, refs, a, b, depth, opts)
+            }
+        };
+        if l.0.len() + r.0.len() < PARALLEL {
+            let lc = one(self, l);
+            let rc = one(self, r);
+            return [lc, rc];
+        }
+        let ((mut ls, lc), (mut rs, rc)) = rayon::join(
+            || {
+                let mut sub = MotionBvh::default();
+                let c = one(&mut sub, l);
+                (sub, c)
+            },
+            || {
+                let mut sub = MotionBvh::default();
+                let c = one(&mut sub, r);
+                (sub, c)
+            },
+        );
+        [self.append(&mut ls, lc), self.append(&mut rs, rc)]
+    }
+
+    /// Moves `sub`'s nodes and references to the end of ours; returns its root child with
+    /// the link relocated.
+    fn append(&mut self, sub: &mut MotionBvh, mut root: Child) -> Child {
+        let (nodes, refs) = (self.nodes.len() as u32, self.refs.len() as u32);
+        assert!(
+            self.refs.len() + sub.refs.len() < (1 << 26),
+            "motion BVH: more than 2^26 triangle references"
+        );
+        for n in &mut sub.nodes {
+            for c in &mut n.children {
+                c.relocate(nodes, refs);
+            }
+        }
+        root.relocate(nodes, refs);
+        self.nodes.append(&mut sub.nodes);
+        self.refs.append(&mut sub.refs);
+        self.depth = self.depth.max(sub.depth);
+        self.temporal_splits += sub.temporal_splits;
+        root
     }
 
     /// Visits the leaves the ray reaches at `time`, nearest child first; `leaf(refs, t_max)`
@@ -471,7 +551,7 @@ impl MotionBvh {
         // The root holds one child (the other is empty).
         let root = &self.nodes[0].children[0];
         match root.hit(time, o, inv_d, t_max) {
-            Some(t) => stack.push((root.link, t)),
+            Some(t) => stack.push((root.link(), t)),
             None => return,
         }
         while let Some((link, near)) = stack.pop() {
@@ -493,15 +573,15 @@ impl MotionBvh {
                 (Some(ta), Some(tb)) => {
                     // Nearer child on top: visited first.
                     if ta <= tb {
-                        stack.push((b.link, tb));
-                        stack.push((a.link, ta));
+                        stack.push((b.link(), tb));
+                        stack.push((a.link(), ta));
                     } else {
-                        stack.push((a.link, ta));
-                        stack.push((b.link, tb));
+                        stack.push((a.link(), ta));
+                        stack.push((b.link(), tb));
                     }
                 }
-                (Some(ta), None) => stack.push((a.link, ta)),
-                (None, Some(tb)) => stack.push((b.link, tb)),
+                (Some(ta), None) => stack.push((a.link(), ta)),
+                (None, Some(tb)) => stack.push((b.link(), tb)),
                 (None, None) => {}
             }
         }
@@ -517,13 +597,13 @@ impl MotionBvh {
     ) -> Option<(f32, u32, u32, f32, f32)> {
         let wt = WatertightRay::new(ray.o, ray.d);
         let mut best = None;
+        let mut cache = MeshCache::default();
         self.traverse(ray, time, t_max, |refs, mut limit| {
             for &(m, p) in refs {
-                let mesh = &meshes[m as usize];
-                if !mesh.exists_at(time) {
+                let Some(tri) = cache.triangle(meshes, m, p, time) else {
                     continue;
-                }
-                if let Some(h) = wt.intersect(&mesh.triangle_at(p, time), limit) {
+                };
+                if let Some(h) = wt.intersect(&tri, limit) {
                     limit = h.t;
                     best = Some((h.t, m, p, h.b1, h.b2));
                 }
@@ -537,11 +617,13 @@ impl MotionBvh {
     pub fn occluded(&self, meshes: &[TriangleMesh], ray: &Ray, time: f32, t_max: f32) -> bool {
         let wt = WatertightRay::new(ray.o, ray.d);
         let mut hit = false;
+        let mut cache = MeshCache::default();
         self.traverse(ray, time, t_max, |refs, limit| {
             for &(m, p) in refs {
-                let mesh = &meshes[m as usize];
-                if mesh.exists_at(time) && wt.intersect(&mesh.triangle_at(p, time), limit).is_some()
-                {
+                let Some(tri) = cache.triangle(meshes, m, p, time) else {
+                    continue;
+                };
+                if wt.intersect(&tri, limit).is_some() {
                     hit = true;
                     return None;
                 }
@@ -549,6 +631,49 @@ impl MotionBvh {
             Some(limit)
         });
         hit
+    }
+}
+
+/// The last mesh's existence and key blend at the ray's time: most leaves reference one
+/// mesh, so the blend is computed once per mesh change rather than per triangle.
+struct MeshCache {
+    mesh: u32,
+    exists: bool,
+    key: (usize, f32),
+}
+
+impl Default for MeshCache {
+    fn default() -> Self {
+        MeshCache {
+            mesh: u32::MAX,
+            exists: false,
+            key: (0, 0.0),
+        }
+    }
+}
+
+impl MeshCache {
+    /// Triangle `p` of mesh `m` at `time` (exactly [`TriangleMesh::triangle_at`]), or
+    /// `None` when the mesh does not exist then.
+    #[inline(always)]
+    fn triangle(
+        &mut self,
+        meshes: &[TriangleMesh],
+        m: u32,
+        p: u32,
+        time: f32,
+    ) -> Option<[Vec3; 3]> {
+        let mesh = &meshes[m as usize];
+        if m != self.mesh {
+            self.mesh = m;
+            self.exists = mesh.exists_at(time);
+            self.key = mesh.key_at(time);
+        }
+        if !self.exists {
+            return None;
+        }
+        let idx = mesh.indices[p as usize];
+        Some(idx.map(|i| vertex_at(&mesh.keys, self.key, i)))
     }
 }
 
@@ -615,13 +740,21 @@ fn choose_split(
     // Temporal: only where something moves and the interval is long enough.
     let mut temporal: Option<(f32, f32, Vec<PrimRef>, Vec<PrimRef>)> = None;
     let moving = refs.iter().any(|r| meshes[r.mesh as usize].is_deforming());
-    if opts.temporal_splits && moving && tb - ta >= 2.0 * MIN_TEMPORAL_SPAN {
+    let spatial_cost = best.map_or(f32::INFINITY, |b| b.0);
+    // Why the condition: a temporal split re-bounds every reference, so it is tried only
+    // where the best spatial split leaves the children overlapping heavily (cost near that
+    // of the whole node), which is where motion is large relative to the node.
+    if opts.temporal_splits
+        && moving
+        && tb - ta >= 2.0 * MIN_TEMPORAL_SPAN
+        && spatial_cost - C_TRAV > TEMPORAL_TRY * n as f32
+    {
         let tm = split_time(meshes, refs, ta, tb);
         let half = |a: f32, b: f32| -> (Vec<PrimRef>, f32) {
             let v: Vec<PrimRef> = refs
                 .iter()
                 .filter_map(|r| {
-                    prim_bounds(&meshes[r.mesh as usize], r.prim, a, b)
+                    prim_bounds(&meshes[r.mesh as usize], r.prim, a, b, r.pad)
                         .map(|bounds| PrimRef { bounds, ..*r })
                 })
                 .collect();
@@ -638,7 +771,6 @@ fn choose_split(
         let cost = C_TRAV + ((tm - ta) / dt * cl + (tb - tm) / dt * cr) / parent_area;
         temporal = Some((cost, tm, l, r));
     }
-    let spatial_cost = best.map_or(f32::INFINITY, |b| b.0);
     let temporal_cost = temporal.as_ref().map_or(f32::INFINITY, |t| t.0);
     if n <= MAX_LEAF && leaf_cost <= spatial_cost.min(temporal_cost) {
         return Split::Leaf;
@@ -729,7 +861,7 @@ mod tests {
             keys: vec![k0.clone(), k1, k0],
             time_range: (0.0, 1.0),
         };
-        let b = prim_bounds(&mesh, 0, 0.0, 1.0).unwrap();
+        let b = prim_bounds(&mesh, 0, 0.0, 1.0, prim_pad(&mesh, 0)).unwrap();
         for s in 0..=100 {
             let t = s as f32 / 100.0;
             let lo = b.lo0.lerp(b.lo1, t);

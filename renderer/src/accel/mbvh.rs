@@ -341,6 +341,10 @@ pub struct MotionBvh {
     /// Triangle references `(mesh, triangle)` in leaf order (duplicated across temporal
     /// splits).
     refs: Vec<(u32, u32)>,
+    /// Per reference: its triangle's corners at the first and the last key, copied in leaf
+    /// order so that a leaf's triangles are read from one place (for meshes of one or two
+    /// keys; unused otherwise).
+    tris: Vec<[Vec3; 6]>,
     /// Deepest node level (the root's children are at depth 1).
     depth: usize,
     /// Temporal splits made by the builder.
@@ -405,7 +409,9 @@ impl MotionBvh {
 
     /// Bytes of nodes and references.
     pub fn memory_bytes(&self) -> usize {
-        self.nodes.len() * std::mem::size_of::<Node>() + self.refs.len() * 8
+        self.nodes.len() * std::mem::size_of::<Node>()
+            + self.refs.len() * 8
+            + self.tris.len() * std::mem::size_of::<[Vec3; 6]>()
     }
 
     /// (nodes, references, depth, temporal splits), for reports and tests.
@@ -439,6 +445,14 @@ impl MotionBvh {
                     "motion BVH: more than 2^26 triangle references"
                 );
                 self.refs.extend(refs.iter().map(|r| (r.mesh, r.prim)));
+                self.tris.extend(refs.iter().map(|r| {
+                    let mesh = &meshes[r.mesh as usize];
+                    let idx = mesh.indices[r.prim as usize];
+                    let (first, last) = (&mesh.keys[0], mesh.keys.last().unwrap());
+                    let [a, b, c] = idx.map(|i| first[i as usize]);
+                    let [d, e, f] = idx.map(|i| last[i as usize]);
+                    [a, b, c, d, e, f]
+                }));
                 Child::new(
                     &bounds,
                     ta,
@@ -523,6 +537,7 @@ impl MotionBvh {
         root.relocate(nodes, refs);
         self.nodes.append(&mut sub.nodes);
         self.refs.append(&mut sub.refs);
+        self.tris.append(&mut sub.tris);
         self.depth = self.depth.max(sub.depth);
         self.temporal_splits += sub.temporal_splits;
         root
@@ -537,7 +552,7 @@ impl MotionBvh {
         ray: &Ray,
         time: f32,
         mut t_max: f32,
-        mut leaf: impl FnMut(&[(u32, u32)], f32) -> Option<f32>,
+        mut leaf: impl FnMut(&[(u32, u32)], &[[Vec3; 6]], f32) -> Option<f32>,
     ) {
         if self.nodes.is_empty() {
             return;
@@ -562,7 +577,8 @@ impl MotionBvh {
             if link & LEAF != 0 {
                 let start = ((link & !LEAF) >> 4) as usize;
                 let count = (link & 0xF) as usize;
-                match leaf(&self.refs[start..start + count], t_max) {
+                let range = start..start + count;
+                match leaf(&self.refs[range.clone()], &self.tris[range], t_max) {
                     Some(t) => t_max = t,
                     None => return,
                 }
@@ -598,9 +614,9 @@ impl MotionBvh {
         let wt = WatertightRay::new(ray.o, ray.d);
         let mut best = None;
         let mut cache = MeshCache::default();
-        self.traverse(ray, time, t_max, |refs, mut limit| {
-            for &(m, p) in refs {
-                let Some(tri) = cache.triangle(meshes, m, p, time) else {
+        self.traverse(ray, time, t_max, |refs, tris, mut limit| {
+            for (&(m, p), copy) in refs.iter().zip(tris) {
+                let Some(tri) = cache.triangle(meshes, m, p, copy, time) else {
                     continue;
                 };
                 if let Some(h) = wt.intersect(&tri, limit) {
@@ -618,9 +634,9 @@ impl MotionBvh {
         let wt = WatertightRay::new(ray.o, ray.d);
         let mut hit = false;
         let mut cache = MeshCache::default();
-        self.traverse(ray, time, t_max, |refs, limit| {
-            for &(m, p) in refs {
-                let Some(tri) = cache.triangle(meshes, m, p, time) else {
+        self.traverse(ray, time, t_max, |refs, tris, limit| {
+            for (&(m, p), copy) in refs.iter().zip(tris) {
+                let Some(tri) = cache.triangle(meshes, m, p, copy, time) else {
                     continue;
                 };
                 if wt.intersect(&tri, limit).is_some() {
@@ -639,6 +655,8 @@ impl MotionBvh {
 struct MeshCache {
     mesh: u32,
     exists: bool,
+    /// Whether the mesh has at most two keys (its triangles' copies are valid).
+    direct: bool,
     key: (usize, f32),
 }
 
@@ -647,13 +665,15 @@ impl Default for MeshCache {
         MeshCache {
             mesh: u32::MAX,
             exists: false,
+            direct: false,
             key: (0, 0.0),
         }
     }
 }
 
 impl MeshCache {
-    /// Triangle `p` of mesh `m` at `time` (exactly [`TriangleMesh::triangle_at`]), or
+    /// Triangle `p` of mesh `m` at `time` (exactly [`TriangleMesh::triangle_at`]: the same
+    /// key blend and the same lerp, from `copy` when the mesh has at most two keys), or
     /// `None` when the mesh does not exist then.
     #[inline(always)]
     fn triangle(
@@ -661,16 +681,31 @@ impl MeshCache {
         meshes: &[TriangleMesh],
         m: u32,
         p: u32,
+        copy: &[Vec3; 6],
         time: f32,
     ) -> Option<[Vec3; 3]> {
         let mesh = &meshes[m as usize];
         if m != self.mesh {
             self.mesh = m;
             self.exists = mesh.exists_at(time);
+            self.direct = mesh.keys.len() <= 2;
             self.key = mesh.key_at(time);
         }
         if !self.exists {
             return None;
+        }
+        if self.direct {
+            // One key: (0, 0) always; two keys: k = 0. As `vertex_at`.
+            let w = self.key.1;
+            return Some(if w == 0.0 {
+                [copy[0], copy[1], copy[2]]
+            } else {
+                [
+                    copy[0].lerp(copy[3], w),
+                    copy[1].lerp(copy[4], w),
+                    copy[2].lerp(copy[5], w),
+                ]
+            });
         }
         let idx = mesh.indices[p as usize];
         Some(idx.map(|i| vertex_at(&mesh.keys, self.key, i)))

@@ -15,7 +15,7 @@ pub enum AccelKind {
     /// Intel Embree.
     #[default]
     Embree,
-    /// The pure-Rust BVH (obvhs CWBVH with a watertight triangle test).
+    /// The pure-Rust BVH (obvhs CWBVH for static meshes, our motion BVH for moving ones; a watertight triangle test).
     Bvh,
 }
 
@@ -43,8 +43,8 @@ pub enum Backend {
         /// The build options it was built with.
         options: BuildOptions,
     },
-    /// The Rust BVH.
-    Bvh(BvhAccel),
+    /// The Rust BVH (boxed: it is much larger than the Embree handles).
+    Bvh(Box<BvhAccel>),
 }
 
 impl Backend {
@@ -71,7 +71,7 @@ impl Backend {
                     options: *options,
                 }
             }
-            AccelKind::Bvh => Backend::Bvh(BvhAccel::build(geometry)),
+            AccelKind::Bvh => Backend::Bvh(Box::new(BvhAccel::build(geometry))),
         })
     }
 
@@ -91,7 +91,7 @@ impl Backend {
                 accel.embree_version(),
                 options.quality
             ),
-            Backend::Bvh(_) => "Rust BVH (obvhs)".to_string(),
+            Backend::Bvh(_) => "Rust BVH (obvhs; motion BVH for moving meshes)".to_string(),
         }
     }
 
@@ -108,7 +108,7 @@ impl Backend {
     pub fn run<T: AccelTask>(&self, task: T) -> T::Output {
         match self {
             Backend::Embree { accel, .. } => task.run(accel),
-            Backend::Bvh(b) => task.run(b),
+            Backend::Bvh(b) => task.run(b.as_ref()),
         }
     }
 }

@@ -142,9 +142,9 @@ fn prim_bounds(mesh: &TriangleMesh, prim: u32, ta: f32, tb: f32, p: Vec3) -> Opt
     let n = mesh.keys.len();
     let idx = mesh.indices[prim as usize];
     let interior = |a: f32, b: f32| {
-        (0..n).filter_map(move |k| {
+        (0..n).filter(move |&k| {
             let tk = key_time(k, n, (r0, r1));
-            (tk > a && tk < b).then_some(k)
+            tk > a && tk < b
         })
     };
     let spans = c == ta && d == tb && tb > ta;

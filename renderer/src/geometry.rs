@@ -63,7 +63,6 @@ pub struct Hit {
 
 /// Vertex `i` of per-key vertex arrays `keys` (positions or normals) at the key interval
 /// and weight `(k, w)` of [`TriangleMesh::key_at`]: `(1-w)·keys[k][i] + w·keys[k+1][i]`.
-#[inline]
 pub fn vertex_at(keys: &[Vec<Vec3>], (k, w): (usize, f32), i: u32) -> Vec3 {
     let p0 = keys[k][i as usize];
     if w == 0.0 {
@@ -154,7 +153,6 @@ impl TriangleMesh {
     }
 
     /// The three corners of triangle `prim` at `time`.
-    #[inline]
     pub fn triangle_at(&self, prim: u32, time: f32) -> [Vec3; 3] {
         let idx = self.indices[prim as usize];
         let key = self.key_at(time);

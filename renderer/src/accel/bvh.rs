@@ -362,9 +362,11 @@ impl Accel for BvhAccel {
             instance: None,
         };
         let mut best = self.world.intersect(meshes, ray, time, t_max).map(to_hit);
-        let limit = best.map_or(t_max, |h| h.t);
-        if let Some(h) = self.moving.intersect(meshes, ray, time, limit) {
-            best = Some(to_hit(h));
+        if !self.moving.is_empty() {
+            let limit = best.map_or(t_max, |h| h.t);
+            if let Some(h) = self.moving.intersect(meshes, ray, time, limit) {
+                best = Some(to_hit(h));
+            }
         }
         for (i, inst) in self.instances.iter().enumerate() {
             let limit = best.map_or(t_max, |h| h.t);
@@ -397,7 +399,7 @@ impl Accel for BvhAccel {
         let time = ray.clamped_time();
         let meshes = &self.geometry.meshes;
         if self.world.occluded(meshes, ray, time, t_max)
-            || self.moving.occluded(meshes, ray, time, t_max)
+            || (!self.moving.is_empty() && self.moving.occluded(meshes, ray, time, t_max))
         {
             return true;
         }

@@ -603,7 +603,15 @@ impl MotionBvh {
         }
     }
 
+    /// Whether the BVH holds no triangle.
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
     /// Closest hit with `t < t_max`: `(t, mesh, triangle, b1, b2)`.
+    // Why not inlined: inlined into the backend's per-ray function it slowed the static
+    // path (obvhs) by 8 % on the Cornell box.
+    #[inline(never)]
     pub fn intersect(
         &self,
         meshes: &[TriangleMesh],
@@ -611,6 +619,10 @@ impl MotionBvh {
         time: f32,
         t_max: f32,
     ) -> Option<(f32, u32, u32, f32, f32)> {
+        // Why first: static scenes have an empty motion BVH and trace every ray through it.
+        if self.nodes.is_empty() {
+            return None;
+        }
         let wt = WatertightRay::new(ray.o, ray.d);
         let mut best = None;
         let mut cache = MeshCache::default();
@@ -630,7 +642,11 @@ impl MotionBvh {
     }
 
     /// Whether anything is hit with `t < t_max`.
+    #[inline(never)]
     pub fn occluded(&self, meshes: &[TriangleMesh], ray: &Ray, time: f32, t_max: f32) -> bool {
+        if self.nodes.is_empty() {
+            return false;
+        }
         let wt = WatertightRay::new(ray.o, ray.d);
         let mut hit = false;
         let mut cache = MeshCache::default();

@@ -193,7 +193,10 @@ impl Blas {
         })
     }
 
-    #[inline]
+    // Why always: since the motion BVH joined this module's callers, a plain hint no longer
+    // inlined it into the traversal closures (callgrind: 5 % more instructions on the
+    // static Cornell box).
+    #[inline(always)]
     fn test(
         &self,
         meshes: &[TriangleMesh],

@@ -38,7 +38,7 @@ const BINS: usize = 16;
 const LEAF: u32 = 1 << 31;
 /// Set in the stored bits of every link: with bit 30 set the float in that SIMD lane has
 /// a large exponent and is never denormal (arithmetic on denormal lanes is microcoded and
-/// made traversal 2× slower). Links are therefore below 2^30 (leaf starts below 2^26).
+/// made camera rays 1.5–1.7× slower in one noisy A/B run). Links are therefore below 2^30 (leaf starts below 2^26).
 const LINK_TAG: u32 = 1 << 30;
 
 /// A box at the start and the end of a time interval.

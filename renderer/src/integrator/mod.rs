@@ -148,6 +148,10 @@ pub struct ShadowQuery {
 /// Step: the path escaped the scene; adds the environment's radiance.
 #[inline]
 pub fn escaped(scene: &Scene, state: &mut PathState) {
+    // Most scenes have no environment: nothing to compute for their escaped rays.
+    if scene.lights.environment().is_none() {
+        return;
+    }
     let dir = state.ray.d.normalize();
     let le = scene.lights.environment_radiance(dir);
     if le == Rgb::ZERO {

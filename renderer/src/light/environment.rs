@@ -1,7 +1,8 @@
 //! The environment: radiance arriving from infinitely far away.
 
-use super::sampler::{infinite_power, lum};
+use super::sampler::infinite_power;
 use super::{LightPoint, LightSample};
+use crate::math::luminance;
 use crate::math::{sample_uniform_sphere, Rgb};
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
@@ -38,7 +39,7 @@ impl Environment {
     /// Power weight for light selection in a scene of bounding radius `radius`.
     pub fn power(&self, radius: f32) -> f32 {
         match self {
-            Environment::Constant(le) => infinite_power(lum(*le), radius),
+            Environment::Constant(le) => infinite_power(luminance(*le), radius),
         }
     }
 

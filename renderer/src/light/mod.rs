@@ -126,11 +126,6 @@ impl Lights {
         self.sampler.is_empty()
     }
 
-    /// All lights.
-    pub fn all(&self) -> &[Light] {
-        &self.lights
-    }
-
     /// Number of emissive triangles.
     pub fn triangle_count(&self) -> usize {
         self.lights.len() - usize::from(self.environment.is_some())

@@ -1,7 +1,7 @@
 //! Choosing which light to sample.
 
 use super::Light;
-use crate::math::{luminance, AliasTable};
+use crate::math::AliasTable;
 use crate::spawn::SurfacePoint;
 use std::f32::consts::PI;
 
@@ -65,9 +65,4 @@ pub(super) fn area_power(area: f32, lum: f32) -> f32 {
 /// radius (pbrt's estimate of the power it delivers into the scene).
 pub(super) fn infinite_power(lum: f32, radius: f32) -> f32 {
     PI * radius * radius * lum
-}
-
-/// Luminance of a radiance, for power weights.
-pub(super) fn lum(c: crate::math::Rgb) -> f32 {
-    luminance(c)
 }

@@ -1,9 +1,10 @@
 //! Emissive triangles: area lights sampled uniformly by area.
 
-use super::sampler::{area_power, lum};
+use super::sampler::area_power;
 use super::{Emitter, LightPoint, LightSample};
 use crate::accel::SceneGeometry;
 use crate::interaction::Interaction;
+use crate::math::luminance;
 use crate::math::{sample_uniform_triangle, Rgb};
 use crate::spawn::{gamma, SurfacePoint};
 use glam::{Vec2, Vec3};
@@ -73,7 +74,7 @@ impl TriangleLight {
     /// Power weight: π·A·L per emitting face, at mid-shutter.
     pub fn power(&self) -> f32 {
         let sides = if self.two_sided { 2.0 } else { 1.0 };
-        area_power(self.mid_area, lum(self.radiance)) * sides
+        area_power(self.mid_area, luminance(self.radiance)) * sides
     }
 
     /// The shape at `time`.

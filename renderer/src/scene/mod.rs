@@ -191,7 +191,11 @@ impl Scene {
         };
         let (uv, mut dpdu, mut dpdv) = match &shading.uvs {
             Some(uvs) => {
-                let [t0, t1, t2] = idx.map(|i| uvs[i as usize]);
+                let (t0, t1, t2) = (
+                    uvs[idx[0] as usize],
+                    uvs[idx[1] as usize],
+                    uvs[idx[2] as usize],
+                );
                 let (dpdu, dpdv) = uv_derivatives([p0, p1, p2], [t0, t1, t2]);
                 (b0 * t0 + b1 * t1 + b2 * t2, dpdu, dpdv)
             }

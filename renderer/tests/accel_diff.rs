@@ -380,7 +380,7 @@ fn renders_agree_between_backends() {
         s.set_resolution(32, 32);
         s.settings.spp = 16;
         s.settings.sampler = SamplerKind::Independent;
-        let [fe, fb] = common::render_both(&s);
+        let [fe, fb] = common::render_both(&s, common::EngineKind::Path);
         let (me, mb) = (fe.mean(), fb.mean());
         // Hit points differ in their last bits (the two triangle tests round differently),
         // so most pixels differ in their last bits too; a pixel whose path took another

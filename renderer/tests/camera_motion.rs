@@ -9,7 +9,10 @@
 
 mod common;
 
-use common::{render_scene, scene};
+use common::{AccelKind, EngineKind};
+use rstest::rstest;
+
+use common::{render_on, scene};
 use renderer::film::Film;
 use renderer::scene::{load_scene_str, Scene};
 use renderer::testing::ImageStats;
@@ -179,8 +182,11 @@ fn piecewise_coverage(x: f64, strip: (f64, f64), times: &[f64], offsets: &[f64])
         .sum()
 }
 
-#[test]
-fn panning_camera_blurs_a_static_strip_into_its_coverage() {
+#[rstest]
+fn panning_camera_blurs_a_static_strip_into_its_coverage(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     // The camera slides by `pan` along +x over the shutter; the strip [x0, x0 + width] stays.
     // Seen from the camera, the strip moves by -pan: column px, which sees the plane interval
     // [a, b] + pan·t at time t, is lit while the strip holds that point.
@@ -204,7 +210,7 @@ fn panning_camera_blurs_a_static_strip_into_its_coverage() {
         x1 = x0 + width,
     ));
     assert!(s.camera.is_moving());
-    let (film, stats) = render_scene(&s);
+    let (film, stats) = render_on(&s, engine, accel);
     assert_eq!(stats.discarded, 0);
     assert_columns(&film, spp, "panning camera", |px| {
         let (a, b) = top_column(px);
@@ -305,15 +311,18 @@ fn slerp_yaw(t: f64) -> f64 {
     YAW.0 + (YAW.1 - YAW.0) * t
 }
 
-#[test]
-fn yawing_camera_turns_at_constant_angular_velocity() {
+#[rstest]
+fn yawing_camera_turns_at_constant_angular_velocity(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     // Still images at instants of the shutter. At t = 0.25 slerp looks at 30° (the marker
     // in the middle of the image); interpolating the look-at points (or the forward
     // vectors) would look at atan2(0.25 sin 120°, 0.75 + 0.25 cos 120°) = 19.1°, putting
     // the marker about 9 columns right of the middle. (At t = 0.5 both look at 60°.)
     let spp = 64;
     for t in [0.0, 0.25, 0.5, 0.75] {
-        let (film, _) = render_scene(&yaw_scene(spp, (t, t)));
+        let (film, _) = render_on(&yaw_scene(spp, (t, t)), engine, accel);
         assert_columns(&film, spp, &format!("yaw at t = {t}"), |px| {
             marker_coverage(px, slerp_yaw(t))
         });
@@ -325,7 +334,7 @@ fn yawing_camera_turns_at_constant_angular_velocity() {
 
     // The whole shutter: the time average of the coverage at constant angular velocity.
     let spp = 256;
-    let (film, _) = render_scene(&yaw_scene(spp, (0.0, 1.0)));
+    let (film, _) = render_on(&yaw_scene(spp, (0.0, 1.0)), engine, accel);
     assert_columns(&film, spp, "yaw over the shutter", |px| {
         average(0.0, 1.0, 4000, |t| marker_coverage(px, slerp_yaw(t)))
     });
@@ -339,8 +348,11 @@ fn strip_obj(x0: f64, width: f64, dx: f64) -> String {
     format!("v {a} -3 0\nv {b} -3 0\nv {b} 3 0\nv {a} 3 0\nf 1 2 3\nf 1 3 4\n")
 }
 
-#[test]
-fn three_key_deformation_follows_the_piecewise_linear_path() {
+#[rstest]
+fn three_key_deformation_follows_the_piecewise_linear_path(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let (x0, width) = (-1.0, 0.4);
     // Non-linear offsets: slow, then fast.
     let offsets = [0.0, 0.25, 1.3];
@@ -371,7 +383,7 @@ fn three_key_deformation_follows_the_piecewise_linear_path() {
         let s =
             load_scene_str(&text, &dir.path().join("scene.toml")).unwrap_or_else(|e| panic!("{e}"));
         assert!(s.geometry.meshes.iter().any(|m| m.is_deforming()));
-        let (film, stats) = render_scene(&s);
+        let (film, stats) = render_on(&s, engine, accel);
         assert_eq!(stats.discarded, 0);
         assert_columns(&film, spp, &format!("keys at {times:?}"), |px| {
             let (a, b) = top_column(px);

@@ -3,7 +3,10 @@
 
 mod common;
 
-use common::{render_scene, render_threads, scene};
+use common::{AccelKind, EngineKind};
+use rstest::rstest;
+
+use common::{render_on, render_threads, scene};
 use renderer::film::Film;
 use renderer::sampler::SamplerKind;
 use renderer::scene::{builtin_cornell_box, IntegratorKind, RouletteKind, Scene};
@@ -20,9 +23,9 @@ fn cornell(spp: u32) -> Scene {
 }
 
 /// Compares image means and 4×4 block means (each block a z-test, Šidák-corrected).
-fn assert_agree(a: &Scene, b: &Scene, what: &str) {
-    let (fa, _) = render_scene(a);
-    let (fb, _) = render_scene(b);
+fn assert_agree(a: &Scene, b: &Scene, what: &str, engine: EngineKind, accel: AccelKind) {
+    let (fa, _) = render_on(a, engine, accel);
+    let (fb, _) = render_on(b, engine, accel);
     assert_films_agree(&fa, &fb, what);
 }
 
@@ -55,8 +58,11 @@ fn assert_films_agree(fa: &Film, fb: &Film, what: &str) {
     }
 }
 
-#[test]
-fn bsdf_nee_and_mis_agree_on_the_cornell_box() {
+#[rstest]
+fn bsdf_nee_and_mis_agree_on_the_cornell_box(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let mut mis = cornell(256);
     mis.settings.integrator = IntegratorKind::Mis;
     let mut nee = cornell(256);
@@ -65,13 +71,16 @@ fn bsdf_nee_and_mis_agree_on_the_cornell_box() {
     let mut bsdf = cornell(1024);
     bsdf.settings.integrator = IntegratorKind::Bsdf;
     bsdf.settings.seed = 2;
-    assert_agree(&mis, &nee, "mis vs nee");
-    assert_agree(&mis, &bsdf, "mis vs bsdf");
-    assert_agree(&nee, &bsdf, "nee vs bsdf");
+    assert_agree(&mis, &nee, "mis vs nee", engine, accel);
+    assert_agree(&mis, &bsdf, "mis vs bsdf", engine, accel);
+    assert_agree(&nee, &bsdf, "nee vs bsdf", engine, accel);
 }
 
-#[test]
-fn russian_roulette_is_unbiased() {
+#[rstest]
+fn russian_roulette_is_unbiased(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let mut off = cornell(256);
     off.settings.roulette = RouletteKind::Off;
     off.settings.max_depth = 24;
@@ -84,7 +93,7 @@ fn russian_roulette_is_unbiased() {
         on.settings.roulette_depth = 1;
         on.settings.max_depth = 24;
         on.settings.seed = 10 + i as u64;
-        assert_agree(&off, &on, &format!("roulette {rr:?}"));
+        assert_agree(&off, &on, &format!("roulette {rr:?}"), engine, accel);
     }
 }
 
@@ -143,8 +152,11 @@ const GLOSSY_LIGHTS: &str = r#"
     emission = [4, 3.6, 3.2]
 "#;
 
-#[test]
-fn bsdf_nee_and_mis_agree_on_glossy_surfaces_with_several_lights() {
+#[rstest]
+fn bsdf_nee_and_mis_agree_on_glossy_surfaces_with_several_lights(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let with = |integrator, spp, seed| {
         let mut s = scene(GLOSSY_LIGHTS);
         s.settings.integrator = integrator;
@@ -159,9 +171,9 @@ fn bsdf_nee_and_mis_agree_on_glossy_surfaces_with_several_lights() {
     // `emission` only "mis vs bsdf" at z -5.3; a uniform light choice pmf in the MIS
     // bookkeeping only (`LightSampler::pmf`) fails a block at z 6.7, in light sampling
     // only (`LightSampler::sample`) the image at z -54.
-    let (mis, _) = render_scene(&with(IntegratorKind::Mis, 1024, 0));
-    let (nee, _) = render_scene(&with(IntegratorKind::Nee, 4096, 1));
-    let (bsdf, _) = render_scene(&with(IntegratorKind::Bsdf, 4096, 2));
+    let (mis, _) = render_on(&with(IntegratorKind::Mis, 1024, 0), engine, accel);
+    let (nee, _) = render_on(&with(IntegratorKind::Nee, 4096, 1), engine, accel);
+    let (bsdf, _) = render_on(&with(IntegratorKind::Bsdf, 4096, 2), engine, accel);
     assert_films_agree(&mis, &nee, "mis vs nee");
     assert_films_agree(&mis, &bsdf, "mis vs bsdf");
     assert_films_agree(&nee, &bsdf, "nee vs bsdf");
@@ -169,8 +181,11 @@ fn bsdf_nee_and_mis_agree_on_glossy_surfaces_with_several_lights() {
 
 /// A glossy floor reflecting a large dim light (BSDF sampling wins) and a small bright
 /// light (light sampling wins): MIS has lower variance than either strategy alone.
-#[test]
-fn mis_beats_both_strategies_with_small_and_large_lights() {
+#[rstest]
+fn mis_beats_both_strategies_with_small_and_large_lights(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let base = r#"
         version = 1
         [render]
@@ -219,7 +234,7 @@ fn mis_beats_both_strategies_with_small_and_large_lights() {
         let mut s = scene(base);
         s.settings.integrator = integrator;
         s.settings.seed = seed;
-        ImageStats::of(&render_scene(&s).0)
+        ImageStats::of(&render_on(&s, engine, accel).0)
     };
     // The variances are compared on common random numbers (one seed): a paired
     // comparison, far less noisy than one of independent renders (with independent seeds
@@ -246,7 +261,7 @@ fn mis_beats_both_strategies_with_small_and_large_lights() {
         s.settings.integrator = integrator;
         s.settings.seed = seed;
         s.settings.spp = 1024;
-        ImageStats::of(&render_scene(&s).0)
+        ImageStats::of(&render_on(&s, engine, accel).0)
     };
     let (bsdf, nee, mis) = (
         render(IntegratorKind::Bsdf, 1),
@@ -268,26 +283,32 @@ fn mis_beats_both_strategies_with_small_and_large_lights() {
     }
 }
 
-#[test]
-fn images_are_identical_for_any_thread_count() {
+#[rstest]
+fn images_are_identical_for_any_thread_count(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     for sampler in [SamplerKind::Sobol, SamplerKind::Independent] {
         let mut s = cornell(8);
         s.settings.sampler = sampler;
-        let (a, _) = render_threads(&s, 1);
-        let (b, _) = render_threads(&s, 2);
-        let (c, _) = render_threads(&s, 3);
+        let (a, _) = render_threads(&s, engine, accel, 1);
+        let (b, _) = render_threads(&s, engine, accel, 2);
+        let (c, _) = render_threads(&s, engine, accel, 3);
         assert_eq!(a.mean(), b.mean());
         assert_eq!(a.mean(), c.mean());
         assert_eq!(a.variance_of_mean(), b.variance_of_mean());
     }
 }
 
-#[test]
-fn every_tile_is_rendered_once_and_busy_time_fits_in_the_threads_wall_time() {
+#[rstest]
+fn every_tile_is_rendered_once_and_busy_time_fits_in_the_threads_wall_time(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let s = cornell(8);
-    let (reference, one) = render_threads(&s, 1);
+    let (reference, one) = render_threads(&s, engine, accel, 1);
     for threads in [2, 3] {
-        let (film, stats) = render_threads(&s, threads);
+        let (film, stats) = render_threads(&s, engine, accel, threads);
         assert_eq!(film.mean(), reference.mean());
         // Ray counts are per tile: a tile rendered twice or not at all would change them.
         assert_eq!(
@@ -303,8 +324,11 @@ fn every_tile_is_rendered_once_and_busy_time_fits_in_the_threads_wall_time() {
     }
 }
 
-#[test]
-fn zero_aperture_thin_lens_equals_pinhole() {
+#[rstest]
+fn zero_aperture_thin_lens_equals_pinhole(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let pinhole = builtin_cornell_box().unwrap();
     let text = renderer::scene::BUILTIN_CORNELL_BOX.replace(
         "fov = 39",
@@ -317,7 +341,10 @@ fn zero_aperture_thin_lens_equals_pinhole() {
     let mut b = lens0;
     b.set_resolution(16, 16);
     b.settings.spp = 4;
-    assert_eq!(render_scene(&a).0.mean(), render_scene(&b).0.mean());
+    assert_eq!(
+        render_on(&a, engine, accel).0.mean(),
+        render_on(&b, engine, accel).0.mean()
+    );
     // And a real aperture changes the image.
     let mut c = scene(&renderer::scene::BUILTIN_CORNELL_BOX.replace(
         "fov = 39",
@@ -325,5 +352,8 @@ fn zero_aperture_thin_lens_equals_pinhole() {
     ));
     c.set_resolution(16, 16);
     c.settings.spp = 4;
-    assert_ne!(render_scene(&a).0.mean(), render_scene(&c).0.mean());
+    assert_ne!(
+        render_on(&a, engine, accel).0.mean(),
+        render_on(&c, engine, accel).0.mean()
+    );
 }

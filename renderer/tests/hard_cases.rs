@@ -5,10 +5,12 @@
 
 mod common;
 
+use common::{AccelKind, EngineKind};
+use rstest::rstest;
+
 use renderer::film::Film;
 use renderer::material::{DiffuseMaterial, Material, Param};
 use renderer::math::Rgb;
-use renderer::render::{render, RenderControl};
 use renderer::scene::{load_scene_str, IntegratorKind, Scene, BUILTIN_CORNELL_BOX};
 use renderer::testing::{square_light_irradiance, square_light_scene, ImageStats};
 use std::path::Path;
@@ -20,8 +22,8 @@ fn scene(text: &str) -> Scene {
     load_scene_str(text, Path::new("hard-case.toml")).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn both(s: &Scene) -> [Film; 2] {
-    common::render_both(s)
+fn both(s: &Scene, engine: EngineKind) -> [Film; 2] {
+    common::render_both(s, engine)
 }
 
 fn assert_mean(f: &Film, expected: f64, what: &str) {
@@ -80,11 +82,13 @@ const SAME_PATHS_REL: f64 = 1e-4;
 /// of the two variances, since the shared seed correlates the two renders positively.
 const Z_PIXEL: f64 = 5.0;
 
-#[test]
-fn cornell_box_at_every_scale_and_far_from_the_origin() {
-    let reference = ImageStats::of(&both(&cornell_at(1.0, 0.0))[0]);
+#[rstest]
+fn cornell_box_at_every_scale_and_far_from_the_origin(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+) {
+    let reference = ImageStats::of(&both(&cornell_at(1.0, 0.0), engine)[0]);
     for (scale, offset) in [(1e-4, 0.0), (1e5, 0.0), (1.0, 1e5)] {
-        for (i, f) in both(&cornell_at(scale, offset)).iter().enumerate() {
+        for (i, f) in both(&cornell_at(scale, offset), engine).iter().enumerate() {
             let st = ImageStats::of(f);
             let what = format!("scale {scale} offset {offset} backend {i}");
             let z = st.z_against(&reference);
@@ -118,8 +122,10 @@ fn cornell_box_at_every_scale_and_far_from_the_origin() {
 
 /// A white plane under a white sky is a furnace: every pixel is 1, however grazing the
 /// view (self-shadowing would darken it).
-#[test]
-fn grazing_views_of_a_furnace_plane() {
+#[rstest]
+fn grazing_views_of_a_furnace_plane(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+) {
     for angle in [60.0f64, 85.0, 89.0, 89.9] {
         let elev = (90.0 - angle).to_radians();
         let (h, d) = (elev.sin(), elev.cos());
@@ -146,7 +152,7 @@ fn grazing_views_of_a_furnace_plane() {
             material = "white"
             "#
         ));
-        for f in both(&s) {
+        for f in both(&s, engine) {
             assert_mean(&f, 1.0, &format!("plane at {angle}°"));
         }
     }
@@ -154,8 +160,10 @@ fn grazing_views_of_a_furnace_plane() {
 
 /// Inside a closed unlit sphere (coarse, with interpolated normals that disagree with the
 /// facets) under a bright sky, nothing leaks in: the image is exactly black.
-#[test]
-fn closed_unlit_mesh_with_shading_normals_leaks_nothing() {
+#[rstest]
+fn closed_unlit_mesh_with_shading_normals_leaks_nothing(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+) {
     for flip in [false, true] {
         let s = scene(&format!(
             r#"
@@ -183,7 +191,7 @@ fn closed_unlit_mesh_with_shading_normals_leaks_nothing() {
             flip_normals = {flip}
             "#
         ));
-        for (i, f) in both(&s).iter().enumerate() {
+        for (i, f) in both(&s, engine).iter().enumerate() {
             let lit = f.mean().iter().filter(|p| **p != glam::Vec3::ZERO).count();
             assert_eq!(
                 lit, 0,
@@ -196,8 +204,10 @@ fn closed_unlit_mesh_with_shading_normals_leaks_nothing() {
 /// Between two parallel emitting mirrors of reflectance r, a ray bounces forever; with
 /// Russian roulette the render terminates and converges to Le·(1 + r + r² + …) = Le/(1-r).
 /// With r = 1 (no loss at all) it still terminates in bounded time.
-#[test]
-fn facing_mirrors_terminate_with_the_geometric_series() {
+#[rstest]
+fn facing_mirrors_terminate_with_the_geometric_series(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+) {
     let text = |r: f64| {
         format!(
             r#"
@@ -227,23 +237,25 @@ fn facing_mirrors_terminate_with_the_geometric_series() {
             "#
         )
     };
-    for f in both(&scene(&text(0.5))) {
+    for f in both(&scene(&text(0.5)), engine) {
         assert_mean(&f, 2.0, "mirrors r = 0.5");
     }
     let start = Instant::now();
-    let fs = both(&scene(&text(1.0)));
+    let fs = both(&scene(&text(1.0)), engine);
     assert!(start.elapsed() < Duration::from_secs(30));
     assert!(fs.iter().all(|f| f.mean().iter().all(|p| p.is_finite())));
 }
 
 /// A tiny, very bright square light (side 2e-3, radiance 1e6): the plane below converges
 /// to the closed-form irradiance, and no sample is non-finite.
-#[test]
-fn tiny_bright_light_converges_to_its_irradiance() {
+#[rstest]
+fn tiny_bright_light_converges_to_its_irradiance(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+) {
     let (half, h, le, rho) = (1e-3, 1.0, 1e6, 0.5);
     let s = scene(&square_light_scene(half, h, le, rho, 128));
     let expected = rho * square_light_irradiance(half, h, le) / std::f64::consts::PI;
-    let [fe, fb] = both(&s);
+    let [fe, fb] = both(&s, engine);
     assert_mean(&fe, expected, "tiny light (embree)");
     assert_mean(&fb, expected, "tiny light (bvh)");
 }
@@ -254,8 +266,10 @@ fn tiny_bright_light_converges_to_its_irradiance() {
 /// paths that scatter there fault, and the guard discards and counts those samples as
 /// non-finite throughput, on both backends and with every estimator. The rest of the
 /// image stays finite.
-#[test]
-fn a_nan_in_a_bsdf_value_is_discarded_and_counted() {
+#[rstest]
+fn a_nan_in_a_bsdf_value_is_discarded_and_counted(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+) {
     let mut s = scene(BUILTIN_CORNELL_BOX);
     s.set_resolution(16, 16);
     s.settings.spp = 8;
@@ -274,12 +288,8 @@ fn a_nan_in_a_bsdf_value_is_discarded_and_counted() {
         IntegratorKind::Mis,
     ] {
         s.settings.integrator = integrator;
-        let e = common::embree(&s);
-        let b = renderer::accel::bvh::BvhAccel::build(&s.geometry);
-        for (backend, (film, stats)) in [
-            ("embree", render(&s, &e, &RenderControl::default())),
-            ("bvh", render(&s, &b, &RenderControl::default())),
-        ] {
+        for backend in AccelKind::ALL {
+            let (film, stats) = common::render_on(&s, engine, *backend);
             let d = stats.discards;
             assert!(
                 d.non_finite_throughput > 0 && d.non_finite_throughput < stats.samples,

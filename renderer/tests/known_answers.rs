@@ -4,7 +4,10 @@
 
 mod common;
 
-use common::{render_scene, scene};
+use common::{AccelKind, EngineKind};
+use rstest::rstest;
+
+use common::{render_on, scene};
 use renderer::scene::IntegratorKind;
 use renderer::testing::{square_light_irradiance, square_light_scene, ImageStats};
 
@@ -30,8 +33,11 @@ const INTEGRATORS: [IntegratorKind; 3] = [
 
 /// A white furnace: an albedo-1 diffuse sphere in a uniform environment of radiance 1 is
 /// invisible; every pixel has radiance 1 (in expectation).
-#[test]
-fn white_furnace_diffuse_sphere() {
+#[rstest]
+fn white_furnace_diffuse_sphere(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let mut s = scene(
         r#"
         version = 1
@@ -58,7 +64,7 @@ fn white_furnace_diffuse_sphere() {
     );
     for integrator in INTEGRATORS {
         s.settings.integrator = integrator;
-        let (film, stats) = render_scene(&s);
+        let (film, stats) = render_on(&s, engine, accel);
         assert_eq!(stats.discarded, 0);
         assert_mean(
             &ImageStats::of(&film),
@@ -70,8 +76,11 @@ fn white_furnace_diffuse_sphere() {
 
 /// A glass sphere in the furnace is invisible too: refraction scales radiance by 1/η² going
 /// in and η² coming out, and Fresnel splits energy without loss.
-#[test]
-fn white_furnace_glass_sphere() {
+#[rstest]
+fn white_furnace_glass_sphere(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let s = scene(
         r#"
         version = 1
@@ -97,13 +106,16 @@ fn white_furnace_glass_sphere() {
         material = "glass"
         "#,
     );
-    let (film, _) = render_scene(&s);
+    let (film, _) = render_on(&s, engine, accel);
     assert_mean(&ImageStats::of(&film), 1.0, "glass furnace");
 }
 
 /// Inside a closed sphere of albedo a emitting Le everywhere, radiance is Le / (1 - a).
-#[test]
-fn closed_emitting_sphere() {
+#[rstest]
+fn closed_emitting_sphere(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let mut s = scene(
         r#"
         version = 1
@@ -130,7 +142,7 @@ fn closed_emitting_sphere() {
     );
     for integrator in INTEGRATORS {
         s.settings.integrator = integrator;
-        let (film, _) = render_scene(&s);
+        let (film, _) = render_on(&s, engine, accel);
         assert_mean(
             &ImageStats::of(&film),
             1.0,
@@ -141,14 +153,17 @@ fn closed_emitting_sphere() {
 
 /// A diffuse floor under a square light: the point below the light's centre has
 /// irradiance E = π·Le·F (four corner rectangles), so radiance ρ·E/π.
-#[test]
-fn plane_under_square_light() {
+#[rstest]
+fn plane_under_square_light(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let (half, h, le, rho) = (0.5, 1.0, 4.0, 0.8);
     let mut s = scene(&square_light_scene(half, h, le, rho, 256));
     let expected = rho * square_light_irradiance(half, h, le) / std::f64::consts::PI;
     for integrator in INTEGRATORS {
         s.settings.integrator = integrator;
-        let (film, _) = render_scene(&s);
+        let (film, _) = render_on(&s, engine, accel);
         assert_mean(
             &ImageStats::of(&film),
             expected,
@@ -158,8 +173,11 @@ fn plane_under_square_light() {
 }
 
 /// Seen from behind, a one-sided light is black; two-sided it shines both ways.
-#[test]
-fn one_sided_light_is_black_from_behind() {
+#[rstest]
+fn one_sided_light_is_black_from_behind(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let toml = |two_sided: bool| {
         format!(
             r#"
@@ -181,9 +199,9 @@ fn one_sided_light_is_black_from_behind() {
         )
     };
     // The quad's corners run clockwise seen from above: its front faces down.
-    let (film, _) = render_scene(&scene(&toml(false)));
+    let (film, _) = render_on(&scene(&toml(false)), engine, accel);
     assert!(film.mean().iter().all(|p| *p == glam::Vec3::ZERO));
-    let (film, _) = render_scene(&scene(&toml(true)));
+    let (film, _) = render_on(&scene(&toml(true)), engine, accel);
     assert!(film
         .mean()
         .iter()

@@ -3,7 +3,10 @@
 
 mod common;
 
-use common::{embree, render_scene, scene};
+use common::{AccelKind, EngineKind};
+use rstest::rstest;
+
+use common::{embree, render_on, scene};
 use glam::Vec3;
 use renderer::accel::Accel;
 use renderer::geometry::Ray;
@@ -60,11 +63,14 @@ fn coverage(x: f64, x0: f64, width: f64, dx: f64) -> f64 {
     (hi.min(1.0) - lo.max(0.0)).max(0.0)
 }
 
-#[test]
-fn moving_quad_blurs_into_the_box_filtered_coverage() {
+#[rstest]
+fn moving_quad_blurs_into_the_box_filtered_coverage(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let (x0, width, dx) = (-1.0, 0.5, 1.2);
     let s = scene(&top_view(&strip(x0, width, dx), 256));
-    let (film, _) = render_scene(&s);
+    let (film, _) = render_on(&s, engine, accel);
     let st = ImageStats::of(&film);
     let (w, h) = film.resolution();
     let half_w = half_height() * w as f64 / h as f64;
@@ -97,8 +103,11 @@ fn moving_quad_blurs_into_the_box_filtered_coverage() {
     }
 }
 
-#[test]
-fn motion_whose_keys_are_all_equal_is_the_static_shape() {
+#[rstest]
+fn motion_whose_keys_are_all_equal_is_the_static_shape(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let moving = scene(&top_view(
         r#"
         [[shapes]]
@@ -121,13 +130,16 @@ fn motion_whose_keys_are_all_equal_is_the_static_shape() {
     ));
     assert!(!moving.has_motion());
     assert_eq!(
-        render_scene(&moving).0.mean(),
-        render_scene(&fixed).0.mean()
+        render_on(&moving, engine, accel).0.mean(),
+        render_on(&fixed, engine, accel).0.mean()
     );
 }
 
-#[test]
-fn deforming_keys_that_are_equal_are_static() {
+#[rstest]
+fn deforming_keys_that_are_equal_are_static(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let toml = |keys: &str| {
         format!(
             r#"
@@ -149,11 +161,16 @@ fn deforming_keys_that_are_equal_are_static() {
     ));
     let b = scene(&toml(r#"file = "cornell-box/CornellBox-Original.obj""#));
     assert!(a.geometry.meshes.iter().all(|m| m.keys.len() == 1));
-    assert_eq!(render_scene(&a).0.mean(), render_scene(&b).0.mean());
+    assert_eq!(
+        render_on(&a, engine, accel).0.mean(),
+        render_on(&b, engine, accel).0.mean()
+    );
 }
 
-#[test]
-fn spinning_bar_keeps_its_length_at_every_time() {
+#[rstest]
+fn spinning_bar_keeps_its_length_at_every_time(
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     // A thin quad bar from x = 1 to x = 2, turning half a turn about z.
     let s = scene(
         r#"
@@ -172,7 +189,17 @@ fn spinning_bar_keeps_its_length_at_every_time() {
         ]
         "#,
     );
-    let accel = embree(&s);
+    match accel {
+        AccelKind::Embree => check_spinning_bar(&s, &embree(&s)),
+        AccelKind::Bvh => {
+            check_spinning_bar(&s, &renderer::accel::bvh::BvhAccel::build(&s.geometry))
+        }
+    }
+}
+
+/// Rays at points of the bar rotated to their time hit it, and only them; hit points lie on
+/// the rotated bar.
+fn check_spinning_bar<A: Accel>(s: &renderer::scene::Scene, accel: &A) {
     let mut hits = 0;
     for i in 0..2000 {
         let time = (i as f32 + 0.5) / 2000.0;
@@ -206,8 +233,11 @@ fn spinning_bar_keeps_its_length_at_every_time() {
     assert!(hits > 1000);
 }
 
-#[test]
-fn zero_length_shutter_is_a_still_image_at_that_time() {
+#[rstest]
+fn zero_length_shutter_is_a_still_image_at_that_time(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let (x0, width, dx) = (-1.0, 0.5, 1.2);
     for t in [0.0, 0.3, 1.0] {
         let moving = scene(
@@ -220,8 +250,8 @@ fn zero_length_shutter_is_a_still_image_at_that_time() {
             8,
         ));
         let (a, b) = (
-            render_scene(&moving).0.mean(),
-            render_scene(&still).0.mean(),
+            render_on(&moving, engine, accel).0.mean(),
+            render_on(&still, engine, accel).0.mean(),
         );
         // Equal up to sub-pixel rounding of the interpolated edge.
         let differing = a
@@ -243,8 +273,11 @@ fn zero_length_shutter_is_a_still_image_at_that_time() {
     }
 }
 
-#[test]
-fn shape_existing_for_half_the_shutter_has_half_the_coverage() {
+#[rstest]
+fn shape_existing_for_half_the_shutter_has_half_the_coverage(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     let s = scene(&top_view(
         r#"
         [[shapes]]
@@ -255,7 +288,7 @@ fn shape_existing_for_half_the_shutter_has_half_the_coverage() {
         "#,
         64,
     ));
-    let st = ImageStats::of(&render_scene(&s).0);
+    let st = ImageStats::of(&render_on(&s, engine, accel).0);
     let z = (st.mean() - 0.5) / st.standard_error();
     assert!(
         z.abs() < Z_MAX,
@@ -303,15 +336,15 @@ fn floor_under_light(width: u32, half: f32, extra: &str) -> String {
 
 /// Renders `base` with light sampling only and with BSDF sampling only (another seed) and
 /// asserts that both see the same, non-zero, light on the floor; returns both images.
-fn nee_matches_bsdf(base: &str) -> (ImageStats, ImageStats) {
+fn nee_matches_bsdf(base: &str, engine: EngineKind, accel: AccelKind) -> (ImageStats, ImageStats) {
     let mut nee = scene(base);
     nee.settings.integrator = IntegratorKind::Nee;
     let mut bsdf = scene(base);
     bsdf.settings.integrator = IntegratorKind::Bsdf;
     bsdf.settings.seed = 5;
     let (sn, sb) = (
-        ImageStats::of(&render_scene(&nee).0),
-        ImageStats::of(&render_scene(&bsdf).0),
+        ImageStats::of(&render_on(&nee, engine, accel).0),
+        ImageStats::of(&render_on(&bsdf, engine, accel).0),
     );
     let z = sn.z_against(&sb);
     assert!(
@@ -331,13 +364,20 @@ fn nee_matches_bsdf(base: &str) -> (ImageStats, ImageStats) {
     (sn, sb)
 }
 
-#[test]
-fn moving_area_light_is_sampled_where_it_is() {
-    let (sn, sb) = nee_matches_bsdf(&floor_under_light(
-        24,
-        0.5,
-        "motion = [{ translate = [-2, 0, 0] }, { translate = [2, 0, 0] }]",
-    ));
+#[rstest]
+fn moving_area_light_is_sampled_where_it_is(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
+    let (sn, sb) = nee_matches_bsdf(
+        &floor_under_light(
+            24,
+            0.5,
+            "motion = [{ translate = [-2, 0, 0] }, { translate = [2, 0, 0] }]",
+        ),
+        engine,
+        accel,
+    );
     // Left and right halves agree too (a light sampled at the wrong time would shift
     // light from one side to the other).
     let half = |s: &ImageStats, left: bool| s.region(24, |x, _| (x < 12) == left);
@@ -350,9 +390,16 @@ fn moving_area_light_is_sampled_where_it_is() {
     }
 }
 
-#[test]
-fn light_existing_for_half_the_shutter_lights_half_the_time() {
+#[rstest]
+fn light_existing_for_half_the_shutter_lights_half_the_time(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
     // Light sampling must not pick the emitter at times it does not exist: NEE would then
     // light the floor for the whole shutter while BSDF sampling sees the light half of it.
-    nee_matches_bsdf(&floor_under_light(16, 1.0, "time_range = [0.0, 0.5]"));
+    nee_matches_bsdf(
+        &floor_under_light(16, 1.0, "time_range = [0.0, 0.5]"),
+        engine,
+        accel,
+    );
 }

@@ -1,15 +1,17 @@
-//! Helpers shared by the integration tests: build a scene from TOML text and render it on
-//! Embree.
+//! Helpers shared by the integration tests: build a scene from TOML text and render it
+//! with either engine on either backend.
 #![allow(dead_code)]
 
-use renderer::accel::backend::AccelTask;
+pub use renderer::accel::backend::AccelKind;
+use renderer::accel::backend::{AccelTask, Backend};
 use renderer::accel::embree::{Device, EmbreeAccel};
 use renderer::accel::Accel;
 use renderer::accel::BuildOptions;
 use renderer::engine::Engine;
 use renderer::film::Film;
 use renderer::render::render_with;
-use renderer::render::{render, RenderControl, RenderStats};
+pub use renderer::render::EngineKind;
+use renderer::render::{render, render_kind, RenderControl, RenderStats};
 use renderer::scene::{load_scene, load_scene_str, Scene, SceneError};
 use std::path::{Path, PathBuf};
 
@@ -25,30 +27,56 @@ pub fn embree(scene: &Scene) -> EmbreeAccel {
     EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()).expect("Embree build")
 }
 
-/// Renders on the current rayon pool.
+/// Renders with the path engine on Embree, on the current rayon pool (for tests about
+/// one configuration; the suites run the matrix through [`render_on`]).
 pub fn render_scene(scene: &Scene) -> (Film, RenderStats) {
     let accel = embree(scene);
     render(scene, &accel, &RenderControl::default())
 }
 
-/// Renders on Embree and on the Rust BVH; asserts that no sample was discarded.
-pub fn render_both(scene: &Scene) -> [Film; 2] {
-    let e = embree(scene);
-    let b = renderer::accel::bvh::BvhAccel::build(&scene.geometry);
-    let (fe, se) = render(scene, &e, &RenderControl::default());
-    let (fb, sb) = render(scene, &b, &RenderControl::default());
-    assert_eq!((se.discarded, sb.discarded), (0, 0), "non-finite samples");
-    [fe, fb]
+/// Renders with `engine` on `accel`, on the current rayon pool. The known-answer,
+/// estimator, hard-case and motion suites take `engine` and `accel` as rstest
+/// `#[values(...)]` parameters, so every case runs on every configuration.
+pub fn render_on(scene: &Scene, engine: EngineKind, accel: AccelKind) -> (Film, RenderStats) {
+    let backend = Backend::build(accel, &scene.geometry, &BuildOptions::default(), 0)
+        .unwrap_or_else(|e| panic!("building {accel}: {e}"));
+    backend.run(KindTask { scene, engine })
 }
 
-/// Renders on a pool of `threads` threads.
-pub fn render_threads(scene: &Scene, threads: usize) -> (Film, RenderStats) {
+/// [`render_on`] on a pool of `threads` threads.
+pub fn render_threads(
+    scene: &Scene,
+    engine: EngineKind,
+    accel: AccelKind,
+    threads: usize,
+) -> (Film, RenderStats) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
-    let accel = embree(scene);
-    pool.install(|| render(scene, &accel, &RenderControl::default()))
+    pool.install(|| render_on(scene, engine, accel))
+}
+
+/// Renders with `engine` on Embree and on the Rust BVH; asserts that no sample was
+/// discarded.
+pub fn render_both(scene: &Scene, engine: EngineKind) -> [Film; 2] {
+    let (fe, se) = render_on(scene, engine, AccelKind::Embree);
+    let (fb, sb) = render_on(scene, engine, AccelKind::Bvh);
+    assert_eq!((se.discarded, sb.discarded), (0, 0), "non-finite samples");
+    [fe, fb]
+}
+
+/// Renders with an engine chosen at run time on whichever backend it is run on.
+struct KindTask<'a> {
+    scene: &'a Scene,
+    engine: EngineKind,
+}
+
+impl AccelTask for KindTask<'_> {
+    type Output = (Film, RenderStats);
+    fn run<A: Accel>(self, accel: &A) -> (Film, RenderStats) {
+        render_kind(self.scene, accel, self.engine, &RenderControl::default())
+    }
 }
 
 /// The repository's `scenes/` folder.

@@ -6,7 +6,7 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};
-use renderer::accel::{Accel, BuildOptions, BuildQuality};
+use renderer::accel::{Accel, BuildOptions, BuildQuality, PacketWidth};
 use renderer::bench::{median, record_ray_mix, trace_rate, Query, RayMix};
 use renderer::render::{render_kind, EngineKind, RenderControl};
 use renderer::scene::Scene;
@@ -47,9 +47,13 @@ pub struct BenchArgs {
     /// Embree build quality: low, medium or high
     #[arg(long, default_value = "medium")]
     pub build_quality: renderer::accel::BuildQuality,
-    /// Trace the ray mix with the backends' batch queries (Embree: 16-ray packets)
+    /// Trace the ray mix with the backends' batch queries (Embree: packets of `--packets`)
     #[arg(long)]
     pub batched: bool,
+    /// Embree's packet width in batch queries and the ceiling: auto (the CPU's native
+    /// width: 16 with AVX-512, 8 with AVX2), 16, 8 or 1
+    #[arg(long, default_value_t = PacketWidth::Auto)]
+    pub packets: PacketWidth,
     /// The engine of the full render (path or wavefront)
     #[arg(long, default_value_t = EngineKind::Path)]
     pub engine: EngineKind,
@@ -199,10 +203,16 @@ struct Report {
 }
 
 /// Builds one backend; returns it with its build time (s) and size (MiB).
-fn build(kind: AccelKind, scene: &Scene, quality: BuildQuality) -> Result<(Backend, f64, f64)> {
+fn build(
+    kind: AccelKind,
+    scene: &Scene,
+    quality: BuildQuality,
+    packets: PacketWidth,
+) -> Result<(Backend, f64, f64)> {
     let t = Instant::now();
     let options = BuildOptions {
         quality,
+        packets,
         ..BuildOptions::default()
     };
     let built = Backend::build(kind, &scene.geometry, &options, 0)
@@ -350,7 +360,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     };
     let mut built = Vec::new();
     for &kind in &a.accel {
-        let (b, secs, mib) = build(kind, &scene, a.build_quality)?;
+        let (b, secs, mib) = build(kind, &scene, a.build_quality, a.packets)?;
         built.push((kind, b, secs, mib));
     }
     // The ray mix comes from the first backend (the rays are the renderer's, not the

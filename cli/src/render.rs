@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};
-use renderer::accel::{Accel, BuildOptions, BuildQuality};
+use renderer::accel::{Accel, BuildOptions, BuildQuality, PacketWidth};
 use renderer::film::{check_writable, write_image};
 use renderer::render::{render_kind, EngineKind, RenderControl, RenderStats};
 use renderer::sampler::SamplerKind;
@@ -71,6 +71,10 @@ pub struct RenderArgs {
     /// of sorted rays on some scenes, not this renderer's single rays: `ember bench`)
     #[arg(long, default_value = "medium")]
     pub build_quality: BuildQuality,
+    /// Embree packet width of the wavefront engine's batched queries: auto (the CPU's
+    /// native width: 16 with AVX-512, 8 with AVX2), 16, 8 or 1
+    #[arg(long, default_value_t = PacketWidth::Auto)]
+    pub packets: PacketWidth,
     /// Integrator engine: path (one path at a time) or wavefront (batches of paths, rays
     /// traced in packets); both give the same image
     #[arg(long, default_value_t = EngineKind::Path)]
@@ -230,6 +234,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     let t1 = Instant::now();
     let options = BuildOptions {
         quality: a.build_quality,
+        packets: a.packets,
         ..BuildOptions::default()
     };
     let backend = pool

@@ -146,7 +146,7 @@ const CHUNK: usize = 256;
 
 /// Traces `rays` once on the current rayon pool; returns rays per second. Rays are split
 /// into chunks of consecutive rays (keeping camera rays coherent within a chunk);
-/// `batched` traces each chunk with the backend's batch query (Embree: 16-ray packets)
+/// `batched` traces each chunk with the backend's batch query (Embree: packets of `BuildOptions::packets`)
 /// instead of one ray at a time.
 pub fn trace_rate<A: Accel>(accel: &A, rays: &[QueryRay], query: Query, batched: bool) -> f64 {
     let start = Instant::now();

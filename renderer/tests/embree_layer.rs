@@ -3,7 +3,7 @@
 
 use glam::{Quat, Vec3};
 use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::{Accel, BuildOptions, SceneGeometry};
+use renderer::accel::{Accel, BuildOptions, PacketWidth, SceneGeometry};
 use renderer::geometry::{Ray, TriangleMesh};
 use renderer::motion::{Instance, Trs};
 use renderer::sampler::{PixelSampler, SamplerKind};
@@ -317,6 +317,43 @@ fn embree_errors_surface_as_errors() {
 
 #[test]
 fn packet_queries_answer_as_single_queries() {
+    for packets in [
+        PacketWidth::Sixteen,
+        PacketWidth::Eight,
+        PacketWidth::Single,
+    ] {
+        packet_queries_of_width_answer_as_single_queries(packets);
+    }
+}
+
+#[test]
+fn auto_packets_are_the_native_width() {
+    let device = Device::new("").unwrap();
+    let width = device.resolve_packets(PacketWidth::Auto);
+    assert_ne!(width, PacketWidth::Auto);
+    // On x86-64 (Debian's Embree has SSE2 to AVX-512 kernels), packets are native 16-wide
+    // where the CPU has AVX-512's SKX subset, 8-wide with AVX or AVX2, and Ember traces
+    // single rays below that (Embree's 4-wide SSE packets are not used).
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        let expected = if has!("avx512f")
+            && has!("avx512cd")
+            && has!("avx512dq")
+            && has!("avx512bw")
+            && has!("avx512vl")
+        {
+            PacketWidth::Sixteen
+        } else if has!("avx") {
+            PacketWidth::Eight
+        } else {
+            PacketWidth::Single
+        };
+        assert_eq!(width, expected);
+    }
+}
+
+fn packet_queries_of_width_answer_as_single_queries(packets: PacketWidth) {
     // A rigidly moving instance as well as world-space triangles, so that the packet path's
     // instance ids and ray times are exercised; a batch length that is not a multiple of
     // the packet width, and rays Embree must not see (NaN, zero direction, t_max <= 0).
@@ -333,7 +370,12 @@ fn packet_queries_answer_as_single_queries() {
             },
         ],
     });
-    let a = build(&g);
+    let options = BuildOptions {
+        packets,
+        ..BuildOptions::default()
+    };
+    let a = EmbreeAccel::build(&Device::new("").unwrap(), &g, &options).unwrap();
+    assert_eq!(a.packet_width(), packets);
     let mut rays = random_rays(10_007, 6);
     // Rays down onto the instance's triangle, through the shutter.
     rays.extend((0..64).map(|i| {
@@ -357,7 +399,7 @@ fn packet_queries_answer_as_single_queries() {
                 assert_eq!(
                     (p.mesh, p.prim, p.instance),
                     (s.mesh, s.prim, s.instance),
-                    "ray {i}"
+                    "ray {i}, packets of {packets}"
                 );
                 assert!(
                     (p.t - s.t).abs() <= 1e-5 * s.t.max(1.0),
@@ -367,13 +409,17 @@ fn packet_queries_answer_as_single_queries() {
                 );
                 assert!(
                     (p.b1 - s.b1).abs() < 1e-5 && (p.b2 - s.b2).abs() < 1e-5,
-                    "ray {i}"
+                    "ray {i}, packets of {packets}"
                 );
                 instance_hits += p.instance.is_some() as u32;
             }
-            (p, s) => assert_eq!(p, s, "ray {i}"),
+            (p, s) => assert_eq!(p, s, "ray {i}, packets of {packets}"),
         }
-        assert_eq!(occluded[i], a.occluded(ray, *t_max), "ray {i}");
+        assert_eq!(
+            occluded[i],
+            a.occluded(ray, *t_max),
+            "ray {i}, packets of {packets}"
+        );
     }
     assert!(hits[3].is_none() && hits[20].is_none() && hits[40].is_none() && hits[41].is_none());
     assert!(

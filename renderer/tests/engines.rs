@@ -1,7 +1,7 @@
 //! The wavefront engine against the path engine: the same estimator and the same random
 //! numbers per (pixel, sample, dimension), so the same image. On the Rust BVH, whose batch
 //! queries are its single queries, the films must be identical bit for bit; on Embree,
-//! whose 16-ray packets may take other kernels than single rays on some ISAs, they must be
+//! whose packets may take other kernels than single rays on some ISAs, they must be
 //! identical or agree within the statistical tolerance.
 
 mod common;

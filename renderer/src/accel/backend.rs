@@ -83,13 +83,14 @@ impl Backend {
         }
     }
 
-    /// A label for reports, e.g. "Embree 31305 (medium build)".
+    /// A label for reports, e.g. "Embree 31305 (medium build, packets of 8)".
     pub fn label(&self) -> String {
         match self {
             Backend::Embree { accel, options, .. } => format!(
-                "Embree {} ({} build)",
+                "Embree {} ({} build, packets of {})",
                 accel.embree_version(),
-                options.quality
+                options.quality,
+                accel.packet_width()
             ),
             Backend::Bvh(_) => "Rust BVH (obvhs; motion BVH for moving meshes)".to_string(),
         }

@@ -159,6 +159,29 @@ crate::names::named_enum!(BuildQuality, "build quality", {
     High => "high",
 });
 
+/// Rays per packet in batched queries ([`Accel::intersect_batch`]), for backends that
+/// trace packets (Embree; the Rust BVH answers batches ray by ray).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PacketWidth {
+    /// The widest packet the CPU runs natively (Embree's `NATIVE_RAY16` / `NATIVE_RAY8`
+    /// device properties: 16 with AVX-512, 8 with AVX2), else single rays.
+    #[default]
+    Auto,
+    /// 16-ray packets (`rtcIntersect16`), emulated by Embree where not native.
+    Sixteen,
+    /// 8-ray packets (`rtcIntersect8`).
+    Eight,
+    /// One ray at a time.
+    Single,
+}
+
+crate::names::named_enum!(PacketWidth, "packet width", {
+    Auto => "auto",
+    Sixteen => "16",
+    Eight => "8",
+    Single => "1",
+});
+
 /// Options for building an accelerator.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct BuildOptions {
@@ -168,4 +191,6 @@ pub struct BuildOptions {
     pub robust: bool,
     /// Favour a compact structure (Embree's `RTC_SCENE_FLAG_COMPACT`).
     pub compact: bool,
+    /// Packet width of batched queries.
+    pub packets: PacketWidth,
 }

@@ -1,5 +1,5 @@
 //! The wavefront engine: many paths of a tile at once, advanced one segment per step, so
-//! that each step hands the accelerator a batch of rays (Embree: 16-ray packets) instead
+//! that each step hands the accelerator a batch of rays (Embree: packets of the CPU's native width, 8 with AVX2 and 16 with AVX-512) instead
 //! of one ray at a time.
 //!
 //! A tile's camera samples are taken in batches of at most [`WavefrontEngine::batch`]

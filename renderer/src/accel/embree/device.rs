@@ -1,6 +1,7 @@
 //! The Embree device: creation, the error callback and the memory monitor, and
 //! [`EmbreeError`].
 
+use crate::accel::PacketWidth;
 use embree_sys as sys;
 use std::ffi::{c_char, c_void, CStr, CString};
 use std::sync::atomic::{AtomicI64, Ordering};
@@ -148,6 +149,25 @@ impl Device {
     /// The most bytes Embree has held at once (build-time temporaries included).
     pub fn peak_allocated_bytes(&self) -> u64 {
         self.inner.peak_bytes.load(Ordering::Relaxed).max(0) as u64
+    }
+
+    /// `requested`, with `Auto` replaced by the widest packet this CPU and Embree build
+    /// trace natively (16 with AVX-512, 8 with AVX2), or single rays if neither.
+    pub fn resolve_packets(&self, requested: PacketWidth) -> PacketWidth {
+        if requested != PacketWidth::Auto {
+            return requested;
+        }
+        let native = |p| {
+            // SAFETY: the device is valid; the property is read-only.
+            unsafe { sys::rtcGetDeviceProperty(self.inner.raw, p) != 0 }
+        };
+        if native(sys::RTCDeviceProperty::RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) {
+            PacketWidth::Sixteen
+        } else if native(sys::RTCDeviceProperty::RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED) {
+            PacketWidth::Eight
+        } else {
+            PacketWidth::Single
+        }
     }
 
     /// Embree's version number, e.g. 31305 for 3.13.5 or 40303 for 4.3.3.

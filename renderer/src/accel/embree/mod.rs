@@ -22,7 +22,7 @@ mod device;
 
 pub use device::{Device, EmbreeError};
 
-use super::{Accel, BuildOptions, SceneGeometry};
+use super::{Accel, BuildOptions, PacketWidth, SceneGeometry};
 use crate::geometry::{Hit, Ray};
 use build::{instance_geometry, triangle_geometry, RawScene};
 use embree_sys as sys;
@@ -38,6 +38,8 @@ pub struct EmbreeAccel {
     instance_mesh: Vec<u32>,
     /// Geometry ids of instances start here (after all top-level meshes).
     instance_base: u32,
+    /// The packet width batched queries use (never `Auto`: resolved at build).
+    packets: PacketWidth,
     device: Device,
 }
 
@@ -98,8 +100,14 @@ impl EmbreeAccel {
             _children: children,
             instance_mesh,
             instance_base,
+            packets: device.resolve_packets(opts.packets),
             device: device.clone(),
         })
+    }
+
+    /// The packet width batched queries use (resolved from [`BuildOptions::packets`]).
+    pub fn packet_width(&self) -> PacketWidth {
+        self.packets
     }
 
     /// Embree's version number (e.g. 31305).
@@ -212,111 +220,168 @@ impl Accel for EmbreeAccel {
     }
 
     fn intersect_batch(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
-        for (rays, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
-            // SAFETY: RTCRayHit16 is plain old data (floats and integers): all zeros is a
-            // valid value; every lane Embree reads is filled below or masked off.
-            let mut rh: sys::RTCRayHit16 = unsafe { std::mem::zeroed() };
-            let valid = fill_packet(&mut rh.ray, rays);
-            rh.hit.geomID.fill(RTC_INVALID_GEOMETRY_ID);
-            for level in rh.hit.instID.iter_mut() {
-                level.fill(RTC_INVALID_GEOMETRY_ID);
-            }
-            #[cfg(embree3)]
-            {
-                let mut ctx = sys::inline::rtcInitIntersectContext();
-                // SAFETY: committed scene; `valid`, `ctx` and `rh` are valid, 64-byte aligned
-                // (ValidMask's and the bindings' alignment) and live for the call.
-                unsafe { sys::rtcIntersect16(valid.0.as_ptr(), self.top.raw, &mut ctx, &mut rh) };
-            }
-            #[cfg(embree4)]
-            {
-                let mut ctx = sys::inline::rtcInitRayQueryContext();
-                let mut args = sys::inline::rtcInitIntersectArguments();
-                args.context = &mut ctx;
-                // SAFETY: committed scene; `valid`, `args`, `ctx` and `rh` are valid,
-                // aligned and live for the call.
-                unsafe { sys::rtcIntersect16(valid.0.as_ptr(), self.top.raw, &mut rh, &mut args) };
-            }
-            for (i, o) in out.iter_mut().enumerate().take(rays.len()) {
-                *o = self.hit(
-                    rh.ray.tfar[i],
-                    rh.hit.geomID[i],
-                    rh.hit.instID[0][i],
-                    rh.hit.primID[i],
-                    rh.hit.u[i],
-                    rh.hit.v[i],
-                );
+        match self.packets {
+            PacketWidth::Sixteen => self.intersect16(rays, out),
+            PacketWidth::Eight => self.intersect8(rays, out),
+            PacketWidth::Single | PacketWidth::Auto => {
+                for (o, (ray, t_max)) in out.iter_mut().zip(rays) {
+                    *o = self.intersect(ray, *t_max);
+                }
             }
         }
     }
 
     fn occluded_batch(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
-        for (rays, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
-            // SAFETY: as in `intersect_batch`.
-            let mut r: sys::RTCRay16 = unsafe { std::mem::zeroed() };
-            let valid = fill_packet(&mut r, rays);
-            #[cfg(embree3)]
-            {
-                let mut ctx = sys::inline::rtcInitIntersectContext();
-                // SAFETY: as in `intersect_batch`.
-                unsafe { sys::rtcOccluded16(valid.0.as_ptr(), self.top.raw, &mut ctx, &mut r) };
-            }
-            #[cfg(embree4)]
-            {
-                let mut ctx = sys::inline::rtcInitRayQueryContext();
-                let mut args = sys::inline::rtcInitOccludedArguments();
-                args.context = &mut ctx;
-                // SAFETY: as in `intersect_batch`.
-                unsafe { sys::rtcOccluded16(valid.0.as_ptr(), self.top.raw, &mut r, &mut args) };
-            }
-            for (i, o) in out.iter_mut().enumerate().take(rays.len()) {
-                // Masked-off lanes keep their tfar, which may be negative: they are not
-                // occluded, as `occluded` says of rays it does not trace.
-                *o = valid.0[i] != 0 && r.tfar[i] < 0.0;
+        match self.packets {
+            PacketWidth::Sixteen => self.occluded16(rays, out),
+            PacketWidth::Eight => self.occluded8(rays, out),
+            PacketWidth::Single | PacketWidth::Auto => {
+                for (o, (ray, t_max)) in out.iter_mut().zip(rays) {
+                    *o = self.occluded(ray, *t_max);
+                }
             }
         }
     }
 }
 
-/// Rays per Embree packet query (`rtcIntersect16`: AVX-512 width; Embree splits it on
-/// narrower ISAs).
-const PACKET: usize = 16;
+/// Packet queries of one width: `rtcIntersectN` / `rtcOccludedN` over chunks of `N`
+/// rays, with the lane mask Embree needs. Generated for 8 and 16 lanes, whose packet
+/// structs differ only in their array lengths.
+macro_rules! packet_queries {
+    ($n:literal, $mask:ident, $ray_n:ident, $rayhit_n:ident, $isect:ident, $occl:ident,
+     $isect_fn:ident, $occl_fn:ident, $fill:ident, $fill_lane:ident) => {
+        /// A packet's lane mask (-1: trace the lane, 0: leave it): Embree requires it
+        /// aligned like the packet (rtcIntersect8(3), rtcIntersect16(3)).
+        #[repr(C, align(64))]
+        struct $mask([i32; $n]);
 
-/// A packet's lane mask (-1: trace the lane, 0: leave it): Embree requires it aligned
-/// like the packet (rtcIntersect16(3)).
-#[repr(C, align(64))]
-struct ValidMask([i32; PACKET]);
+        impl EmbreeAccel {
+            fn $isect_fn(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
+                for (rays, out) in rays.chunks($n).zip(out.chunks_mut($n)) {
+                    // SAFETY: the packet struct is plain old data (floats and integers):
+                    // all zeros is a valid value; every lane Embree reads is filled below or
+                    // masked off.
+                    let mut rh: sys::$rayhit_n = unsafe { std::mem::zeroed() };
+                    let valid = $fill(&mut rh.ray, rays);
+                    rh.hit.geomID.fill(RTC_INVALID_GEOMETRY_ID);
+                    for level in rh.hit.instID.iter_mut() {
+                        level.fill(RTC_INVALID_GEOMETRY_ID);
+                    }
+                    #[cfg(embree3)]
+                    {
+                        let mut ctx = sys::inline::rtcInitIntersectContext();
+                        // SAFETY: committed scene; `valid`, `ctx` and `rh` are valid, aligned
+                        // (the mask's and the bindings' alignment) and live for the call.
+                        unsafe { sys::$isect(valid.0.as_ptr(), self.top.raw, &mut ctx, &mut rh) };
+                    }
+                    #[cfg(embree4)]
+                    {
+                        let mut ctx = sys::inline::rtcInitRayQueryContext();
+                        let mut args = sys::inline::rtcInitIntersectArguments();
+                        args.context = &mut ctx;
+                        // SAFETY: committed scene; `valid`, `args`, `ctx` and `rh` are valid,
+                        // aligned and live for the call.
+                        unsafe { sys::$isect(valid.0.as_ptr(), self.top.raw, &mut rh, &mut args) };
+                    }
+                    for (i, o) in out.iter_mut().enumerate().take(rays.len()) {
+                        *o = self.hit(
+                            rh.ray.tfar[i],
+                            rh.hit.geomID[i],
+                            rh.hit.instID[0][i],
+                            rh.hit.primID[i],
+                            rh.hit.u[i],
+                            rh.hit.v[i],
+                        );
+                    }
+                }
+            }
 
-/// Writes `rays` (at most [`PACKET`]) into the first lanes of a packet; returns the mask
-/// of the lanes Embree may trace: those whose ray [`EmbreeAccel::accepts`].
-fn fill_packet(p: &mut sys::RTCRay16, rays: &[(Ray, f32)]) -> ValidMask {
-    let mut valid = ValidMask([0; PACKET]);
-    for (i, (ray, t_max)) in rays.iter().enumerate() {
-        if EmbreeAccel::accepts(ray, *t_max) {
-            fill_lane(p, i, ray, *t_max);
-            valid.0[i] = -1;
-        } else {
-            // Masked-off lanes still hold a well-formed ray: Debian's Embree 3.13.5 asserts
-            // that packet rays are valid (`bvh_intersector_hybrid.cpp:141`) on AVX2, where it
-            // traces a 16-ray packet as narrower ones, and a NaN lane aborted the process.
-            fill_lane(p, i, &Ray::new(glam::Vec3::ZERO, glam::Vec3::Z, 0.0), 0.0);
+            fn $occl_fn(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
+                for (rays, out) in rays.chunks($n).zip(out.chunks_mut($n)) {
+                    // SAFETY: as in the intersection query above.
+                    let mut r: sys::$ray_n = unsafe { std::mem::zeroed() };
+                    let valid = $fill(&mut r, rays);
+                    #[cfg(embree3)]
+                    {
+                        let mut ctx = sys::inline::rtcInitIntersectContext();
+                        // SAFETY: as in the intersection query above.
+                        unsafe { sys::$occl(valid.0.as_ptr(), self.top.raw, &mut ctx, &mut r) };
+                    }
+                    #[cfg(embree4)]
+                    {
+                        let mut ctx = sys::inline::rtcInitRayQueryContext();
+                        let mut args = sys::inline::rtcInitOccludedArguments();
+                        args.context = &mut ctx;
+                        // SAFETY: as in the intersection query above.
+                        unsafe { sys::$occl(valid.0.as_ptr(), self.top.raw, &mut r, &mut args) };
+                    }
+                    for (i, o) in out.iter_mut().enumerate().take(rays.len()) {
+                        // Masked-off lanes keep their tfar, which may be negative: they are
+                        // not occluded, as `occluded` says of rays it does not trace.
+                        *o = valid.0[i] != 0 && r.tfar[i] < 0.0;
+                    }
+                }
+            }
         }
-    }
-    valid
+
+        /// Writes `rays` (at most a packet's worth) into the first lanes of a packet;
+        /// returns the mask of the lanes Embree may trace: those whose ray
+        /// [`EmbreeAccel::accepts`].
+        fn $fill(p: &mut sys::$ray_n, rays: &[(Ray, f32)]) -> $mask {
+            let mut valid = $mask([0; $n]);
+            for (i, (ray, t_max)) in rays.iter().enumerate() {
+                if EmbreeAccel::accepts(ray, *t_max) {
+                    $fill_lane(p, i, ray, *t_max);
+                    valid.0[i] = -1;
+                } else {
+                    // Masked-off lanes still hold a well-formed ray: Debian's Embree 3.13.5
+                    // asserts that packet rays are valid (`bvh_intersector_hybrid.cpp:141`)
+                    // on AVX2, and a NaN lane aborted the process.
+                    $fill_lane(p, i, &Ray::new(glam::Vec3::ZERO, glam::Vec3::Z, 0.0), 0.0);
+                }
+            }
+            valid
+        }
+
+        /// Writes one ray into lane `i` of a packet.
+        fn $fill_lane(p: &mut sys::$ray_n, i: usize, ray: &Ray, t_max: f32) {
+            p.org_x[i] = ray.o.x;
+            p.org_y[i] = ray.o.y;
+            p.org_z[i] = ray.o.z;
+            p.tnear[i] = 0.0;
+            p.dir_x[i] = ray.d.x;
+            p.dir_y[i] = ray.d.y;
+            p.dir_z[i] = ray.d.z;
+            p.time[i] = ray.clamped_time();
+            p.tfar[i] = t_max;
+            p.mask[i] = u32::MAX;
+            p.id[i] = i as u32;
+            p.flags[i] = 0;
+        }
+    };
 }
 
-/// Writes one ray into lane `i` of a packet.
-fn fill_lane(p: &mut sys::RTCRay16, i: usize, ray: &Ray, t_max: f32) {
-    p.org_x[i] = ray.o.x;
-    p.org_y[i] = ray.o.y;
-    p.org_z[i] = ray.o.z;
-    p.tnear[i] = 0.0;
-    p.dir_x[i] = ray.d.x;
-    p.dir_y[i] = ray.d.y;
-    p.dir_z[i] = ray.d.z;
-    p.time[i] = ray.clamped_time();
-    p.tfar[i] = t_max;
-    p.mask[i] = u32::MAX;
-    p.id[i] = i as u32;
-    p.flags[i] = 0;
-}
+packet_queries!(
+    16,
+    ValidMask16,
+    RTCRay16,
+    RTCRayHit16,
+    rtcIntersect16,
+    rtcOccluded16,
+    intersect16,
+    occluded16,
+    fill_packet16,
+    fill_lane16
+);
+packet_queries!(
+    8,
+    ValidMask8,
+    RTCRay8,
+    RTCRayHit8,
+    rtcIntersect8,
+    rtcOccluded8,
+    intersect8,
+    occluded8,
+    fill_packet8,
+    fill_lane8
+);

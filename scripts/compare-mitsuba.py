@@ -25,7 +25,7 @@ differently. Then:
    written: for Mitsuba a fresh Python process with imports, scene load and JIT);
 3. Embree's traversal ceiling: `ember bench --ceiling` on the same scene and settings
    times the render's own ray mix through Embree in its fastest query mode per kind of ray
-   (single rays, 16-ray packets, packets sorted for coherence) on the faster of Embree's
+   (single rays, packets of the native width, packets sorted for coherence) on the faster of Embree's
    medium and high build qualities; with everything else free,
    that bounds the samples/s, and at Ember's relMSE the efficiency, that any renderer
    tracing these rays through Embree with this estimator can reach.
@@ -385,7 +385,7 @@ def main():
             agree = f"{c['mean']:.5f} (z {c['z']:+.1f}{'' if c['agrees'] else ', differs'})"
             print(f"| {t} | {n} | {agree} | {x['msamples_s']:.3f} | {x['time_s']:.3f} | {x['relmse']:.3e} | {x['efficiency']:.1f} | {ratio} | {eff} | {x['wall_s']:.2f} | {wall} |")
     print("\nEmbree's traversal ceiling: the render's own rays traced by Embree in their fastest query mode "
-          "(single rays, 16-ray packets, or packets sorted for coherence; `ember bench --ceiling`; the faster of "
+          "(single rays, packets of the native width, or packets sorted for coherence; `ember bench --ceiling`; the faster of "
           "Embree's medium and high build qualities) with shading, "
           "sampling and film free, at Ember's relMSE; a ratio below 2× means no renderer tracing these rays "
           "through Embree with this estimator reaches 2× the peer:")

@@ -10,8 +10,8 @@ use crate::accel::Accel;
 use crate::geometry::{Hit, Ray};
 use crate::integrator::sample_pixel;
 use crate::integrator::RayCounts;
+use crate::ray_order::coherence_order;
 use crate::scene::Scene;
-use glam::Vec3;
 use rayon::prelude::*;
 use std::sync::Mutex;
 use std::time::Instant;
@@ -47,33 +47,9 @@ impl RayMix {
 }
 
 fn sorted_for_coherence(rays: &[QueryRay]) -> Vec<QueryRay> {
-    let (lo, hi) = rays.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), (r, _)| (lo.min(r.o), hi.max(r.o)),
-    );
-    let scale = 1023.0 / (hi - lo).max(Vec3::splat(1e-30));
-    let key = |r: &Ray| {
-        let octant =
-            u64::from(r.d.x < 0.0) | u64::from(r.d.y < 0.0) << 1 | u64::from(r.d.z < 0.0) << 2;
-        // Non-finite origins (never traced) clamp to a corner.
-        let q = ((r.o - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
-        let d = ((r.d.normalize_or_zero() + 1.0) * 63.5).clamp(Vec3::ZERO, Vec3::splat(127.0));
-        octant << 51
-            | morton3(q.x as u64, q.y as u64, q.z as u64) << 21
-            | morton3(d.x as u64, d.y as u64, d.z as u64)
-    };
-    let mut sorted = rays.to_vec();
-    sorted.sort_by_cached_key(|(r, _)| key(r));
-    sorted
-}
-
-/// Interleaves the low 10 bits of `x`, `y` and `z` (x in the lowest bit).
-fn morton3(x: u64, y: u64, z: u64) -> u64 {
-    (0..10).fold(0, |m, b| {
-        m | ((x >> b) & 1) << (3 * b)
-            | ((y >> b) & 1) << (3 * b + 1)
-            | ((z >> b) & 1) << (3 * b + 2)
-    })
+    let (mut keyed, mut order) = (Vec::new(), Vec::new());
+    coherence_order(rays, &mut keyed, &mut order);
+    order.iter().map(|&i| rays[i as usize]).collect()
 }
 
 #[derive(Default)]
@@ -201,31 +177,6 @@ pub fn median(mut v: Vec<f64>) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn morton_interleaves_bits() {
-        assert_eq!(morton3(1, 0, 0), 1);
-        assert_eq!(morton3(0, 1, 0), 2);
-        assert_eq!(morton3(0, 0, 1), 4);
-        assert_eq!(morton3(3, 0, 0), 0b1001);
-        assert_eq!(morton3(1023, 1023, 1023), (1 << 30) - 1);
-    }
-
-    #[test]
-    fn coherence_sort_groups_octants_and_keeps_every_ray() {
-        let ray =
-            |o: f32, d: f32, t: f32| (Ray::new(Vec3::splat(o), Vec3::new(d, 1.0, 1.0), 0.5), t);
-        let rays = vec![
-            ray(3.0, -1.0, 1.0),
-            ray(0.0, 1.0, 2.0),
-            ray(2.0, 1.0, 3.0),
-            ray(1.0, -1.0, 4.0),
-        ];
-        let sorted = sorted_for_coherence(&rays);
-        let t_max: Vec<f32> = sorted.iter().map(|r| r.1).collect();
-        // +x octant first (by origin), then -x.
-        assert_eq!(t_max, [2.0, 3.0, 4.0, 1.0]);
-    }
 
     #[test]
     fn median_of_odd_and_even() {

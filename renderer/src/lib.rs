@@ -21,6 +21,7 @@ pub mod memory;
 pub mod metrics;
 pub mod motion;
 mod names;
+pub mod ray_order;
 pub mod render;
 pub mod sample_dims;
 pub mod sampler;

@@ -41,18 +41,22 @@ pub struct Discards {
     pub negative_value: u64,
     /// The path's throughput became NaN or infinite.
     pub non_finite_throughput: u64,
+    /// The sample's value was finite but at or above [`crate::film::MAX_SAMPLE_VALUE`],
+    /// beyond the film's exact sums.
+    pub too_large: u64,
 }
 
 impl Discards {
     /// All discarded samples.
     pub fn total(&self) -> u64 {
-        self.non_finite_value + self.negative_value + self.non_finite_throughput
+        self.non_finite_value + self.negative_value + self.non_finite_throughput + self.too_large
     }
 
     pub(crate) fn add(&mut self, o: &Discards) {
         self.non_finite_value += o.non_finite_value;
         self.negative_value += o.negative_value;
         self.non_finite_throughput += o.non_finite_throughput;
+        self.too_large += o.too_large;
     }
 }
 
@@ -66,7 +70,7 @@ pub enum SampleResult {
 }
 
 /// A rectangle of pixels, half-open: `[x0, x1) × [y0, y1)`.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Tile {
     /// Left column.
     pub x0: u32,
@@ -79,6 +83,32 @@ pub struct Tile {
 }
 
 impl Tile {
+    /// The whole image of `width` × `height` pixels.
+    pub fn full(width: u32, height: u32) -> Tile {
+        Tile {
+            x0: 0,
+            y0: 0,
+            x1: width,
+            y1: height,
+        }
+    }
+
+    /// The pixels in both, if any.
+    pub fn intersect(&self, o: &Tile) -> Option<Tile> {
+        let t = Tile {
+            x0: self.x0.max(o.x0),
+            y0: self.y0.max(o.y0),
+            x1: self.x1.min(o.x1),
+            y1: self.y1.min(o.y1),
+        };
+        (t.x0 < t.x1 && t.y0 < t.y1).then_some(t)
+    }
+
+    /// Whether pixel `(x, y)` is inside.
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        (self.x0..self.x1).contains(&x) && (self.y0..self.y1).contains(&y)
+    }
+
     /// Number of pixels.
     pub fn pixels(&self) -> usize {
         ((self.x1 - self.x0) * (self.y1 - self.y0)) as usize
@@ -89,7 +119,7 @@ impl Tile {
 pub struct TileSamples {
     tile: Tile,
     samples: Range<u32>,
-    pub(crate) sum: Vec<[f64; 3]>,
+    pub(crate) sum: Vec<crate::film::FixedSum>,
     pub(crate) sum_sq: Vec<[f64; 3]>,
     /// Rays traced for the tile.
     pub rays: RayCounts,
@@ -125,8 +155,9 @@ impl TileSamples {
         self.samples.clone()
     }
 
-    /// Adds a sample of pixel `(x, y)` (inside the tile). Each pixel's samples must be
-    /// added in sample order for the image not to depend on the engine's schedule.
+    /// Adds a sample of pixel `(x, y)` (inside the tile). The sums are exact, so the mean
+    /// does not depend on the order; each pixel's samples are still added in sample order
+    /// for the sums of squares (f64) to be the same for every engine schedule.
     #[inline]
     pub fn add(&mut self, x: u32, y: u32, r: SampleResult) {
         let l = match r {
@@ -142,14 +173,18 @@ impl TileSamples {
                 self.discards.negative_value += 1;
                 return;
             }
+            SampleResult::Value(l) if l.max_element() >= crate::film::MAX_SAMPLE_VALUE => {
+                self.discards.too_large += 1;
+                return;
+            }
             SampleResult::Value(l) => l,
         };
         let t = &self.tile;
         let k = ((y - t.y0) * (t.x1 - t.x0) + (x - t.x0)) as usize;
         let (s, q) = (&mut self.sum[k], &mut self.sum_sq[k]);
         for c in 0..3 {
+            s[c] += crate::film::to_fixed(l[c]);
             let v = l[c] as f64;
-            s[c] += v;
             q[c] += v * v;
         }
     }
@@ -157,8 +192,9 @@ impl TileSamples {
 
 /// Renders the samples of a tile: one path at a time ([`PathEngine`]), or many at once.
 /// Every engine draws its numbers from the same dimensions ([`crate::sample_dims`]) and
-/// runs the same estimator, so engines differ only in speed (and in float summation
-/// order where they finish a pixel's samples out of order).
+/// runs the same estimator, so engines differ only in speed (and in the last bits of the
+/// f64 sums of squares where they finish a pixel's samples out of order; the sums
+/// themselves are exact).
 pub trait Engine: Sync {
     /// Renders samples `out.samples()` of every pixel of `tile`, adding them to `out`.
     fn render_tile<A: Accel>(&self, scene: &Scene, accel: &A, tile: &Tile, out: &mut TileSamples);

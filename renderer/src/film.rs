@@ -1,6 +1,14 @@
 //! The film: per-pixel sums and sums of squares of radiance samples (box filter: each
 //! sample counts for the pixel it was taken in), and image output.
 //!
+//! Sums are exact: each sample value (an f32) is added as a fixed-point integer with
+//! [`FIXED_FRACTION_BITS`] fractional bits, so a pixel's sum does not depend on the order
+//! its samples were added in. That is what makes pieces of a render (sample ranges, crop
+//! windows, checkpoints: [`crate::farm`]) merge to the image of one run bit for bit, and
+//! the two engines agree bit for bit whatever order they finish samples in. Sums of
+//! squares stay f64 (they only feed the variance estimate, whose last bits may depend on
+//! the order pieces are merged in).
+//!
 //! Output is chosen by extension: `.exr` is linear float RGB with the metadata of the render
 //! (and optionally a per-pixel variance-of-the-mean layer); `.png` is 8-bit sRGB after
 //! exposure. Files are written atomically: to a temporary file in the same directory, then
@@ -9,18 +17,49 @@
 use crate::math::Rgb;
 use std::path::{Path, PathBuf};
 
-/// Per-pixel accumulation of one image. Two films are equal when their sums, sums of
-/// squares and sample counts are identical bit for bit.
+/// Fractional bits of the fixed-point sums: a sample value is rounded to a multiple of
+/// 2⁻⁴⁰ (≈ 9·10⁻¹³, far below the f32 resolution of any value that shows in an image).
+pub const FIXED_FRACTION_BITS: i32 = 40;
+
+/// Sample values at or above this (2⁵⁶ ≈ 7·10¹⁶) do not fit the fixed-point sums with
+/// room for 2³² samples per pixel; they are discarded and counted
+/// ([`crate::engine::Discards::too_large`]).
+pub const MAX_SAMPLE_VALUE: f32 = (1u64 << 56) as f32;
+
+/// An exact per-channel sum of sample values, in units of 2^-[`FIXED_FRACTION_BITS`].
+pub type FixedSum = [u128; 3];
+
+/// The fixed-point value of a sample channel `v` in [0, [`MAX_SAMPLE_VALUE`]): exact up
+/// to rounding to the nearest multiple of 2⁻⁴⁰ (ties away from zero).
+#[inline]
+pub fn to_fixed(v: f32) -> u128 {
+    // v · 2⁴⁰ is exact in f64 (a power-of-two scale of an f32); below 2⁹⁶ it fits u128.
+    (v as f64 * (1u64 << FIXED_FRACTION_BITS) as f64).round() as u128
+}
+
+/// A fixed-point sum back as f64 (rounded once).
+#[inline]
+pub fn from_fixed(s: u128) -> f64 {
+    s as f64 / (1u64 << FIXED_FRACTION_BITS) as f64
+}
+
+/// Per-pixel accumulation of one image: samples `[start, start + spp)` of every pixel of
+/// its window (all pixels unless it is a crop, [`Film::window`]). Two films are equal when
+/// their sums, sums of squares, sample ranges and windows are identical bit for bit.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Film {
     width: u32,
     height: u32,
-    /// Σ L per pixel (f64, so that long renders keep their precision).
-    pub(crate) sum: Vec<[f64; 3]>,
-    /// Σ L² per pixel.
+    /// Σ L per pixel, exact ([`to_fixed`]).
+    pub(crate) sum: Vec<FixedSum>,
+    /// Σ L² per pixel (f64).
     pub(crate) sum_sq: Vec<[f64; 3]>,
-    /// Samples taken in every pixel.
+    /// The first sample index the film holds.
+    start: u32,
+    /// Samples taken in every pixel of the window.
     spp: u32,
+    /// The pixels rendered: `[x0, x1) × [y0, y1)`; the others hold no samples.
+    window: crate::engine::Tile,
 }
 
 /// An error writing or reading an image.
@@ -57,14 +96,71 @@ pub struct RgbImage {
 impl Film {
     /// An empty film.
     pub fn new(width: u32, height: u32) -> Film {
+        Film::piece(
+            width,
+            height,
+            0,
+            crate::engine::Tile {
+                x0: 0,
+                y0: 0,
+                x1: width,
+                y1: height,
+            },
+        )
+    }
+
+    /// An empty film for samples from `start` on, in the pixels of `window` (which must lie
+    /// inside the image).
+    pub fn piece(width: u32, height: u32, start: u32, window: crate::engine::Tile) -> Film {
         let n = width as usize * height as usize;
         Film {
             width,
             height,
-            sum: vec![[0.0; 3]; n],
+            sum: vec![[0; 3]; n],
             sum_sq: vec![[0.0; 3]; n],
+            start,
             spp: 0,
+            window,
         }
+    }
+
+    /// A film from stored sums (a checkpoint or a piece read back by [`crate::farm`]).
+    pub(crate) fn from_parts(
+        (width, height): (u32, u32),
+        sum: Vec<FixedSum>,
+        sum_sq: Vec<[f64; 3]>,
+        samples: std::ops::Range<u32>,
+        window: crate::engine::Tile,
+    ) -> Film {
+        Film {
+            width,
+            height,
+            sum,
+            sum_sq,
+            start: samples.start,
+            spp: samples.len() as u32,
+            window,
+        }
+    }
+
+    /// The sample indices the film holds in every pixel of its window.
+    pub fn samples(&self) -> std::ops::Range<u32> {
+        self.start..self.start + self.spp
+    }
+
+    /// The pixels that hold samples.
+    pub fn window(&self) -> crate::engine::Tile {
+        self.window
+    }
+
+    /// The exact sums per pixel (row-major), in units of 2⁻⁴⁰ ([`to_fixed`]).
+    pub fn sums(&self) -> &[FixedSum] {
+        &self.sum
+    }
+
+    /// The sums of squares per pixel (row-major).
+    pub fn sums_of_squares(&self) -> &[[f64; 3]] {
+        &self.sum_sq
     }
 
     /// Image size.
@@ -83,31 +179,42 @@ impl Film {
 
     /// The mean radiance of every pixel (zero before any sample).
     pub fn mean(&self) -> Vec<Rgb> {
-        let n = self.spp.max(1) as f64;
-        self.sum
-            .iter()
-            .map(|s| Rgb::new((s[0] / n) as f32, (s[1] / n) as f32, (s[2] / n) as f32))
-            .collect()
+        let n = self.spp.max(1);
+        self.sum.iter().map(|s| mean_of(s, n)).collect()
     }
 
     /// The variance of each pixel's mean (sample variance / spp), per channel.
     pub fn variance_of_mean(&self) -> Vec<Rgb> {
-        let n = self.spp as f64;
-        if n < 2.0 {
-            return vec![Rgb::ZERO; self.sum.len()];
-        }
         self.sum
             .iter()
             .zip(&self.sum_sq)
-            .map(|(s, q)| {
-                let v = |c: usize| {
-                    let mean = s[c] / n;
-                    (((q[c] / n - mean * mean) * n / (n - 1.0)).max(0.0) / n) as f32
-                };
-                Rgb::new(v(0), v(1), v(2))
-            })
+            .map(|(s, q)| variance_of_mean(s, q, self.spp))
             .collect()
     }
+}
+
+/// The mean of `n` samples whose exact sum is `s`.
+pub fn mean_of(s: &FixedSum, n: u32) -> Rgb {
+    let n = n.max(1) as f64;
+    Rgb::new(
+        (from_fixed(s[0]) / n) as f32,
+        (from_fixed(s[1]) / n) as f32,
+        (from_fixed(s[2]) / n) as f32,
+    )
+}
+
+/// The variance of the mean of `n` samples (sample variance / n) from their sum `s` and
+/// sum of squares `q`; zero below two samples.
+pub fn variance_of_mean(s: &FixedSum, q: &[f64; 3], n: u32) -> Rgb {
+    if n < 2 {
+        return Rgb::ZERO;
+    }
+    let n = n as f64;
+    let v = |c: usize| {
+        let mean = from_fixed(s[c]) / n;
+        (((q[c] / n - mean * mean) * n / (n - 1.0)).max(0.0) / n) as f32
+    };
+    Rgb::new(v(0), v(1), v(2))
 }
 
 /// Metadata stored with an image: `(key, value)` pairs, written as `ember.<key>`.
@@ -161,48 +268,69 @@ pub fn write_image(
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    let io = |e: &dyn std::fmt::Display| ImageError::Io {
+    match ext.as_deref() {
+        Some("exr") => write_atomically(path, |tmp| {
+            let mut list = rgb_channels("", &film.mean());
+            if variance {
+                list.extend(rgb_channels("variance.", &film.variance_of_mean()));
+            }
+            write_exr_channels(tmp, film.resolution(), list, metadata).map_err(|e| e.to_string())
+        }),
+        Some("png") => write_atomically(path, |tmp| {
+            write_png(film, tmp, exposure).map_err(|e| e.to_string())
+        }),
+        _ => Err(ImageError::UnknownFormat(path.to_path_buf())),
+    }
+}
+
+/// Runs `write` on a temporary file next to `path`, then renames it to `path`: a failed
+/// or interrupted write leaves any old `path` as it was and no temporary file behind.
+pub(crate) fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<(), String>,
+) -> Result<(), ImageError> {
+    let io = |message: String| ImageError::Io {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        message,
     };
     let tmp = temporary_path(path);
-    let result = match ext.as_deref() {
-        Some("exr") => write_exr(film, &tmp, metadata, variance).map_err(|e| io(&e)),
-        Some("png") => write_png(film, &tmp, exposure).map_err(|e| io(&e)),
-        _ => return Err(ImageError::UnknownFormat(path.to_path_buf())),
-    };
-    match result.and_then(|()| std::fs::rename(&tmp, path).map_err(|e| io(&e))) {
+    match write(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string())) {
         Ok(()) => Ok(()),
         Err(e) => {
             let _ = std::fs::remove_file(&tmp);
-            Err(e)
+            Err(io(e))
         }
     }
 }
 
-fn write_exr(
-    film: &Film,
+/// An EXR channel of one sample per pixel.
+pub(crate) type Channel = exr::prelude::AnyChannel<exr::prelude::FlatSamples>;
+
+/// The channels `{prefix}R`, `{prefix}G`, `{prefix}B` of `v` (f32).
+pub(crate) fn rgb_channels(prefix: &str, v: &[Rgb]) -> Vec<Channel> {
+    use exr::prelude::*;
+    ["R", "G", "B"]
+        .iter()
+        .enumerate()
+        .map(|(c, name)| {
+            AnyChannel::new(
+                format!("{prefix}{name}").as_str(),
+                FlatSamples::F32(v.iter().map(|p| p[c]).collect()),
+            )
+        })
+        .collect()
+}
+
+/// Writes one EXR layer of `channels` (any order) with `metadata` as `ember.<key>` text
+/// attributes, losslessly compressed.
+pub(crate) fn write_exr_channels(
     tmp: &Path,
+    (w, h): (u32, u32),
+    channels: Vec<Channel>,
     metadata: &Metadata,
-    variance: bool,
 ) -> Result<(), exr::error::Error> {
     use exr::prelude::*;
-    let (w, h) = (film.width as usize, film.height as usize);
-    let mean = film.mean();
-    let plane = |v: &[Rgb], c: usize| FlatSamples::F32(v.iter().map(|p| p[c]).collect());
-    let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
-    for (c, name) in ["R", "G", "B"].iter().enumerate() {
-        list.push(AnyChannel::new(*name, plane(&mean, c)));
-    }
-    if variance {
-        let var = film.variance_of_mean();
-        for (c, name) in ["variance.R", "variance.G", "variance.B"]
-            .iter()
-            .enumerate()
-        {
-            list.push(AnyChannel::new(*name, plane(&var, c)));
-        }
-    }
+    let list: SmallVec<[AnyChannel<FlatSamples>; 4]> = channels.into_iter().collect();
     let mut attrs = LayerAttributes::named("");
     attrs.layer_name = None;
     for (k, v) in metadata {
@@ -212,7 +340,7 @@ fn write_exr(
         );
     }
     let layer = Layer::new(
-        (w, h),
+        (w as usize, h as usize),
         attrs,
         Encoding::FAST_LOSSLESS,
         AnyChannels::sort(list),
@@ -302,8 +430,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut film = Film::new(3, 2);
         for (i, (s, q)) in film.sum.iter_mut().zip(film.sum_sq.iter_mut()).enumerate() {
+            let x = i as f32;
+            *s = [to_fixed(x * 2.0), to_fixed(1.0), to_fixed(0.5)];
             let x = i as f64;
-            *s = [x * 2.0, 1.0, 0.5];
             *q = [x * x * 2.5, 1.0, 0.25];
         }
         film.add_pass(2);

@@ -10,6 +10,7 @@ pub mod bench;
 pub mod bsdf;
 pub mod camera;
 pub mod engine;
+pub mod farm;
 pub mod film;
 pub mod geometry;
 pub mod integrator;

@@ -1,8 +1,10 @@
 //! The render loop: passes of samples over all pixels, each pass parallel over tiles.
 //!
 //! Determinism: a pixel sample depends only on (seed, pixel, sample index, dimension), and
-//! each pixel's sums are extended in sample order by one thread, so the image is identical
-//! for any thread count, tile order, and division into passes.
+//! each pixel's sums are exact ([`crate::film`]) and extended in sample order by one
+//! thread, so the image is identical for any thread count, tile order, division into
+//! passes, and division into pieces ([`RenderJob`]: sample ranges, crop windows, resumed
+//! checkpoints, merged by [`crate::farm`]).
 //!
 //! The scheduler is generic over the [`Engine`] that renders a tile's samples, and over
 //! the accelerator; engines share the estimator ([`crate::integrator`]).
@@ -36,6 +38,28 @@ pub struct RenderControl<'a> {
     pub cancel: Option<&'a AtomicBool>,
     /// Called after each tile with (samples done, samples planned); must be cheap.
     pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
+    /// Called after each whole pass with the film so far (e.g. to write a checkpoint).
+    pub after_pass: Option<&'a (dyn Fn(&Film) + Sync)>,
+}
+
+/// Which samples of which pixels a render takes: a piece of a larger render.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RenderJob {
+    /// Sample indices to take in every pixel of `window`.
+    pub samples: Range<u32>,
+    /// The pixels to render (inside the image).
+    pub window: Tile,
+}
+
+impl RenderJob {
+    /// Samples `0..scene.settings.spp` of every pixel: a whole render.
+    pub fn whole(scene: &Scene) -> RenderJob {
+        let s = &scene.settings;
+        RenderJob {
+            samples: 0..s.spp,
+            window: Tile::full(s.width, s.height),
+        }
+    }
 }
 
 /// What a render did.
@@ -175,16 +199,20 @@ fn run_pass<A: Accel, E: Engine>(
     finished.into_iter().flatten().collect()
 }
 
-fn tiles(width: u32, height: u32) -> Vec<Tile> {
+/// The tiles of `window`, on the image's grid of [`TILE_SIZE`] (a crop's tiles are the
+/// whole render's tiles, cut to the crop).
+fn tiles(window: &Tile) -> Vec<Tile> {
     let mut t = Vec::new();
-    for y0 in (0..height).step_by(TILE_SIZE as usize) {
-        for x0 in (0..width).step_by(TILE_SIZE as usize) {
-            t.push(Tile {
+    let grid = |a: u32| a / TILE_SIZE * TILE_SIZE;
+    for y0 in (grid(window.y0)..window.y1).step_by(TILE_SIZE as usize) {
+        for x0 in (grid(window.x0)..window.x1).step_by(TILE_SIZE as usize) {
+            let cell = Tile {
                 x0,
                 y0,
-                x1: (x0 + TILE_SIZE).min(width),
-                y1: (y0 + TILE_SIZE).min(height),
-            });
+                x1: x0 + TILE_SIZE,
+                y1: y0 + TILE_SIZE,
+            };
+            t.extend(cell.intersect(window));
         }
     }
     t
@@ -229,9 +257,32 @@ pub fn render_kind<A: Accel>(
     kind: EngineKind,
     control: &RenderControl,
 ) -> (Film, RenderStats) {
+    let job = RenderJob::whole(scene);
+    let (w, h) = (scene.settings.width, scene.settings.height);
+    render_job(scene, accel, kind, control, &job, Film::piece(w, h, 0, job.window))
+}
+
+/// Renders the rest of `job` with the engine `kind`, continuing `film` (empty, or a
+/// checkpoint of the same job: its sample range must start at `job.samples.start` and its
+/// window be `job.window`).
+pub fn render_job<A: Accel>(
+    scene: &Scene,
+    accel: &A,
+    kind: EngineKind,
+    control: &RenderControl,
+    job: &RenderJob,
+    film: Film,
+) -> (Film, RenderStats) {
     match kind {
-        EngineKind::Path => render_with(scene, accel, &PathEngine, control),
-        EngineKind::Wavefront => render_with(scene, accel, &WavefrontEngine::default(), control),
+        EngineKind::Path => continue_with(scene, accel, &PathEngine, control, job, film),
+        EngineKind::Wavefront => continue_with(
+            scene,
+            accel,
+            &WavefrontEngine::default(),
+            control,
+            job,
+            film,
+        ),
     }
 }
 
@@ -242,25 +293,48 @@ pub fn render_with<A: Accel, E: Engine>(
     engine: &E,
     control: &RenderControl,
 ) -> (Film, RenderStats) {
+    let job = RenderJob::whole(scene);
     let (w, h) = (scene.settings.width, scene.settings.height);
-    let mut film = Film::new(w, h);
+    continue_with(
+        scene,
+        accel,
+        engine,
+        control,
+        &job,
+        Film::piece(w, h, 0, job.window),
+    )
+}
+
+/// Renders samples `film.samples().end..job.samples.end` of `job.window` into `film`.
+fn continue_with<A: Accel, E: Engine>(
+    scene: &Scene,
+    accel: &A,
+    engine: &E,
+    control: &RenderControl,
+    job: &RenderJob,
+    mut film: Film,
+) -> (Film, RenderStats) {
+    assert!(
+        film.samples().start == job.samples.start && film.window() == job.window,
+        "the film continued is not of this job"
+    );
     let mut stats = RenderStats {
         threads: rayon::current_num_threads(),
         ..RenderStats::default()
     };
-    let tiles = tiles(w, h);
+    let tiles = tiles(&job.window);
     let mut order: Vec<usize> = (0..tiles.len()).collect();
-    let total = scene.settings.spp;
-    let pixels = w as u64 * h as u64;
-    let planned = pixels * total as u64;
+    let end = job.samples.end;
+    let pixels = job.window.pixels() as u64;
+    let planned = pixels * (end - film.samples().end.min(end)) as u64;
     let done = AtomicU64::new(0);
     let first_tile = std::sync::OnceLock::new();
     let start = Instant::now();
     let mut pass_spp = 1u32;
-    while film.spp() < total {
-        let count = pass_spp.min(total - film.spp());
+    while film.samples().end < end {
+        let first = film.samples().end;
+        let count = pass_spp.min(end - first);
         let pass_start = Instant::now();
-        let first = film.spp();
         let finished = run_pass(
             &Pass {
                 scene,
@@ -291,10 +365,13 @@ pub fn render_with<A: Accel, E: Engine>(
         film.add_pass(count);
         stats.passes += 1;
         stats.samples += pixels * count as u64;
+        if let Some(f) = control.after_pass {
+            f(&film);
+        }
         let elapsed = start.elapsed();
         let cancelled = control.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
         let out_of_time = control.time_limit.is_some_and(|l| elapsed >= l);
-        if film.spp() < total && (cancelled || out_of_time) {
+        if film.samples().end < end && (cancelled || out_of_time) {
             stats.stopped_early = true;
             break;
         }

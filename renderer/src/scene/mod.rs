@@ -98,6 +98,10 @@ pub struct SceneInfo {
     pub warnings: Vec<String>,
     /// Features used (e.g. "thin lens", "deformation motion blur").
     pub features: Vec<String>,
+    /// The BLAKE3 hash of the scene file's text.
+    pub text_hash: [u8; 32],
+    /// Every other file the scene read (meshes, MTL files), in reading order.
+    pub files: Vec<std::path::PathBuf>,
 }
 
 /// A loaded, ready-to-render scene (without acceleration structure).
@@ -117,6 +121,26 @@ pub struct Scene {
     pub settings: RenderSettings,
     /// Summary data.
     pub info: SceneInfo,
+}
+
+impl Scene {
+    /// The scene's content hash (BLAKE3, hex): of the scene file's text and the bytes of
+    /// every file it read, in reading order, each prefixed by its length (paths are left
+    /// out, so a farm node that mounts the files elsewhere agrees). The files are read
+    /// again, so this costs a pass over them: only pieces and checkpoints ask for it.
+    pub fn content_hash(&self) -> Result<String, SceneError> {
+        let mut h = blake3::Hasher::new();
+        h.update(&self.info.text_hash);
+        for f in &self.info.files {
+            let bytes = std::fs::read(f).map_err(|source| SceneError::Io {
+                path: f.clone(),
+                source,
+            })?;
+            h.update(&(bytes.len() as u64).to_le_bytes());
+            h.update(&bytes);
+        }
+        Ok(h.finalize().to_hex().to_string())
+    }
 }
 
 /// `|M|` of a 3×3 matrix.

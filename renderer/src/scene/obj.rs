@@ -36,6 +36,8 @@ pub struct ObjFile {
     pub materials: Vec<tobj::Material>,
     /// Problems that did not stop loading (one line each).
     pub warnings: Vec<String>,
+    /// The material libraries read (for the scene's content hash).
+    pub mtl_files: Vec<PathBuf>,
 }
 
 /// Counts the lines tobj has consumed, so its errors can name a line: `lines` complete
@@ -173,7 +175,7 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
     // The prescan runs beside tobj's parse (on another core when there is one): both only
     // read `text`, and the prescan's error, if any, is reported first as before.
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let (mtllib_line, loaded, lines, mtl_error) = std::thread::scope(|scope| {
+    let (mtllib_line, loaded, lines, mtl_error, mtl_files) = std::thread::scope(|scope| {
         let pre = scope.spawn(|| prescan(path, &text));
         let lines = Rc::new(Cell::new((0, false)));
         let mut reader = LineCounter {
@@ -182,6 +184,8 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
         };
         let mtl_error: Rc<Cell<Option<(PathBuf, String)>>> = Rc::new(Cell::new(None));
         let mtl_err = mtl_error.clone();
+        let mtl_read: Rc<std::cell::RefCell<Vec<PathBuf>>> = Rc::default();
+        let mtl_seen = mtl_read.clone();
         let opts = tobj::LoadOptions {
             triangulate: true,
             single_index: true,
@@ -191,7 +195,9 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
         let loaded = tobj::load_obj_buf(&mut reader, &opts, |mtl: &Path| {
             let full = dir.join(mtl);
             match std::fs::File::open(&full) {
-                Ok(f) => tobj::load_mtl_buf(&mut BufReader::new(f)).inspect_err(|e| {
+                Ok(f) => tobj::load_mtl_buf(&mut BufReader::new(f))
+                    .inspect(|_| mtl_seen.borrow_mut().push(full.clone()))
+                    .inspect_err(|e| {
                     mtl_err.set(Some((full.clone(), e.to_string())));
                 }),
                 Err(e) => {
@@ -201,7 +207,7 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
             }
         });
         let pre = pre.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
-        (pre, loaded, lines, mtl_error)
+        (pre, loaded, lines, mtl_error, mtl_read.take())
     });
     let mtllib_line = mtllib_line?;
     let (models, materials) = loaded.map_err(|e| {
@@ -229,5 +235,6 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
         groups,
         materials,
         warnings,
+        mtl_files,
     })
 }

@@ -255,6 +255,7 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
         }],
         materials: Vec::new(),
         warnings: Vec::new(),
+        mtl_files: Vec::new(),
     })
 }
 

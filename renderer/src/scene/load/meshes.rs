@@ -228,6 +228,8 @@ impl Builder<'_> {
             for w in &o.warnings {
                 self.warnings.push(format!("{}: {w}", path.display()));
             }
+            self.files.push(path.clone());
+            self.files.extend(o.mtl_files.iter().cloned());
             objs.push((path, o));
         }
         let first = &objs[0].1;

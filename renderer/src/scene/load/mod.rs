@@ -80,6 +80,7 @@ pub fn load_scene_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
         instances: Vec::new(),
         warnings: Vec::new(),
         features: BTreeSet::new(),
+        files: Vec::new(),
     };
     b.build(desc)
 }
@@ -96,6 +97,8 @@ struct Builder<'a> {
     instances: Vec<Instance>,
     warnings: Vec<String>,
     features: BTreeSet<String>,
+    /// Files read besides the scene file (for [`Scene::content_hash`]).
+    files: Vec<PathBuf>,
 }
 
 /// Geometry of one part of a shape before placement.
@@ -171,6 +174,8 @@ impl Builder<'_> {
             material_names: self.material_names,
             warnings: self.warnings,
             features: self.features.into_iter().collect(),
+            text_hash: *blake3::hash(self.text.as_bytes()).as_bytes(),
+            files: self.files,
         };
         let mut scene = Scene {
             geometry,

@@ -21,12 +21,19 @@ pub struct DiffArgs {
     /// Write a false-colour PNG of the per-pixel relative error (blue 0 → red ≥ 1).
     #[arg(long)]
     pub error_png: Option<PathBuf>,
+    /// Only check that the two images' R, G, B values are identical bit for bit (exit 1
+    /// when they are not), e.g. a merge of pieces against a one-process render.
+    #[arg(long)]
+    pub exact: bool,
 }
 
 /// Runs `ember diff`.
 pub fn run(a: DiffArgs) -> Result<()> {
     let img = read_exr(&a.image).map_err(|e| UsageError(e.to_string()))?;
     let reference = read_exr(&a.reference).map_err(|e| UsageError(e.to_string()))?;
+    if a.exact {
+        return exact(&img, &reference);
+    }
     let m = compare(&img, &reference).map_err(|e| UsageError(e.to_string()))?;
     let all = a.metric.is_empty();
     let want = |k: &str| all || a.metric.iter().any(|m| m == k);
@@ -85,4 +92,36 @@ pub fn run(a: DiffArgs) -> Result<()> {
         println!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// `--exact`: R, G, B bit for bit.
+fn exact(img: &renderer::film::RgbImage, reference: &renderer::film::RgbImage) -> Result<()> {
+    if (img.width, img.height) != (reference.width, reference.height) {
+        anyhow::bail!(
+            "the images differ in size: {}x{} against {}x{}",
+            img.width,
+            img.height,
+            reference.width,
+            reference.height
+        );
+    }
+    let bits = |c: &renderer::math::Rgb| c.to_array().map(f32::to_bits);
+    let differ: Vec<usize> = (0..img.pixels.len())
+        .filter(|&i| bits(&img.pixels[i]) != bits(&reference.pixels[i]))
+        .collect();
+    match differ.first() {
+        None => {
+            println!("identical: all {} pixels bit for bit", img.pixels.len());
+            Ok(())
+        }
+        Some(&i) => anyhow::bail!(
+            "{} of {} pixels differ; the first at ({}, {}): {:?} against {:?}",
+            differ.len(),
+            img.pixels.len(),
+            i as u32 % img.width,
+            i as u32 / img.width,
+            img.pixels[i],
+            reference.pixels[i]
+        ),
+    }
 }

@@ -1,6 +1,7 @@
 //! The `ember` command line: argument parsing, progress and reporting over `renderer`.
 //!
-//! Exit codes: 0 success, 1 runtime error, 2 scene or usage error.
+//! Exit codes: 0 success, 1 runtime error, 2 scene or usage error (also: pieces that do
+//! not merge), [`EXIT_TERMINATED`] (75) stopped by SIGTERM after writing a checkpoint.
 #![deny(unsafe_code)]
 
 mod bench;
@@ -8,6 +9,8 @@ mod check;
 mod converge;
 mod diff;
 mod export;
+mod farm;
+mod merge;
 mod plot;
 mod render;
 
@@ -37,12 +40,26 @@ enum Command {
     Converge(converge::ConvergeArgs),
     /// Write the loaded scene's meshes (PLY) and materials (JSON) for other renderers.
     Export(export::ExportArgs),
+    /// Merge pieces (`render --samples/--crop`) into one image.
+    Merge(merge::MergeArgs),
+    /// Render farms: write (and submit) Slurm jobs, report on them.
+    #[command(subcommand)]
+    Farm(farm::FarmCommand),
 }
 
 /// An error that is the user's input (exit code 2) rather than a runtime failure.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct UsageError(pub String);
+
+/// The exit code of a render stopped by SIGTERM after it wrote its checkpoint (75, BSD's
+/// `EX_TEMPFAIL`: try again later, with `--resume`).
+pub const EXIT_TERMINATED: u8 = 75;
+
+/// A render was stopped by SIGTERM and wrote a checkpoint (exit [`EXIT_TERMINATED`]).
+#[derive(Debug, thiserror::Error)]
+#[error("stopped by SIGTERM")]
+pub struct Terminated;
 
 /// Runs the command line and maps errors to exit codes.
 pub fn main() -> ExitCode {
@@ -60,9 +77,12 @@ pub fn main() -> ExitCode {
         Command::Bench(a) => bench::run(a),
         Command::Diff(a) => diff::run(a),
         Command::Converge(a) => converge::run(a),
+        Command::Merge(a) => merge::run(a),
+        Command::Farm(c) => farm::run(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<Terminated>().is_some() => ExitCode::from(EXIT_TERMINATED),
         Err(e) => {
             eprintln!("error: {e:#}");
             let input = e.chain().any(|c| {

@@ -1,5 +1,10 @@
 //! `ember render`: load, build the accelerator, render with progress, write the image,
 //! and report time per phase, rays/s, samples/s and peak memory.
+//!
+//! With `--samples` or `--crop` the output is a piece ([`renderer::farm`]) for
+//! `ember merge`; with `--checkpoint` the film is saved beside the output after whole
+//! passes, and `--resume` continues from that file. SIGTERM (how Slurm preempts or ends a
+//! job) writes a checkpoint and exits with [`crate::EXIT_TERMINATED`].
 
 use crate::UsageError;
 use anyhow::{Context, Result};
@@ -7,8 +12,10 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions, BuildQuality};
-use renderer::film::{check_writable, write_image};
-use renderer::render::{render_kind, EngineKind, RenderControl, RenderStats};
+use renderer::farm::checkpoint::{checkpoint_path, Checkpointer};
+use renderer::farm::{parse_crop, parse_samples, JobIdentity};
+use renderer::film::{check_writable, write_image, Film};
+use renderer::render::{render_job, EngineKind, RenderControl, RenderJob, RenderStats};
 use renderer::sampler::SamplerKind;
 use renderer::scene::{builtin_cornell_box, load_scene, IntegratorKind, RouletteKind, Scene};
 use std::path::PathBuf;
@@ -75,6 +82,22 @@ pub struct RenderArgs {
     /// traced in packets); both give the same image
     #[arg(long, default_value_t = EngineKind::Path)]
     pub engine: EngineKind,
+    /// Render only sample indices A..B (half-open) of every pixel, as a piece for
+    /// `ember merge` (EXR with exact sums, sums of squares and counts)
+    #[arg(long, value_parser = parse_samples, value_name = "A..B")]
+    pub samples: Option<std::ops::Range<u32>>,
+    /// Render only a window of pixels x0,y0,x1,y1 (half-open; pixels, or fractions of the
+    /// image such as 0,0,0.5,1), as a piece for `ember merge`
+    #[arg(long, value_name = "X0,Y0,X1,Y1")]
+    pub crop: Option<String>,
+    /// Write the film state beside the output (NAME.checkpoint.exr) every SECONDS, after
+    /// a whole pass
+    #[arg(long, value_name = "SECONDS")]
+    pub checkpoint: Option<f64>,
+    /// Continue from the checkpoint beside the output, if there is one (refused if it is
+    /// of another scene, settings or piece); do nothing if the output is already complete
+    #[arg(long)]
+    pub resume: bool,
 }
 
 pub(crate) fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
@@ -213,12 +236,57 @@ pub fn run(a: RenderArgs) -> Result<()> {
     }
     // A render whose image cannot be written is refused before any work is done.
     check_writable(&output).map_err(|e| UsageError(e.to_string()))?;
+    let is_piece = a.samples.is_some() || a.crop.is_some();
+    if is_piece
+        && !output
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("exr"))
+    {
+        return Err(UsageError(format!(
+            "{}: a piece (--samples, --crop) is written as EXR: name the output .exr",
+            output.display()
+        ))
+        .into());
+    }
+    if let Some(c) = a.checkpoint {
+        if !(c > 0.0 && c.is_finite()) {
+            return Err(
+                UsageError("--checkpoint must be a positive number of seconds".into()).into(),
+            );
+        }
+    }
     let t0 = Instant::now();
     let mut scene = load_scene_arg(&a.scene, None)?;
     apply_overrides(&mut scene, &a)?;
     for w in &scene.info.warnings {
         eprintln!("warning: {w}");
     }
+    let job = render_job_of(&scene, &a)?;
+    let farm = if is_piece || a.checkpoint.is_some() || a.resume {
+        Some(FarmState::new(&scene, &a, &output, &job)?)
+    } else {
+        None
+    };
+    let film = match &farm {
+        Some(f) if a.resume => match f.resume(&output, &job)? {
+            Resumed::Complete => {
+                eprintln!("{} is already complete: nothing to do", output.display());
+                return Ok(());
+            }
+            Resumed::From(film) => {
+                eprintln!(
+                    "resuming from {} at sample {} of {}..{}",
+                    f.checkpointer.path().display(),
+                    film.samples().end,
+                    job.samples.start,
+                    job.samples.end
+                );
+                film
+            }
+            Resumed::Fresh => empty_film(&scene, &job),
+        },
+        _ => empty_film(&scene, &job),
+    };
     let load_time = t0.elapsed();
     check_memory(&scene, a.memory_limit)?;
 
@@ -248,15 +316,98 @@ pub fn run(a: RenderArgs) -> Result<()> {
         output: &output,
         phases: &phases,
         accel_label: &label,
+        job: &job,
+        film,
+        farm: farm.as_ref(),
     })
 }
 
+fn empty_film(scene: &Scene, job: &RenderJob) -> Film {
+    let s = &scene.settings;
+    Film::piece(s.width, s.height, job.samples.start, job.window)
+}
+
+/// The samples and pixels to render, from `--samples` and `--crop`.
+fn render_job_of(scene: &Scene, a: &RenderArgs) -> Result<RenderJob> {
+    let mut job = RenderJob::whole(scene);
+    let s = &scene.settings;
+    if let Some(r) = &a.samples {
+        if r.end > s.spp {
+            return Err(UsageError(format!(
+                "--samples {}..{} reaches past the render's {} spp (set --spp to the whole render's)",
+                r.start, r.end, s.spp
+            ))
+            .into());
+        }
+        job.samples = r.clone();
+    }
+    if let Some(c) = &a.crop {
+        job.window =
+            parse_crop(c, s.width, s.height).map_err(|e| UsageError(format!("--crop {e}")))?;
+    }
+    Ok(job)
+}
+
+/// What a piece or checkpointed render knows of the farm: its identity and checkpoint.
+struct FarmState {
+    identity: JobIdentity,
+    checkpointer: Checkpointer,
+}
+
+/// What `--resume` found.
+enum Resumed {
+    /// The output is a complete piece of this job.
+    Complete,
+    /// A checkpoint of this job.
+    From(Film),
+    /// Nothing to resume from.
+    Fresh,
+}
+
+impl FarmState {
+    fn new(
+        scene: &Scene,
+        a: &RenderArgs,
+        output: &std::path::Path,
+        job: &RenderJob,
+    ) -> Result<FarmState> {
+        let identity = JobIdentity::of(scene, 0).context("hashing the scene's files")?;
+        let path = checkpoint_path(output);
+        check_writable(&path).map_err(|e| UsageError(e.to_string()))?;
+        let interval = a.checkpoint.map(Duration::from_secs_f64);
+        let meta = base_metadata(scene, a);
+        Ok(FarmState {
+            checkpointer: Checkpointer::new(path, identity.clone(), job.clone(), meta, interval),
+            identity,
+        })
+    }
+
+    fn resume(&self, output: &std::path::Path, job: &RenderJob) -> Result<Resumed> {
+        let usage = |e: renderer::farm::FarmError| anyhow::Error::new(UsageError(e.to_string()));
+        if output.exists() {
+            if let Ok(p) = renderer::farm::read_piece(output) {
+                if p.is_complete() && p.difference(&self.identity, job).is_none() {
+                    return Ok(Resumed::Complete);
+                }
+            }
+        }
+        Ok(
+            match renderer::farm::checkpoint::resume(self.checkpointer.path(), &self.identity, job)
+                .map_err(usage)?
+            {
+                Some(f) => Resumed::From(f),
+                None => Resumed::Fresh,
+            },
+        )
+    }
+}
+
 /// Writes the film of a render whose output could not be written to a fallback EXR (all
-/// of the data: mean and variance): in the current folder, else in the temporary folder.
+/// of the data: mean and variance, or the piece's sums): in the current folder, else in
+/// the temporary folder.
 fn rescue(
-    film: &renderer::film::Film,
     output: &std::path::Path,
-    meta: &renderer::film::Metadata,
+    write: impl Fn(&std::path::Path) -> std::result::Result<(), String>,
 ) -> std::result::Result<PathBuf, String> {
     let stem = output
         .file_stem()
@@ -265,9 +416,9 @@ fn rescue(
     let mut why = Vec::new();
     for dir in [PathBuf::from("."), std::env::temp_dir()] {
         let path = dir.join(&name);
-        match write_image(film, &path, meta, 0.0, true) {
+        match write(&path) {
             Ok(()) => return Ok(path),
-            Err(e) => why.push(e.to_string()),
+            Err(e) => why.push(e),
         }
     }
     Err(why.join("; "))
@@ -290,6 +441,10 @@ struct Finish<'a> {
     output: &'a std::path::Path,
     phases: &'a Phases,
     accel_label: &'a str,
+    job: &'a RenderJob,
+    /// The film to continue (empty, or a checkpoint's).
+    film: Film,
+    farm: Option<&'a FarmState>,
 }
 
 impl AccelTask for Finish<'_> {
@@ -302,11 +457,23 @@ impl AccelTask for Finish<'_> {
             output,
             phases,
             accel_label,
+            job,
+            film,
+            farm,
         } = self;
         let s = &scene.settings;
         if !a.quiet {
+            let piece = if job == &RenderJob::whole(scene) {
+                String::new()
+            } else {
+                let w = &job.window;
+                format!(
+                    ", samples {}..{} of pixels [{}, {}) × [{}, {})",
+                    job.samples.start, job.samples.end, w.x0, w.x1, w.y0, w.y1
+                )
+            };
             eprintln!(
-                "rendering {}x{} at {} spp, max depth {}, seed {}, {:?} / {:?}, {} engine, {accel_label}, {} threads",
+                "rendering {}x{} at {} spp{piece}, max depth {}, seed {}, {:?} / {:?}, {} engine, {accel_label}, {} threads",
                 s.width,
                 s.height,
                 if a.time_limit.is_some() && a.spp.is_none() { "as many".to_string() } else { s.spp.to_string() },
@@ -318,11 +485,46 @@ impl AccelTask for Finish<'_> {
                 pool.current_num_threads()
             );
         }
-        let (film, stats) = render_with_progress(scene, accel, pool, a)?;
+        let signals = Signals::install()?;
+        let (film, stats) = render_with_progress(scene, accel, pool, a, job, film, farm, &signals)?;
+        if let Some(e) = farm.and_then(|f| f.checkpointer.take_error()) {
+            eprintln!("warning: a checkpoint could not be written: {e}");
+        }
+        if signals.terminated.load(Ordering::SeqCst) && film.samples().end < job.samples.end {
+            // SIGTERM: save the film where --resume finds it, and say so by the exit code.
+            let owned;
+            let farm = match farm {
+                Some(f) => f,
+                None => {
+                    owned = FarmState::new(scene, a, output, job)?;
+                    &owned
+                }
+            };
+            farm.checkpointer
+                .write(&film)
+                .with_context(|| "writing the checkpoint after SIGTERM")?;
+            eprintln!(
+                "terminated: checkpoint at sample {} of {}..{} written to {}; continue with --resume",
+                film.samples().end,
+                job.samples.start,
+                job.samples.end,
+                farm.checkpointer.path().display()
+            );
+            return Err(crate::Terminated.into());
+        }
         let meta = metadata(scene, a, &stats, &film, accel_label);
-        if let Err(e) = write_image(&film, output, &meta, scene.settings.exposure, a.variance) {
-            let rescue = rescue(&film, output, &meta);
-            return Err(anyhow::Error::new(e).context(format!(
+        // A piece is written with its sums for `ember merge`; a whole render as an image.
+        let piece = farm.filter(|_| a.samples.is_some() || a.crop.is_some());
+        let write = |path: &std::path::Path, variance: bool| match piece {
+            Some(f) => renderer::farm::write_piece(path, &film, &f.identity, job, &meta)
+                .map_err(|e| e.to_string()),
+            None => write_image(&film, path, &meta, scene.settings.exposure, variance)
+                .map_err(|e| e.to_string()),
+        };
+        if let Err(e) = write(output, a.variance) {
+            // The rescue keeps all the data: the piece's sums, or mean and variance.
+            let rescue = rescue(output, |p| write(p, true));
+            return Err(anyhow::anyhow!(e).context(format!(
                 "writing {} failed; {}",
                 output.display(),
                 match rescue {
@@ -330,6 +532,12 @@ impl AccelTask for Finish<'_> {
                     Err(why) => format!("saving it elsewhere failed too: {why}"),
                 }
             )));
+        }
+        if let Some(f) = farm {
+            // The output holds everything the checkpoint did (and more).
+            if film.samples().end == job.samples.end {
+                let _ = std::fs::remove_file(f.checkpointer.path());
+            }
         }
         report(output, scene, phases, &stats, film.spp());
         if a.engine.state_bytes() > 0 {
@@ -343,23 +551,46 @@ impl AccelTask for Finish<'_> {
     }
 }
 
+/// The stop flags raised by signals: Ctrl-C (SIGINT) stops at the end of the pass and
+/// writes what there is; SIGTERM stops there too and writes a checkpoint.
+struct Signals {
+    cancel: Arc<AtomicBool>,
+    terminated: Arc<AtomicBool>,
+}
+
+impl Signals {
+    fn install() -> Result<Signals> {
+        let cancel = Arc::new(AtomicBool::new(false));
+        let terminated = Arc::new(AtomicBool::new(false));
+        {
+            let cancel = cancel.clone();
+            // A second Ctrl-C aborts at once.
+            let _ = ctrlc::set_handler(move || {
+                if cancel.swap(true, Ordering::SeqCst) {
+                    std::process::exit(130);
+                }
+                eprintln!("\ninterrupted: finishing the current pass (Ctrl-C again to abort)");
+            });
+        }
+        for flag in [&terminated, &cancel] {
+            signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(flag))
+                .context("installing the SIGTERM handler")?;
+        }
+        Ok(Signals { cancel, terminated })
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn render_with_progress<A: Accel>(
     scene: &Scene,
     accel: &A,
     pool: &rayon::ThreadPool,
     a: &RenderArgs,
-) -> Result<(renderer::film::Film, RenderStats)> {
-    let cancel = Arc::new(AtomicBool::new(false));
-    {
-        let cancel = cancel.clone();
-        // A second Ctrl-C aborts at once.
-        let _ = ctrlc::set_handler(move || {
-            if cancel.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-            eprintln!("\ninterrupted: finishing the current pass (Ctrl-C again to abort)");
-        });
-    }
+    job: &RenderJob,
+    film: Film,
+    farm: Option<&FarmState>,
+    signals: &Signals,
+) -> Result<(Film, RenderStats)> {
     let bar = if a.quiet {
         ProgressBar::hidden()
     } else {
@@ -380,23 +611,24 @@ fn render_with_progress<A: Accel>(
         bar.set_position((frac * 100.0) as u64);
         bar.set_message(format!("{:.2} M samples/s", done as f64 / secs / 1e6));
     };
+    let checkpoint = |f: &Film| {
+        if let Some(farm) = farm {
+            farm.checkpointer.after_pass(f);
+        }
+    };
     let control = RenderControl {
         time_limit,
-        cancel: Some(&cancel),
+        cancel: Some(&signals.cancel),
         progress: Some(&progress),
+        after_pass: Some(&checkpoint),
     };
-    let out = pool.install(|| render_kind(scene, accel, a.engine, &control));
+    let out = pool.install(|| render_job(scene, accel, a.engine, &control, job, film));
     bar.finish_and_clear();
     Ok(out)
 }
 
-fn metadata(
-    scene: &Scene,
-    a: &RenderArgs,
-    stats: &RenderStats,
-    film: &renderer::film::Film,
-    accel: &str,
-) -> Vec<(String, String)> {
+/// The settings part of the metadata (what a checkpoint records besides the film).
+fn base_metadata(scene: &Scene, a: &RenderArgs) -> Vec<(String, String)> {
     let s = &scene.settings;
     let scene_name = a
         .scene
@@ -406,26 +638,43 @@ fn metadata(
         });
     [
         ("scene", scene_name),
-        ("spp", film.spp().to_string()),
         ("seed", s.seed.to_string()),
         ("max_depth", s.max_depth.to_string()),
         ("integrator", format!("{:?}", s.integrator).to_lowercase()),
         ("sampler", format!("{:?}", s.sampler).to_lowercase()),
         ("roulette", format!("{:?}", s.roulette).to_lowercase()),
-        ("render_time_s", format!("{:.6}", stats.time.as_secs_f64())),
-        (
-            "rays",
-            (stats.rays.intersect + stats.rays.shadow).to_string(),
-        ),
-        ("discarded_samples", stats.discarded.to_string()),
-        ("stopped_early", stats.stopped_early.to_string()),
-        ("accel", accel.to_string()),
         ("engine", a.engine.to_string()),
         ("version", env!("CARGO_PKG_VERSION").to_string()),
     ]
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))
     .collect()
+}
+
+fn metadata(
+    scene: &Scene,
+    a: &RenderArgs,
+    stats: &RenderStats,
+    film: &Film,
+    accel: &str,
+) -> Vec<(String, String)> {
+    let mut m = base_metadata(scene, a);
+    m.extend(
+        [
+            ("spp", film.spp().to_string()),
+            ("render_time_s", format!("{:.6}", stats.time.as_secs_f64())),
+            (
+                "rays",
+                (stats.rays.intersect + stats.rays.shadow).to_string(),
+            ),
+            ("discarded_samples", stats.discarded.to_string()),
+            ("stopped_early", stats.stopped_early.to_string()),
+            ("accel", accel.to_string()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v)),
+    );
+    m
 }
 
 fn report(output: &std::path::Path, scene: &Scene, phases: &Phases, stats: &RenderStats, spp: u32) {
@@ -475,8 +724,8 @@ fn report(output: &std::path::Path, scene: &Scene, phases: &Phases, stats: &Rend
     if stats.discarded > 0 {
         let d = &stats.discards;
         eprintln!(
-            "warning: {} sample(s) were discarded: {} NaN or infinite, {} negative, {} with a non-finite path throughput",
-            stats.discarded, d.non_finite_value, d.negative_value, d.non_finite_throughput
+            "warning: {} sample(s) were discarded: {} NaN or infinite, {} negative, {} with a non-finite path throughput, {} too large (>= 2^56)",
+            stats.discarded, d.non_finite_value, d.negative_value, d.non_finite_throughput, d.too_large
         );
     } else {
         eprintln!("discarded samples: 0");

@@ -259,7 +259,14 @@ pub fn render_kind<A: Accel>(
 ) -> (Film, RenderStats) {
     let job = RenderJob::whole(scene);
     let (w, h) = (scene.settings.width, scene.settings.height);
-    render_job(scene, accel, kind, control, &job, Film::piece(w, h, 0, job.window))
+    render_job(
+        scene,
+        accel,
+        kind,
+        control,
+        &job,
+        Film::piece(w, h, 0, job.window),
+    )
 }
 
 /// Renders the rest of `job` with the engine `kind`, continuing `film` (empty, or a

@@ -37,15 +37,32 @@ impl AccelTask for Jobs<'_> {
         self.jobs
             .into_iter()
             .map(|(job, film)| {
-                render_job(self.scene, accel, self.engine, &RenderControl::default(), &job, film).0
+                render_job(
+                    self.scene,
+                    accel,
+                    self.engine,
+                    &RenderControl::default(),
+                    &job,
+                    film,
+                )
+                .0
             })
             .collect()
     }
 }
 
-fn render(scene: &Scene, accel: AccelKind, engine: EngineKind, jobs: Vec<(RenderJob, Film)>) -> Vec<Film> {
+fn render(
+    scene: &Scene,
+    accel: AccelKind,
+    engine: EngineKind,
+    jobs: Vec<(RenderJob, Film)>,
+) -> Vec<Film> {
     let backend = Backend::build(accel, &scene.geometry, &BuildOptions::default(), 0).unwrap();
-    backend.run(Jobs { scene, engine, jobs })
+    backend.run(Jobs {
+        scene,
+        engine,
+        jobs,
+    })
 }
 
 fn empty(job: &RenderJob) -> Film {
@@ -81,8 +98,18 @@ fn bits(v: &[renderer::math::Rgb]) -> Vec<[u32; 3]> {
 fn pieces_merge_to_the_one_run_image_bit_for_bit() {
     let scene = scene();
     let full = Tile::full(W, H);
-    let left = Tile { x0: 0, y0: 0, x1: 9, y1: H };
-    let right = Tile { x0: 9, y0: 0, x1: W, y1: H };
+    let left = Tile {
+        x0: 0,
+        y0: 0,
+        x1: 9,
+        y1: H,
+    };
+    let right = Tile {
+        x0: 9,
+        y0: 0,
+        x1: W,
+        y1: H,
+    };
     let jobs = [
         job(0..2, full),
         job(2..5, left),
@@ -113,7 +140,11 @@ fn pieces_merge_to_the_one_run_image_bit_for_bit() {
             assert!(merged.gaps.is_empty(), "{:?}", merged.gaps);
             assert_eq!(merged.spp_range(), (SPP, SPP));
             assert_eq!(merged.sum, one[0].sums(), "{accel} {engine}: sums");
-            assert_eq!(bits(&merged.mean()), bits(&one[0].mean()), "{accel} {engine}: mean");
+            assert_eq!(
+                bits(&merged.mean()),
+                bits(&one[0].mean()),
+                "{accel} {engine}: mean"
+            );
             means.push((accel, bits(&one[0].mean())));
         }
     }
@@ -128,7 +159,12 @@ fn pieces_merge_to_the_one_run_image_bit_for_bit() {
 fn resumed_render_equals_the_uninterrupted_one() {
     let scene = scene();
     let dir = tempfile::tempdir().unwrap();
-    let window = Tile { x0: 3, y0: 2, x1: 21, y1: 17 };
+    let window = Tile {
+        x0: 3,
+        y0: 2,
+        x1: 21,
+        y1: 17,
+    };
     for accel in [AccelKind::Embree, AccelKind::Bvh] {
         for engine in [EngineKind::Path, EngineKind::Wavefront] {
             let whole = job(1..SPP, window);
@@ -153,10 +189,31 @@ fn resumed_render_equals_the_uninterrupted_one() {
 fn piece_files_round_trip_exactly() {
     let scene = scene();
     let dir = tempfile::tempdir().unwrap();
-    let j = job(2..6, Tile { x0: 5, y0: 0, x1: 24, y1: 11 });
-    let film = render(&scene, AccelKind::Embree, EngineKind::Path, vec![(j.clone(), empty(&j))]).remove(0);
+    let j = job(
+        2..6,
+        Tile {
+            x0: 5,
+            y0: 0,
+            x1: 24,
+            y1: 11,
+        },
+    );
+    let film = render(
+        &scene,
+        AccelKind::Embree,
+        EngineKind::Path,
+        vec![(j.clone(), empty(&j))],
+    )
+    .remove(0);
     let path = dir.path().join("p.exr");
-    write_piece(&path, &film, &identity(&scene), &j, &vec![("scene".into(), "x".into())]).unwrap();
+    write_piece(
+        &path,
+        &film,
+        &identity(&scene),
+        &j,
+        &vec![("scene".into(), "x".into())],
+    )
+    .unwrap();
     let p = read_piece(&path).unwrap();
     assert_eq!(p.film, film);
     assert_eq!(p.job, j);
@@ -170,7 +227,12 @@ fn piece_files_round_trip_exactly() {
 fn merge_refuses_mixed_and_overlapping_pieces_and_finds_gaps() {
     let scene = scene();
     let full = Tile::full(W, H);
-    let top = Tile { x0: 0, y0: 0, x1: W, y1: 10 };
+    let top = Tile {
+        x0: 0,
+        y0: 0,
+        x1: W,
+        y1: 10,
+    };
     let p = |samples: std::ops::Range<u32>, window: Tile| {
         let j = job(samples, window);
         piece(&scene, empty(&j), j)
@@ -178,21 +240,37 @@ fn merge_refuses_mixed_and_overlapping_pieces_and_finds_gaps() {
     // Films with no samples rendered still hold their range for the merge's checks.
     let held = |samples: std::ops::Range<u32>, window: Tile| {
         let j = job(samples.clone(), window);
-        let f = render(&scene, AccelKind::Bvh, EngineKind::Path, vec![(j.clone(), empty(&j))]).remove(0);
+        let f = render(
+            &scene,
+            AccelKind::Bvh,
+            EngineKind::Path,
+            vec![(j.clone(), empty(&j))],
+        )
+        .remove(0);
         piece(&scene, f, j)
     };
     let a = held(0..3, full);
     let b = held(3..SPP, top);
     let merged = merge(&[("a".into(), a.clone()), ("b".into(), b.clone())]).unwrap();
     assert_eq!(merged.gaps.len(), 1, "{:?}", merged.gaps);
-    assert_eq!(merged.gaps[0].pixels, Tile { x0: 0, y0: 10, x1: W, y1: H });
+    assert_eq!(
+        merged.gaps[0].pixels,
+        Tile {
+            x0: 0,
+            y0: 10,
+            x1: W,
+            y1: H
+        }
+    );
     assert_eq!(merged.gaps[0].samples, vec![3..SPP]);
     assert_eq!(merged.spp_range(), (3, SPP));
 
     let mut other = b.clone();
     other.identity.settings.push_str(" seed=1");
     match merge(&[("a".into(), a.clone()), ("b".into(), other)]) {
-        Err(FarmError::Mismatch { what: "settings", .. }) => {}
+        Err(FarmError::Mismatch {
+            what: "settings", ..
+        }) => {}
         r => panic!("mixed settings were merged: {r:?}"),
     }
     let mut frame = b.clone();
@@ -201,16 +279,50 @@ fn merge_refuses_mixed_and_overlapping_pieces_and_finds_gaps() {
         merge(&[("a".into(), a.clone()), ("f".into(), frame)]),
         Err(FarmError::Mismatch { what: "frame", .. })
     ));
-    let c = held(2..4, Tile { x0: 4, y0: 8, x1: 6, y1: 12 });
+    let c = held(
+        2..4,
+        Tile {
+            x0: 4,
+            y0: 8,
+            x1: 6,
+            y1: 12,
+        },
+    );
     match merge(&[("a".into(), a.clone()), ("b".into(), b), ("c".into(), c)]) {
-        Err(FarmError::Overlap { pixels, samples, .. }) => {
+        Err(FarmError::Overlap {
+            pixels, samples, ..
+        }) => {
             assert_eq!(samples, 2..3);
-            assert_eq!(pixels, Tile { x0: 4, y0: 8, x1: 6, y1: 12 });
+            assert_eq!(
+                pixels,
+                Tile {
+                    x0: 4,
+                    y0: 8,
+                    x1: 6,
+                    y1: 12
+                }
+            );
         }
         r => panic!("overlapping pieces were merged: {r:?}"),
     }
     // Disjoint windows with the same samples do not overlap.
-    let l = p(0..SPP, Tile { x0: 0, y0: 0, x1: 5, y1: H });
-    let r = p(0..SPP, Tile { x0: 5, y0: 0, x1: W, y1: H });
+    let l = p(
+        0..SPP,
+        Tile {
+            x0: 0,
+            y0: 0,
+            x1: 5,
+            y1: H,
+        },
+    );
+    let r = p(
+        0..SPP,
+        Tile {
+            x0: 5,
+            y0: 0,
+            x1: W,
+            y1: H,
+        },
+    );
     assert!(merge(&[("l".into(), l), ("r".into(), r)]).is_ok());
 }

@@ -88,12 +88,7 @@ impl Merged {
     /// with `variance`, and, when pixels have different sample counts, a `spp` channel
     /// (u32) with the true count of each pixel. `metadata` gets `spp` (the count, or the
     /// fewest when they differ) and `spp_per_pixel` (`uniform` or `channel spp, min..max`).
-    pub fn write(
-        &self,
-        path: &Path,
-        metadata: &Metadata,
-        variance: bool,
-    ) -> Result<(), FarmError> {
+    pub fn write(&self, path: &Path, metadata: &Metadata, variance: bool) -> Result<(), FarmError> {
         use exr::prelude::*;
         let (min, max) = self.spp_range();
         let mut meta = metadata.clone();

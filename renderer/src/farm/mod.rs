@@ -113,7 +113,11 @@ impl JobIdentity {
     pub fn difference(&self, o: &JobIdentity) -> Option<(&'static str, String, String)> {
         let res = |r: (u32, u32)| format!("{}x{}", r.0, r.1);
         [
-            ("scene content hash", self.scene_hash.clone(), o.scene_hash.clone()),
+            (
+                "scene content hash",
+                self.scene_hash.clone(),
+                o.scene_hash.clone(),
+            ),
             ("settings", self.settings.clone(), o.settings.clone()),
             ("frame", self.frame.to_string(), o.frame.to_string()),
             ("resolution", res(self.resolution), res(o.resolution)),
@@ -155,7 +159,9 @@ pub fn parse_samples(s: &str) -> Result<Range<u32>, String> {
 /// to pixel edges as pbrt does (`ceil(width · x)`).
 pub fn parse_crop(s: &str, width: u32, height: u32) -> Result<Tile, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    let bad = |why: &str| format!("`{s}`: {why} (expected x0,y0,x1,y1 in pixels, half-open, or fractions like 0.25,0,0.5,1)");
+    let bad = |why: &str| {
+        format!("`{s}`: {why} (expected x0,y0,x1,y1 in pixels, half-open, or fractions like 0.25,0,0.5,1)")
+    };
     if parts.len() != 4 {
         return Err(bad("four numbers are needed"));
     }

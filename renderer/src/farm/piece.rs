@@ -43,8 +43,16 @@ impl Piece {
         let range = |r: &Range<u32>| format!("{}..{}", r.start, r.end);
         identity.difference(&self.identity).or_else(|| {
             [
-                ("sample range", range(&job.samples), range(&self.job.samples)),
-                ("crop window", crop_text(&job.window), crop_text(&self.job.window)),
+                (
+                    "sample range",
+                    range(&job.samples),
+                    range(&self.job.samples),
+                ),
+                (
+                    "crop window",
+                    crop_text(&job.window),
+                    crop_text(&self.job.window),
+                ),
             ]
             .into_iter()
             .find(|(_, a, b)| a != b)
@@ -93,7 +101,12 @@ pub fn write_piece(
 ) -> std::result::Result<(), FarmError> {
     use exr::prelude::*;
     let mut meta = piece_metadata(film, identity, job);
-    meta.extend(extra.iter().filter(|(k, _)| !k.starts_with("piece.")).cloned());
+    meta.extend(
+        extra
+            .iter()
+            .filter(|(k, _)| !k.starts_with("piece."))
+            .cloned(),
+    );
     let window = film.window();
     let (w, h) = film.resolution();
     let count: Vec<u32> = (0..h)
@@ -168,7 +181,9 @@ pub fn read_piece(path: &Path) -> std::result::Result<Piece, FarmError> {
         .ok_or_else(|| not(format!("ember.piece.resolution `{resolution}` is not WxH")))?;
     let (w, h) = resolution;
     if (layer.size.width(), layer.size.height()) != (w as usize, h as usize) {
-        return Err(not("the image size differs from ember.piece.resolution".into()));
+        return Err(not(
+            "the image size differs from ember.piece.resolution".into()
+        ));
     }
     let window = super::parse_crop(&meta("crop")?, w, h).map_err(not)?;
     let identity = JobIdentity {
@@ -222,7 +237,11 @@ pub fn read_piece(path: &Path) -> std::result::Result<Piece, FarmError> {
     let count = channel("count")?;
     for (i, &k) in count.iter().enumerate() {
         let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
-        let want = if window.contains(x, y) { held.len() as u32 } else { 0 };
+        let want = if window.contains(x, y) {
+            held.len() as u32
+        } else {
+            0
+        };
         if k != want {
             return Err(not(format!(
                 "pixel ({x}, {y}) holds {k} samples, the metadata says {want}"

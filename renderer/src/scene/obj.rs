@@ -198,8 +198,8 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
                 Ok(f) => tobj::load_mtl_buf(&mut BufReader::new(f))
                     .inspect(|_| mtl_seen.borrow_mut().push(full.clone()))
                     .inspect_err(|e| {
-                    mtl_err.set(Some((full.clone(), e.to_string())));
-                }),
+                        mtl_err.set(Some((full.clone(), e.to_string())));
+                    }),
                 Err(e) => {
                     mtl_err.set(Some((full.clone(), e.to_string())));
                     Err(tobj::LoadError::OpenFileFailed)

@@ -121,6 +121,14 @@ fn slurm(a: SlurmArgs) -> Result<()> {
         ))
         .into());
     }
+    // #SBATCH lines are not parsed by a shell: no quoting can protect these there.
+    if std::path::absolute(&a.output)?.to_string_lossy().contains(|c: char| c.is_whitespace() || "'\"%\\".contains(c)) {
+        return Err(UsageError(format!(
+            "{}: the farm folder's path must not contain spaces, quotes, % or \\ (Slurm's #SBATCH lines cannot quote them)",
+            a.output.display()
+        ))
+        .into());
+    }
     std::fs::create_dir_all(a.output.join("pieces"))
         .and_then(|()| std::fs::create_dir_all(a.output.join("logs")))
         .with_context(|| format!("creating {}", a.output.display()))?;
@@ -167,16 +175,18 @@ fn slurm(a: SlurmArgs) -> Result<()> {
          #SBATCH --array=0-{last}\n\
          #SBATCH --requeue\n\
          #SBATCH --open-mode=append\n\
-         #SBATCH --output={dir}/logs/piece-%a.out\n\
+         #SBATCH --output={raw}/logs/piece-%a.out\n\
          {sbatch}\
          set -euo pipefail\n\
+         dir={dir}\n\
          ranges=({ranges})\n\
          i=$SLURM_ARRAY_TASK_ID\n\
          echo \"task $i (restart ${{SLURM_RESTART_COUNT:-0}}): samples ${{ranges[$i]}}\"\n\
          exec {ember} render {scene} --spp {spp} --res {w}x{h} --engine {engine} --accel {accel} \\\n\
          \x20   --samples \"${{ranges[$i]}}\" --checkpoint {ck} --resume --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" -q \\\n\
-         \x20   -o \"{dir}/pieces/piece-$(printf %04d \"$i\").exr\"\n",
+         \x20   -o \"$dir/pieces/piece-$(printf %04d \"$i\").exr\"\n",
         last = a.pieces - 1,
+        raw = dir.display(),
         dir = quote(&dir),
         ranges = ranges.join(" "),
         ember = quote(&ember),
@@ -189,10 +199,12 @@ fn slurm(a: SlurmArgs) -> Result<()> {
         "#!/bin/bash\n\
          # Ember render farm: merges the pieces once every array task has succeeded.\n\
          #SBATCH --job-name=ember-merge\n\
-         #SBATCH --output={dir}/logs/merge.out\n\
+         #SBATCH --output={raw}/logs/merge.out\n\
          {partition}\
          set -euo pipefail\n\
-         exec {ember} merge {dir}/image.exr {dir}/pieces/piece-*.exr\n",
+         dir={dir}\n\
+         exec {ember} merge \"$dir/image.exr\" \"$dir\"/pieces/piece-*.exr\n",
+        raw = dir.display(),
         dir = quote(&dir),
         ember = quote(&ember),
         partition = a

@@ -122,7 +122,10 @@ fn slurm(a: SlurmArgs) -> Result<()> {
         .into());
     }
     // #SBATCH lines are not parsed by a shell: no quoting can protect these there.
-    if std::path::absolute(&a.output)?.to_string_lossy().contains(|c: char| c.is_whitespace() || "'\"%\\".contains(c)) {
+    if std::path::absolute(&a.output)?
+        .to_string_lossy()
+        .contains(|c: char| c.is_whitespace() || "'\"%\\".contains(c))
+    {
         return Err(UsageError(format!(
             "{}: the farm folder's path must not contain spaces, quotes, % or \\ (Slurm's #SBATCH lines cannot quote them)",
             a.output.display()

@@ -100,6 +100,19 @@ impl Camera {
         self.height = height;
     }
 
+    /// The shutter `[open, close]` in normalised scene time.
+    pub fn shutter(&self) -> (f32, f32) {
+        self.shutter
+    }
+
+    /// Sets the shutter (both in [0, 1], `open <= close`): an animation frame's.
+    pub fn set_shutter(&mut self, open: f32, close: f32) {
+        self.shutter = (
+            crate::motion::clamp_time(open),
+            crate::motion::clamp_time(close),
+        );
+    }
+
     /// Whether the camera moves during the shutter.
     pub fn is_moving(&self) -> bool {
         self.poses.windows(2).any(|w| w[0] != w[1])

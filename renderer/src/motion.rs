@@ -15,6 +15,35 @@
 
 use glam::{Affine3A, Quat, Vec3};
 
+/// A sequence of frames over the scene's normalised time: `[0, 1]` runs from the opening
+/// of frame 0 to the end of the last frame (`frames / fps` seconds), frame `k` starts at
+/// `k / frames`, and its shutter stays open for `shutter_angle / 360` of a frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Animation {
+    /// Frames in the sequence (≥ 1).
+    pub frames: u32,
+    /// Frames per second.
+    pub fps: f32,
+    /// Shutter opening per frame in degrees, in [0, 360].
+    pub shutter_angle: f32,
+}
+
+impl Animation {
+    /// Frame `k`'s shutter `[open, close]` in normalised sequence time.
+    pub fn shutter(&self, k: u32) -> (f32, f32) {
+        let f = self.frames as f64;
+        let open = k as f64 / f;
+        let close = (k as f64 + self.shutter_angle as f64 / 360.0) / f;
+        (open as f32, clamp_time(close as f32))
+    }
+
+    /// Frame `k`'s shutter `[open, close]` in seconds from the start of the sequence.
+    pub fn shutter_seconds(&self, k: u32) -> (f64, f64) {
+        let (fps, k) = (self.fps as f64, k as f64);
+        (k / fps, (k + self.shutter_angle as f64 / 360.0) / fps)
+    }
+}
+
 /// `time` clamped to the shutter [0, 1]; NaN becomes 0.
 #[inline]
 pub fn clamp_time(time: f32) -> f32 {

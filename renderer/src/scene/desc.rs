@@ -44,6 +44,24 @@ pub struct SceneDesc {
     /// The shapes.
     #[serde(default)]
     pub shapes: Vec<ShapeDesc>,
+    /// A sequence of frames over the scene's time (absent: one still frame).
+    #[serde(default)]
+    pub animation: Option<AnimationDesc>,
+}
+
+/// `[animation]`: the scene's normalised time [0, 1] spans `frames` frames; every key
+/// (geometry, instance, camera) is given over that sequence time, and each frame's shutter
+/// comes from `shutter_angle` (the camera's `shutter` is then not allowed).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnimationDesc {
+    /// Frames in the sequence.
+    pub frames: Positive<u32>,
+    /// Frames per second (default 24): the sequence lasts `frames / fps` seconds.
+    pub fps: Option<Positive<f32>>,
+    /// How long the shutter is open per frame, in degrees of a frame (default 180:
+    /// half a frame, a film camera's rotary shutter), in [0, 360].
+    pub shutter_angle: Option<Spanned<f32>>,
 }
 
 /// Which estimator the path tracer uses.

@@ -121,6 +121,8 @@ pub struct Scene {
     pub settings: RenderSettings,
     /// Summary data.
     pub info: SceneInfo,
+    /// The frames of an `[animation]` (None: a still).
+    pub animation: Option<crate::motion::Animation>,
 }
 
 impl Scene {
@@ -280,6 +282,30 @@ impl Scene {
                 .pdf_triangle(&self.geometry, from, first + it.prim, it),
             None => 0.0,
         }
+    }
+
+    /// Frames in the scene: the animation's, or 1 for a still.
+    pub fn frames(&self) -> u32 {
+        self.animation.map_or(1, |a| a.frames)
+    }
+
+    /// Renders frame `k` from now on: the camera's shutter becomes the frame's
+    /// ([`crate::motion::Animation::shutter`]). A still has only frame 0.
+    pub fn set_frame(&mut self, k: u32) -> Result<(), String> {
+        if k >= self.frames() {
+            return Err(match self.animation {
+                Some(a) => format!(
+                    "frame {k} is past the animation's {} frames (0..{})",
+                    a.frames, a.frames
+                ),
+                None => format!("frame {k}: the scene has no [animation], only frame 0"),
+            });
+        }
+        if let Some(a) = self.animation {
+            let (open, close) = a.shutter(k);
+            self.camera.set_shutter(open, close);
+        }
+        Ok(())
     }
 
     /// Sets the image size (the camera's aspect ratio follows).

@@ -1,7 +1,8 @@
-//! The camera and the render settings.
+//! The camera, the render settings and the animation frames.
 
 use super::{Builder, MAX_TIME_STEPS};
 use crate::camera::{Camera, LookAt};
+use crate::motion::Animation;
 use crate::scene::desc::{self, CameraDesc};
 use crate::scene::error::SceneError;
 use crate::scene::RenderSettings;
@@ -87,5 +88,41 @@ pub(super) fn settings(r: &desc::RenderDesc) -> RenderSettings {
         roulette: r.roulette.unwrap_or(d.roulette),
         roulette_depth: r.roulette_depth.unwrap_or(d.roulette_depth),
         exposure: r.exposure.map_or(d.exposure, |e| e.0),
+    }
+}
+
+impl Builder<'_> {
+    /// The `[animation]` table, validated: a shutter angle in [0, 360], and no camera
+    /// `shutter` beside it (each frame's shutter comes from the angle).
+    pub(super) fn animation(
+        &self,
+        a: Option<&desc::AnimationDesc>,
+        camera: &desc::CameraDesc,
+    ) -> Result<Option<Animation>, SceneError> {
+        let Some(a) = a else { return Ok(None) };
+        if let Some(s) = &camera.shutter {
+            return Err(self.err(
+                s.span(),
+                "with [animation], each frame's shutter comes from shutter_angle: remove camera.shutter",
+            ));
+        }
+        let shutter_angle = match &a.shutter_angle {
+            Some(s) if !(0.0..=360.0).contains(s.get_ref()) => {
+                return Err(self.err(
+                    s.span(),
+                    format!(
+                        "shutter_angle must be in [0, 360] degrees; got {}",
+                        s.get_ref()
+                    ),
+                ));
+            }
+            Some(s) => *s.get_ref(),
+            None => 180.0,
+        };
+        Ok(Some(Animation {
+            frames: a.frames.0,
+            fps: a.fps.map_or(24.0, |f| f.0),
+            shutter_angle,
+        }))
     }
 }

@@ -152,7 +152,15 @@ impl Builder<'_> {
             }
         }
         let settings = camera::settings(&desc.render);
-        let camera = self.camera(&desc.camera, &settings)?;
+        let mut camera = self.camera(&desc.camera, &settings)?;
+        let animation = self.animation(desc.animation.as_ref(), &desc.camera)?;
+        if let Some(a) = animation {
+            // Frame 0 until the caller picks another (Scene::set_frame).
+            let (open, close) = a.shutter(0);
+            camera.set_shutter(open, close);
+            self.features
+                .insert(format!("animation ({} frames)", a.frames));
+        }
         if camera.is_moving() {
             self.features.insert("camera motion".into());
         }
@@ -178,6 +186,7 @@ impl Builder<'_> {
             files: self.files,
         };
         let mut scene = Scene {
+            animation,
             geometry,
             shading,
             materials: self.materials,

@@ -174,11 +174,11 @@ scontrol -o show job "$ARR" | awk '{ for (i=1;i<=NF;i++) { split($i,kv,"=");
     if (kv[1]=="JobId") id=kv[2]; else if (kv[1]=="ArrayTaskId") a=kv[2];
     else if (kv[1]=="JobState") s=kv[2]; else if (kv[1]=="ExitCode") e=kv[2];
     else if (kv[1]=="Restarts") r=kv[2]; } print "  task", a, "job", id, s, "exit", e, "restarts", r }' | sort -k2n
-grep -h "resuming from\|terminated" "$W"/farm/logs/piece-*.out | sed 's/^/  log: /'
+grep -h "resuming from\|terminated" "$W"/farm/logs/task-*.out | sed 's/^/  log: /'
 restarts=$(scontrol -o show job "${ARR}_1" | tr ' ' '\n' | sed -n 's/^Restarts=//p')
 [ "$restarts" = 1 ] || fail "task ${ARR}_1 was not requeued (Restarts=$restarts)"
-grep -q "terminated: checkpoint at sample" "$W/farm/logs/piece-1.out" || fail "task 1 wrote no checkpoint on SIGTERM"
-grep -q "resuming from" "$W/farm/logs/piece-1.out" || fail "task 1 did not resume from its checkpoint"
+grep -q "terminated: checkpoint at sample" "$W/farm/logs/task-1.out" || fail "task 1 wrote no checkpoint on SIGTERM"
+grep -q "resuming from" "$W/farm/logs/task-1.out" || fail "task 1 did not resume from its checkpoint"
 [ "$(scontrol -o show job "$MERGE" | tr ' ' '\n' | sed -n 's/^JobState=//p')" = COMPLETED ] \
     || fail "merge job $MERGE: $(cat "$W/farm/logs/merge.out")"
 sed 's/^/  merge: /' "$W/farm/logs/merge.out"

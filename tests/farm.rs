@@ -236,3 +236,99 @@ fn a_checkpoint_of_other_settings_is_refused() {
     assert!(stderr(&o).contains("settings differs"), "{}", stderr(&o));
     assert!(ck.exists(), "the refused checkpoint is left alone");
 }
+
+#[test]
+fn frames_render_one_file_each_and_pieces_of_other_frames_do_not_merge() {
+    let d = tempfile::tempdir().unwrap();
+    let d = d.path();
+    std::fs::write(
+        d.join("anim.toml"),
+        r#"version = 1
+[render]
+resolution = [16, 16]
+spp = 4
+max_depth = 1
+[camera]
+look_from = [0, 0, 1]
+look_at = [0, 0, 0]
+fov = 90
+[animation]
+frames = 3
+[materials.black]
+type = "diffuse"
+reflectance = 0
+[[shapes]]
+type = "quad"
+corners = [[-0.25, -0.5, 0], [0.25, -0.5, 0], [0.25, 0.5, 0], [-0.25, 0.5, 0]]
+material = "black"
+emission = [1, 1, 1]
+motion = [{ translate = [-1, 0, 0] }, { translate = [1, 0, 0] }]
+"#,
+    )
+    .unwrap();
+    let o = run(
+        d,
+        &["render", "anim.toml", "--frames", "0..3", "-o", "f.exr"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("####"), "{}", stderr(&o));
+    let o = run(
+        d,
+        &[
+            "render",
+            "anim.toml",
+            "--frames",
+            "0..3",
+            "-q",
+            "-o",
+            "f_##.exr",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    for k in 0..3 {
+        let img = renderer::film::read_exr(&d.join(format!("f_{k:02}.exr"))).unwrap();
+        let shutter = format!("{}..{}", k as f32 / 3.0, (k as f32 + 0.5) / 3.0);
+        assert!(img
+            .metadata
+            .contains(&("ember.frame".into(), k.to_string())));
+        assert!(
+            img.metadata
+                .contains(&("ember.shutter".into(), shutter.clone())),
+            "{shutter}: {:?}",
+            img.metadata
+        );
+    }
+    let o = run(d, &["render", "anim.toml", "--frame", "3", "-o", "x.exr"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    run(
+        d,
+        &[
+            "render",
+            "anim.toml",
+            "--frame",
+            "1",
+            "--samples",
+            "0..2",
+            "-q",
+            "-o",
+            "a.exr",
+        ],
+    );
+    run(
+        d,
+        &[
+            "render",
+            "anim.toml",
+            "--frame",
+            "2",
+            "--samples",
+            "2..4",
+            "-q",
+            "-o",
+            "b.exr",
+        ],
+    );
+    let o = run(d, &["merge", "m.exr", "a.exr", "b.exr"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("frame differs"), "{}", stderr(&o));
+}

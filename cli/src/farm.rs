@@ -46,6 +46,11 @@ pub struct SlurmArgs {
     /// Resolution, WIDTHxHEIGHT (default: the scene's).
     #[arg(long, value_parser = parse_resolution)]
     pub res: Option<(u32, u32)>,
+    /// Frames A..B (half-open) of the scene's [animation]: every frame is cut into the
+    /// same pieces, one array task per (frame, piece). Default: frame 0, or all frames of
+    /// an animation.
+    #[arg(long, value_parser = renderer::farm::parse_samples, value_name = "A..B")]
+    pub frames: Option<std::ops::Range<u32>>,
     /// Seconds between checkpoints of each task.
     #[arg(long, default_value_t = 60.0)]
     pub checkpoint: f64,
@@ -81,12 +86,15 @@ pub struct StatusArgs {
 struct Manifest {
     scene: PathBuf,
     spp: u32,
-    image: PathBuf,
+    /// The merged image of each frame, relative to the farm folder.
+    images: Vec<(u32, PathBuf)>,
     pieces: Vec<PieceEntry>,
 }
 
 #[derive(Serialize, Deserialize, Debug)]
 struct PieceEntry {
+    /// The animation frame.
+    frame: u32,
     /// Sample range A..B.
     samples: (u32, u32),
     /// The piece file, relative to the farm folder.
@@ -138,21 +146,52 @@ fn slurm(a: SlurmArgs) -> Result<()> {
     let dir = std::fs::canonicalize(&a.output)?;
     let scene_path = std::fs::canonicalize(&a.scene)?;
     let ember = std::env::current_exe().context("finding the ember binary")?;
-    let pieces: Vec<PieceEntry> = (0..a.pieces)
-        .map(|i| {
-            let r = sample_piece(&scene, i, a.pieces).samples;
-            PieceEntry {
+    let frames = match (&a.frames, scene.animation) {
+        (Some(f), _) if f.end > scene.frames() => {
+            return Err(UsageError(format!(
+                "--frames {}..{}: the scene has frames 0..{}",
+                f.start,
+                f.end,
+                scene.frames()
+            ))
+            .into())
+        }
+        (Some(f), _) => f.clone(),
+        (None, Some(an)) => 0..an.frames,
+        (None, None) => 0..1,
+    };
+    // A still's files are piece-P.exr and image.exr; an animation's fF-pP.exr and
+    // image_F.exr (F and P zero-padded to 4 digits).
+    let animated = scene.animation.is_some();
+    let piece_name = |f: u32, p: u32| match animated {
+        true => format!("pieces/f{f:04}-p{p:04}.exr"),
+        false => format!("pieces/piece-{p:04}.exr"),
+    };
+    let image_name = |f: u32| match animated {
+        true => format!("image_{f:04}.exr"),
+        false => "image.exr".to_string(),
+    };
+    let mut pieces = Vec::new();
+    for f in frames.clone() {
+        for p in 0..a.pieces {
+            let r = sample_piece(&scene, p, a.pieces).samples;
+            pieces.push(PieceEntry {
+                frame: f,
                 samples: (r.start, r.end),
-                output: PathBuf::from(format!("pieces/piece-{i:04}.exr")),
-            }
-        })
-        .collect();
+                output: PathBuf::from(piece_name(f, p)),
+            });
+        }
+    }
     let manifest = Manifest {
         scene: scene_path.clone(),
         spp,
-        image: PathBuf::from("image.exr"),
+        images: frames
+            .clone()
+            .map(|f| (f, PathBuf::from(image_name(f))))
+            .collect(),
         pieces,
     };
+    let tasks = manifest.pieces.len();
     let mut sbatch = String::new();
     if let Some(p) = &a.partition {
         sbatch += &format!("#SBATCH --partition={p}\n");
@@ -164,52 +203,71 @@ fn slurm(a: SlurmArgs) -> Result<()> {
         sbatch += &format!("#SBATCH --cpus-per-task={c}\n");
     }
     let (w, h) = (scene.settings.width, scene.settings.height);
-    let ranges: Vec<String> = manifest
-        .pieces
-        .iter()
-        .map(|p| format!("{}..{}", p.samples.0, p.samples.1))
-        .collect();
+    let column = |f: &dyn Fn(&PieceEntry) -> String| {
+        manifest.pieces.iter().map(f).collect::<Vec<_>>().join(" ")
+    };
     let render = format!(
         "#!/bin/bash\n\
-         # Ember render farm: array task i renders sample range i of {spp} spp of the whole image.\n\
-         # A preempted or requeued task gets SIGTERM, writes its checkpoint (exit 75) and, run\n\
-         # again by Slurm, continues from it (--resume).\n\
+         # Ember render farm: array task i renders frame frames[i], sample range ranges[i] of\n\
+         # {spp} spp of the whole image. A preempted or requeued task gets SIGTERM, writes its\n\
+         # checkpoint (exit 75) and, run again by Slurm, continues from it (--resume).\n\
          #SBATCH --job-name=ember-render\n\
          #SBATCH --array=0-{last}\n\
          #SBATCH --requeue\n\
          #SBATCH --open-mode=append\n\
-         #SBATCH --output={raw}/logs/piece-%a.out\n\
+         #SBATCH --output={raw}/logs/task-%a.out\n\
          {sbatch}\
          set -euo pipefail\n\
          dir={dir}\n\
+         frames=({frames})\n\
          ranges=({ranges})\n\
+         outputs=({outputs})\n\
          i=$SLURM_ARRAY_TASK_ID\n\
-         echo \"task $i (restart ${{SLURM_RESTART_COUNT:-0}}): samples ${{ranges[$i]}}\"\n\
+         echo \"task $i (restart ${{SLURM_RESTART_COUNT:-0}}): frame ${{frames[$i]}}, samples ${{ranges[$i]}}\"\n\
          exec {ember} render {scene} --spp {spp} --res {w}x{h} --engine {engine} --accel {accel} \\\n\
-         \x20   --samples \"${{ranges[$i]}}\" --checkpoint {ck} --resume --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" -q \\\n\
-         \x20   -o \"$dir/pieces/piece-$(printf %04d \"$i\").exr\"\n",
-        last = a.pieces - 1,
+         \x20   --frame \"${{frames[$i]}}\" --samples \"${{ranges[$i]}}\" --checkpoint {ck} --resume \\\n\
+         \x20   --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" -q -o \"$dir/${{outputs[$i]}}\"\n",
+        last = tasks - 1,
         raw = dir.display(),
         dir = quote(&dir),
-        ranges = ranges.join(" "),
+        frames = column(&|p| p.frame.to_string()),
+        ranges = column(&|p| format!("{}..{}", p.samples.0, p.samples.1)),
+        outputs = column(&|p| p.output.display().to_string()),
         ember = quote(&ember),
         scene = quote(&scene_path),
         engine = a.engine,
         accel = a.accel,
         ck = a.checkpoint,
     );
+    let merges: String = manifest
+        .images
+        .iter()
+        .map(|(f, img)| {
+            let parts: Vec<String> = manifest
+                .pieces
+                .iter()
+                .filter(|p| p.frame == *f)
+                .map(|p| format!("\"$dir/{}\"", p.output.display()))
+                .collect();
+            format!(
+                "{} merge \"$dir/{}\" {}\n",
+                quote(&ember),
+                img.display(),
+                parts.join(" ")
+            )
+        })
+        .collect();
     let merge = format!(
         "#!/bin/bash\n\
-         # Ember render farm: merges the pieces once every array task has succeeded.\n\
+         # Ember render farm: merges each frame's pieces once every array task has succeeded.\n\
          #SBATCH --job-name=ember-merge\n\
          #SBATCH --output={raw}/logs/merge.out\n\
          {partition}\
          set -euo pipefail\n\
          dir={dir}\n\
-         exec {ember} merge \"$dir/image.exr\" \"$dir\"/pieces/piece-*.exr\n",
+         {merges}",
         raw = dir.display(),
         dir = quote(&dir),
-        ember = quote(&ember),
         partition = a
             .partition
             .as_ref()
@@ -221,11 +279,13 @@ fn slurm(a: SlurmArgs) -> Result<()> {
         d = quote(&dir)
     );
     let readme = format!(
-        "Ember render farm for {} ({w}x{h}, {spp} spp, {} pieces).\n\
+        "Ember render farm for {} ({w}x{h}, {spp} spp, frames {}..{}, {} pieces per frame).\n\
          Submit:\n  {submit_line}\n\
          (or: ember farm slurm ... --submit). Progress: ember farm status {}\n\
-         The merged image: {}/image.exr\n",
+         The merged images: {}/image*.exr\n",
         scene_path.display(),
+        frames.start,
+        frames.end,
         a.pieces,
         dir.display(),
         dir.display()
@@ -239,8 +299,10 @@ fn slurm(a: SlurmArgs) -> Result<()> {
         std::fs::write(dir.join(name), text).with_context(|| format!("writing {name}"))?;
     }
     println!(
-        "wrote {}/render.sbatch ({} pieces of {spp} spp), merge.sbatch, README.txt",
+        "wrote {}/render.sbatch ({tasks} tasks: frames {}..{}, {} pieces of {spp} spp each), merge.sbatch, README.txt",
         dir.display(),
+        frames.start,
+        frames.end,
         a.pieces
     );
     if !a.submit {
@@ -272,7 +334,8 @@ fn slurm(a: SlurmArgs) -> Result<()> {
         &merge_path.to_string_lossy(),
     ])?;
     println!(
-        "submitted array job {array} ({} pieces) and merge job {merge} (after {array})",
+        "submitted array job {array} ({tasks} tasks: {} frames × {} pieces) and merge job {merge} (after {array})",
+        frames.len(),
         a.pieces
     );
     Ok(())
@@ -308,20 +371,22 @@ fn status(a: StatusArgs) -> Result<()> {
             },
         };
         println!(
-            "piece {i} (samples {}..{}): {line}",
-            p.samples.0, p.samples.1
+            "task {i}: frame {}, samples {}..{}: {line}",
+            p.frame, p.samples.0, p.samples.1
         );
     }
-    let merged = a.dir.join(&m.image);
+    let frames = m.images.len().max(1) as u64;
+    let merged = m
+        .images
+        .iter()
+        .filter(|(_, img)| a.dir.join(img).exists())
+        .count();
     println!(
-        "{done} done, {running} running, {missing} missing; {reached} of {} spp reached ({:.0} %){}",
+        "{done} done, {running} running, {missing} missing; {:.1} of {} spp reached per frame ({:.0} %); {merged} of {} frames merged",
+        reached as f64 / frames as f64,
         m.spp,
-        100.0 * reached as f64 / m.spp.max(1) as f64,
-        if merged.exists() {
-            format!("; merged: {}", merged.display())
-        } else {
-            String::new()
-        }
+        100.0 * reached as f64 / (m.spp as u64 * frames).max(1) as f64,
+        m.images.len()
     );
     Ok(())
 }

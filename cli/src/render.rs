@@ -98,6 +98,13 @@ pub struct RenderArgs {
     /// of another scene, settings or piece); do nothing if the output is already complete
     #[arg(long)]
     pub resume: bool,
+    /// Render frame N of the scene's [animation] (default 0)
+    #[arg(long)]
+    pub frame: Option<u32>,
+    /// Render frames A..B (half-open), one file each: the output's #### becomes the frame
+    /// number; the scene is loaded and built once for all of them
+    #[arg(long, value_parser = parse_samples, value_name = "A..B")]
+    pub frames: Option<std::ops::Range<u32>>,
 }
 
 pub(crate) fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
@@ -255,37 +262,39 @@ pub fn run(a: RenderArgs) -> Result<()> {
             );
         }
     }
+    let frames = frames_of(&a)?;
+    if frames.len() > 1 && !output.to_string_lossy().contains('#') {
+        return Err(UsageError(format!(
+            "{}: --frames writes one file per frame: put #### in the output name for the frame number, e.g. out_####.exr",
+            output.display()
+        ))
+        .into());
+    }
     let t0 = Instant::now();
     let mut scene = load_scene_arg(&a.scene, None)?;
     apply_overrides(&mut scene, &a)?;
     for w in &scene.info.warnings {
         eprintln!("warning: {w}");
     }
+    if frames.end > scene.frames() {
+        return Err(UsageError(match scene.animation {
+            Some(an) => format!(
+                "frames {}..{}: the scene's [animation] has frames 0..{}",
+                frames.start, frames.end, an.frames
+            ),
+            None => format!(
+                "frame {}: the scene has no [animation], only frame 0",
+                frames.end - 1
+            ),
+        })
+        .into());
+    }
     let job = render_job_of(&scene, &a)?;
-    let farm = if is_piece || a.checkpoint.is_some() || a.resume {
-        Some(FarmState::new(&scene, &a, &output, &job)?)
+    // Pieces and checkpoints know the render they belong to: hash the scene's files once.
+    let identity = if is_piece || a.checkpoint.is_some() || a.resume {
+        Some(JobIdentity::of(&scene, 0).context("hashing the scene's files")?)
     } else {
         None
-    };
-    let film = match &farm {
-        Some(f) if a.resume => match f.resume(&output, &job)? {
-            Resumed::Complete => {
-                eprintln!("{} is already complete: nothing to do", output.display());
-                return Ok(());
-            }
-            Resumed::From(film) => {
-                eprintln!(
-                    "resuming from {} at sample {} of {}..{}",
-                    f.checkpointer.path().display(),
-                    film.samples().end,
-                    job.samples.start,
-                    job.samples.end
-                );
-                film
-            }
-            Resumed::Fresh => empty_film(&scene, &job),
-        },
-        _ => empty_film(&scene, &job),
     };
     let load_time = t0.elapsed();
     check_memory(&scene, a.memory_limit)?;
@@ -300,6 +309,8 @@ pub fn run(a: RenderArgs) -> Result<()> {
         quality: a.build_quality,
         ..BuildOptions::default()
     };
+    // One build for every frame: geometry keys span the whole sequence, so a frame only
+    // changes the camera's shutter interval.
     let backend = pool
         .install(|| Backend::build(a.accel, &scene.geometry, &options, threads))
         .with_context(|| format!("building the {} scene", a.accel))?;
@@ -309,17 +320,72 @@ pub fn run(a: RenderArgs) -> Result<()> {
         accel_bytes: backend.memory_bytes(),
     };
     let label = backend.label();
-    backend.run(Finish {
-        scene: &scene,
-        pool: &pool,
-        args: &a,
-        output: &output,
-        phases: &phases,
-        accel_label: &label,
-        job: &job,
-        film,
-        farm: farm.as_ref(),
+    let signals = Signals::install()?;
+    for frame in frames {
+        scene.set_frame(frame).map_err(UsageError)?;
+        let output = frame_output(&output, frame);
+        let farm = match &identity {
+            Some(id) => Some(FarmState::new(&scene, &a, &output, &job, id, frame)?),
+            None => None,
+        };
+        let film = match &farm {
+            Some(f) if a.resume => match f.resume(&output, &job)? {
+                Resumed::Complete => {
+                    eprintln!("{} is already complete: nothing to do", output.display());
+                    continue;
+                }
+                Resumed::From(film) => {
+                    eprintln!(
+                        "resuming from {} at sample {} of {}..{}",
+                        f.checkpointer.path().display(),
+                        film.samples().end,
+                        job.samples.start,
+                        job.samples.end
+                    );
+                    film
+                }
+                Resumed::Fresh => empty_film(&scene, &job),
+            },
+            _ => empty_film(&scene, &job),
+        };
+        backend.run(Finish {
+            scene: &scene,
+            pool: &pool,
+            args: &a,
+            output: &output,
+            phases: &phases,
+            accel_label: &label,
+            job: &job,
+            film,
+            farm: farm.as_ref(),
+            signals: &signals,
+            frame,
+        })?;
+    }
+    Ok(())
+}
+
+/// The frames to render: `--frame N`, `--frames A..B` (half-open), or frame 0.
+fn frames_of(a: &RenderArgs) -> Result<std::ops::Range<u32>> {
+    Ok(match (a.frame, &a.frames) {
+        (Some(_), Some(_)) => {
+            return Err(UsageError("give --frame or --frames, not both".into()).into())
+        }
+        (Some(n), None) => n..n + 1,
+        (None, Some(r)) => r.clone(),
+        (None, None) => 0..1,
     })
+}
+
+/// `output` with its first run of `#` replaced by `frame`, zero-padded to the run's length
+/// (`out_####.exr`, frame 7: `out_0007.exr`); `output` itself when it has no `#`.
+pub(crate) fn frame_output(output: &std::path::Path, frame: u32) -> PathBuf {
+    let s = output.to_string_lossy();
+    let Some(start) = s.find('#') else {
+        return output.to_path_buf();
+    };
+    let len = s[start..].chars().take_while(|&c| c == '#').count();
+    PathBuf::from(format!("{}{frame:0len$}{}", &s[..start], &s[start + len..]))
 }
 
 fn empty_film(scene: &Scene, job: &RenderJob) -> Film {
@@ -370,8 +436,13 @@ impl FarmState {
         a: &RenderArgs,
         output: &std::path::Path,
         job: &RenderJob,
+        identity: &JobIdentity,
+        frame: u32,
     ) -> Result<FarmState> {
-        let identity = JobIdentity::of(scene, 0).context("hashing the scene's files")?;
+        let identity = JobIdentity {
+            frame,
+            ..identity.clone()
+        };
         let path = checkpoint_path(output);
         check_writable(&path).map_err(|e| UsageError(e.to_string()))?;
         let interval = a.checkpoint.map(Duration::from_secs_f64);
@@ -387,6 +458,23 @@ impl FarmState {
         if output.exists() {
             if let Ok(p) = renderer::farm::read_piece(output) {
                 if p.is_complete() && p.difference(&self.identity, job).is_none() {
+                    return Ok(Resumed::Complete);
+                }
+            } else if let Ok(img) = renderer::film::read_exr(output) {
+                // A whole image: complete if written by this render with every sample.
+                let id = &self.identity;
+                let want = [
+                    ("ember.scene_hash", id.scene_hash.clone()),
+                    ("ember.settings", id.settings.clone()),
+                    ("ember.frame", id.frame.to_string()),
+                    ("ember.spp", id.spp.to_string()),
+                    ("ember.stopped_early", "false".to_string()),
+                ];
+                if *job == RenderJob::whole_of(id.resolution, id.spp)
+                    && want
+                        .iter()
+                        .all(|w| img.metadata.contains(&(w.0.to_string(), w.1.clone())))
+                {
                     return Ok(Resumed::Complete);
                 }
             }
@@ -445,6 +533,8 @@ struct Finish<'a> {
     /// The film to continue (empty, or a checkpoint's).
     film: Film,
     farm: Option<&'a FarmState>,
+    signals: &'a Signals,
+    frame: u32,
 }
 
 impl AccelTask for Finish<'_> {
@@ -460,6 +550,8 @@ impl AccelTask for Finish<'_> {
             job,
             film,
             farm,
+            signals,
+            frame,
         } = self;
         let s = &scene.settings;
         if !a.quiet {
@@ -485,8 +577,7 @@ impl AccelTask for Finish<'_> {
                 pool.current_num_threads()
             );
         }
-        let signals = Signals::install()?;
-        let (film, stats) = render_with_progress(scene, accel, pool, a, job, film, farm, &signals)?;
+        let (film, stats) = render_with_progress(scene, accel, pool, a, job, film, farm, signals)?;
         if let Some(e) = farm.and_then(|f| f.checkpointer.take_error()) {
             eprintln!("warning: a checkpoint could not be written: {e}");
         }
@@ -496,7 +587,8 @@ impl AccelTask for Finish<'_> {
             let farm = match farm {
                 Some(f) => f,
                 None => {
-                    owned = FarmState::new(scene, a, output, job)?;
+                    let id = JobIdentity::of(scene, frame).context("hashing the scene's files")?;
+                    owned = FarmState::new(scene, a, output, job, &id, frame)?;
                     &owned
                 }
             };
@@ -512,7 +604,15 @@ impl AccelTask for Finish<'_> {
             );
             return Err(crate::Terminated.into());
         }
-        let meta = metadata(scene, a, &stats, &film, accel_label);
+        let mut meta = metadata(scene, a, &stats, &film, accel_label);
+        let (open, close) = scene.camera.shutter();
+        meta.push(("frame".into(), frame.to_string()));
+        meta.push(("shutter".into(), format!("{open}..{close}")));
+        if let Some(f) = farm {
+            // What `--resume` checks to know this image is complete.
+            meta.push(("scene_hash".into(), f.identity.scene_hash.clone()));
+            meta.push(("settings".into(), f.identity.settings.clone()));
+        }
         // A piece is written with its sums for `ember merge`; a whole render as an image.
         let piece = farm.filter(|_| a.samples.is_some() || a.crop.is_some());
         let write = |path: &std::path::Path, variance: bool| match piece {

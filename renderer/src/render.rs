@@ -55,9 +55,14 @@ impl RenderJob {
     /// Samples `0..scene.settings.spp` of every pixel: a whole render.
     pub fn whole(scene: &Scene) -> RenderJob {
         let s = &scene.settings;
+        RenderJob::whole_of((s.width, s.height), s.spp)
+    }
+
+    /// Samples `0..spp` of every pixel of an image of `width` × `height`.
+    pub fn whole_of((width, height): (u32, u32), spp: u32) -> RenderJob {
         RenderJob {
-            samples: 0..s.spp,
-            window: Tile::full(s.width, s.height),
+            samples: 0..spp,
+            window: Tile::full(width, height),
         }
     }
 }

@@ -147,7 +147,9 @@ log "cluster up: munged ${DAEMONS[0]##*:}, slurmctld $CTLD_PID, slurmd $SLURMD_P
 
 # ---------------------------------------------------------------- the farm
 SCENE=$ROOT/scenes/cornell-box.toml
-RES=64x64 SPP=64 PIECES=4
+# Each piece takes a few seconds (debug build, one thread), long enough to requeue one
+# after its first checkpoint (0.5 s) and before it finishes.
+RES=128x128 SPP=64 PIECES=4
 cd "$W"
 "$EMBER" farm slurm "$SCENE" --pieces $PIECES --spp $SPP --res $RES --checkpoint 0.5 \
     --cpus-per-task 1 --time 10 -o "$W/farm" --submit | tee submit.out
@@ -159,7 +161,7 @@ log "array job $ARR ($PIECES pieces), merge job $MERGE"
 # Requeue task 1 once it has written its first checkpoint (while it still runs).
 CK=$W/farm/pieces/piece-0001.checkpoint.exr
 task_running() { [ "$(scontrol -o show job "${ARR}_1" 2>/dev/null | tr ' ' '\n' | sed -n 's/^JobState=//p')" = RUNNING ]; }
-checkpointed() { [ -f "$CK" ] && task_running; }
+checkpointed() { [ -f "$CK" ] && [ ! -f "${CK%.checkpoint.exr}.exr" ] && task_running; }
 wait_until 60 "task ${ARR}_1's first checkpoint" checkpointed
 scontrol requeue "${ARR}_1"
 log "requeued task ${ARR}_1 after its first checkpoint"

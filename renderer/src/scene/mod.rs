@@ -98,6 +98,10 @@ pub struct SceneInfo {
     pub warnings: Vec<String>,
     /// Features used (e.g. "thin lens", "deformation motion blur").
     pub features: Vec<String>,
+    /// The BLAKE3 hash of the scene file's text.
+    pub text_hash: [u8; 32],
+    /// Every other file the scene read (meshes, MTL files), in reading order.
+    pub files: Vec<std::path::PathBuf>,
 }
 
 /// A loaded, ready-to-render scene (without acceleration structure).
@@ -117,6 +121,28 @@ pub struct Scene {
     pub settings: RenderSettings,
     /// Summary data.
     pub info: SceneInfo,
+    /// The frames of an `[animation]` (None: a still).
+    pub animation: Option<crate::motion::Animation>,
+}
+
+impl Scene {
+    /// The scene's content hash (BLAKE3, hex): of the scene file's text and the bytes of
+    /// every file it read, in reading order, each prefixed by its length (paths are left
+    /// out, so a farm node that mounts the files elsewhere agrees). The files are read
+    /// again, so this costs a pass over them: only pieces and checkpoints ask for it.
+    pub fn content_hash(&self) -> Result<String, SceneError> {
+        let mut h = blake3::Hasher::new();
+        h.update(&self.info.text_hash);
+        for f in &self.info.files {
+            let bytes = std::fs::read(f).map_err(|source| SceneError::Io {
+                path: f.clone(),
+                source,
+            })?;
+            h.update(&(bytes.len() as u64).to_le_bytes());
+            h.update(&bytes);
+        }
+        Ok(h.finalize().to_hex().to_string())
+    }
 }
 
 /// `|M|` of a 3×3 matrix.
@@ -256,6 +282,30 @@ impl Scene {
                 .pdf_triangle(&self.geometry, from, first + it.prim, it),
             None => 0.0,
         }
+    }
+
+    /// Frames in the scene: the animation's, or 1 for a still.
+    pub fn frames(&self) -> u32 {
+        self.animation.map_or(1, |a| a.frames)
+    }
+
+    /// Renders frame `k` from now on: the camera's shutter becomes the frame's
+    /// ([`crate::motion::Animation::shutter`]). A still has only frame 0.
+    pub fn set_frame(&mut self, k: u32) -> Result<(), String> {
+        if k >= self.frames() {
+            return Err(match self.animation {
+                Some(a) => format!(
+                    "frame {k} is past the animation's {} frames (0..{})",
+                    a.frames, a.frames
+                ),
+                None => format!("frame {k}: the scene has no [animation], only frame 0"),
+            });
+        }
+        if let Some(a) = self.animation {
+            let (open, close) = a.shutter(k);
+            self.camera.set_shutter(open, close);
+        }
+        Ok(())
     }
 
     /// Sets the image size (the camera's aspect ratio follows).

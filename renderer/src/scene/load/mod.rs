@@ -80,6 +80,7 @@ pub fn load_scene_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
         instances: Vec::new(),
         warnings: Vec::new(),
         features: BTreeSet::new(),
+        files: Vec::new(),
     };
     b.build(desc)
 }
@@ -96,6 +97,8 @@ struct Builder<'a> {
     instances: Vec<Instance>,
     warnings: Vec<String>,
     features: BTreeSet<String>,
+    /// Files read besides the scene file (for [`Scene::content_hash`]).
+    files: Vec<PathBuf>,
 }
 
 /// Geometry of one part of a shape before placement.
@@ -149,7 +152,15 @@ impl Builder<'_> {
             }
         }
         let settings = camera::settings(&desc.render);
-        let camera = self.camera(&desc.camera, &settings)?;
+        let mut camera = self.camera(&desc.camera, &settings)?;
+        let animation = self.animation(desc.animation.as_ref(), &desc.camera)?;
+        if let Some(a) = animation {
+            // Frame 0 until the caller picks another (Scene::set_frame).
+            let (open, close) = a.shutter(0);
+            camera.set_shutter(open, close);
+            self.features
+                .insert(format!("animation ({} frames)", a.frames));
+        }
         if camera.is_moving() {
             self.features.insert("camera motion".into());
         }
@@ -171,8 +182,11 @@ impl Builder<'_> {
             material_names: self.material_names,
             warnings: self.warnings,
             features: self.features.into_iter().collect(),
+            text_hash: *blake3::hash(self.text.as_bytes()).as_bytes(),
+            files: self.files,
         };
         let mut scene = Scene {
+            animation,
             geometry,
             shading,
             materials: self.materials,

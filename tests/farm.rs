@@ -93,10 +93,14 @@ fn merge_gives_the_one_process_image_and_refuses_bad_pieces() {
 
 /// Starts a long checkpointed render and waits for its first checkpoint.
 fn start_checkpointed(d: &Path, extra: &[&str]) -> (std::process::Child, std::path::PathBuf) {
+    // One thread at 64x64: a few seconds here, so the render is still running for a while
+    // after its first checkpoint (0.3 s, after a whole pass) even on a much faster machine.
     let mut args = vec![
         "render",
+        "--threads",
+        "1",
         "--res",
-        "48x48",
+        "64x64",
         "--spp",
         "150",
         "--checkpoint",
@@ -106,7 +110,7 @@ fn start_checkpointed(d: &Path, extra: &[&str]) -> (std::process::Child, std::pa
         "ck.exr",
     ];
     args.extend_from_slice(extra);
-    let child = ember()
+    let mut child = ember()
         .current_dir(d)
         .args(&args)
         .stderr(Stdio::piped())
@@ -116,10 +120,14 @@ fn start_checkpointed(d: &Path, extra: &[&str]) -> (std::process::Child, std::pa
     let start = Instant::now();
     while !ck.exists() {
         assert!(
+            child.try_wait().unwrap().is_none(),
+            "the render ended before its first checkpoint was seen"
+        );
+        assert!(
             start.elapsed() < Duration::from_secs(60),
             "no checkpoint was written"
         );
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(10));
     }
     (child, ck)
 }
@@ -161,7 +169,7 @@ fn kill_9_after_a_checkpoint_then_resume_gives_the_uninterrupted_image() {
             &[
                 "render",
                 "--res",
-                "48x48",
+                "64x64",
                 "--spp",
                 "150",
                 "--checkpoint",
@@ -190,7 +198,7 @@ fn kill_9_after_a_checkpoint_then_resume_gives_the_uninterrupted_image() {
             &[
                 "render",
                 "--res",
-                "48x48",
+                "64x64",
                 "--spp",
                 "150",
                 "--engine",
@@ -221,7 +229,7 @@ fn a_checkpoint_of_other_settings_is_refused() {
         &[
             "render",
             "--res",
-            "48x48",
+            "64x64",
             "--spp",
             "150",
             "--max-depth",

@@ -184,6 +184,148 @@ impl AliasTable {
     }
 }
 
+/// A piecewise-constant density on [0, 1) over `n` equal cells, sampled by inverting its
+/// CDF (binary search). Inversion is monotone, so stratified or low-discrepancy inputs stay
+/// well spread, and the offset inside the chosen cell keeps the input's full precision.
+#[derive(Clone, Debug, Default)]
+pub struct PiecewiseConstant1D {
+    /// Cell values (≥ 0).
+    func: Vec<f32>,
+    /// `cdf[i]`: probability of the cells before `i`; `cdf[n] = 1`.
+    cdf: Vec<f32>,
+    /// ∫₀¹ of the step function: the mean of `func`.
+    integral: f64,
+}
+
+impl PiecewiseConstant1D {
+    /// The density proportional to `func` (negative values count as 0). An all-zero
+    /// `func` gives the uniform density, with [`PiecewiseConstant1D::integral`] 0.
+    pub fn new(func: &[f32]) -> PiecewiseConstant1D {
+        let n = func.len().max(1);
+        let func: Vec<f32> = func.iter().map(|&f| f.max(0.0)).collect();
+        let mut acc = Vec::with_capacity(n + 1);
+        let mut sum = 0.0f64;
+        acc.push(0.0);
+        for &f in &func {
+            sum += f as f64;
+            acc.push(sum);
+        }
+        let cdf = if sum > 0.0 && sum.is_finite() {
+            acc.iter().map(|&c| (c / sum) as f32).collect()
+        } else {
+            (0..=n).map(|i| i as f32 / n as f32).collect()
+        };
+        PiecewiseConstant1D {
+            func,
+            cdf,
+            integral: sum / n as f64,
+        }
+    }
+
+    /// The mean of the cell values (the integral over [0, 1)).
+    pub fn integral(&self) -> f64 {
+        self.integral
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.cdf.len() - 1
+    }
+
+    /// Whether there are no cells.
+    pub fn is_empty(&self) -> bool {
+        self.func.is_empty()
+    }
+
+    /// The value of cell `i`.
+    pub fn value(&self, i: usize) -> f32 {
+        self.func[i]
+    }
+
+    /// A point `x ∈ [0, 1)` and its cell, by inversion of the CDF at `u ∈ [0, 1)`; the
+    /// density of `x` is [`PiecewiseConstant1D::pdf`] of the cell.
+    pub fn sample(&self, u: f32) -> (f32, usize) {
+        let n = self.len();
+        // The last cell whose start is ≤ u (cells of zero probability are skipped).
+        let i = (self.cdf.partition_point(|&c| c <= u).max(1) - 1).min(n - 1);
+        let width = self.cdf[i + 1] - self.cdf[i];
+        let du = if width > 0.0 {
+            ((u - self.cdf[i]) / width).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let x = ((i as f32 + du) / n as f32).min(1.0 - f32::EPSILON / 2.0);
+        (x, i)
+    }
+
+    /// Density on [0, 1) of the points of cell `i`.
+    pub fn pdf(&self, i: usize) -> f32 {
+        if self.integral > 0.0 {
+            (self.func[i] as f64 / self.integral) as f32
+        } else {
+            1.0
+        }
+    }
+}
+
+/// A piecewise-constant density on [0, 1)² over a `width × height` grid (row-major,
+/// row `y` covering `v ∈ [y/height, (y+1)/height)`): `v` from the marginal density of the
+/// rows, then `u` from the chosen row's conditional density (pbrt's `Distribution2D`).
+#[derive(Clone, Debug, Default)]
+pub struct PiecewiseConstant2D {
+    /// One conditional density over `u` per row.
+    rows: Vec<PiecewiseConstant1D>,
+    /// The marginal density over rows (cell value: a row's integral).
+    marginal: PiecewiseConstant1D,
+}
+
+impl PiecewiseConstant2D {
+    /// The density proportional to the `width × height` values `func` (row-major).
+    pub fn new(func: &[f32], width: usize, height: usize) -> PiecewiseConstant2D {
+        assert_eq!(func.len(), width * height, "grid size");
+        let rows: Vec<PiecewiseConstant1D> = func
+            .chunks_exact(width)
+            .map(PiecewiseConstant1D::new)
+            .collect();
+        let marginal: Vec<f32> = rows.iter().map(|r| r.integral() as f32).collect();
+        PiecewiseConstant2D {
+            rows,
+            marginal: PiecewiseConstant1D::new(&marginal),
+        }
+    }
+
+    /// The integral over [0, 1)² of the step function (the mean of `func`).
+    pub fn integral(&self) -> f64 {
+        self.marginal.integral()
+    }
+
+    /// A point of [0, 1)² from `u` (`u.y` picks the row, `u.x` the column) and its density
+    /// with respect to area on [0, 1)².
+    pub fn sample(&self, u: Vec2) -> (Vec2, f32) {
+        let (y, row) = self.marginal.sample(u.y);
+        let (x, col) = self.rows[row].sample(u.x);
+        (Vec2::new(x, y), self.pdf_cell(col, row))
+    }
+
+    /// Density at the points of cell `(x, y)` (column, row).
+    pub fn pdf_cell(&self, x: usize, y: usize) -> f32 {
+        let integral = self.integral();
+        if integral > 0.0 {
+            (self.rows[y].value(x) as f64 / integral) as f32
+        } else {
+            1.0
+        }
+    }
+
+    /// Density at the point `p ∈ [0, 1)²`.
+    pub fn pdf(&self, p: Vec2) -> f32 {
+        let (w, h) = (self.rows[0].len(), self.rows.len());
+        let x = ((p.x * w as f32) as usize).min(w - 1);
+        let y = ((p.y * h as f32) as usize).min(h - 1);
+        self.pdf_cell(x, y)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -220,6 +362,37 @@ mod tests {
             assert!((t.pmf(i) - p).abs() < 1e-6);
         }
         assert!(AliasTable::new(&[0.0, 0.0]).sample(0.5).is_none());
+    }
+
+    #[test]
+    fn piecewise_constant_2d_follows_its_cells() {
+        // 3 × 2 cells, one of them empty; stratified inputs on a 300 × 200 grid.
+        let f = [1.0, 0.0, 3.0, 2.0, 2.0, 4.0];
+        let d = PiecewiseConstant2D::new(&f, 3, 2);
+        assert!((d.integral() - 2.0).abs() < 1e-6);
+        let mut counts = [0usize; 6];
+        let n = 300 * 200;
+        for i in 0..n {
+            let u = Vec2::new(
+                ((i % 300) as f32 + 0.5) / 300.0,
+                ((i / 300) as f32 + 0.5) / 200.0,
+            );
+            let (p, pdf) = d.sample(u);
+            assert!(p.x < 1.0 && p.y < 1.0 && p.min_element() >= 0.0);
+            assert_eq!(pdf, d.pdf(p));
+            counts[(p.y * 2.0) as usize * 3 + (p.x * 3.0) as usize] += 1;
+        }
+        for (i, &c) in counts.iter().enumerate() {
+            let expected = f[i] / 12.0;
+            // Stratified inputs: a cell's share is off by at most one stratum row
+            // (1/200) and one stratum column (1/300) of its boundary crossings.
+            assert!(
+                (c as f32 / n as f32 - expected).abs() < 1.0 / 200.0 + 1.0 / 300.0,
+                "{i}: {c}"
+            );
+            // Cell area 1/6: the density times the area is the probability.
+            assert!((d.pdf_cell(i % 3, i / 3) / 6.0 - expected).abs() < 1e-6);
+        }
     }
 
     #[test]

@@ -1,5 +1,7 @@
-//! The environment: radiance arriving from infinitely far away.
+//! The environment: radiance arriving from infinitely far away, constant or from a
+//! lat-long map ([`EnvironmentMap`], whose file documents the map convention).
 
+use super::envmap::EnvironmentMap;
 use super::sampler::infinite_power;
 use super::{LightPoint, LightSample};
 use crate::math::luminance;
@@ -12,6 +14,8 @@ use std::f32::consts::PI;
 pub enum Environment {
     /// The same radiance from every direction, sampled uniformly over the sphere.
     Constant(Rgb),
+    /// A lat-long map, importance-sampled by luminance (boxed: it is large and rare).
+    Map(Box<EnvironmentMap>),
 }
 
 impl Environment {
@@ -19,6 +23,7 @@ impl Environment {
     pub fn is_black(&self) -> bool {
         match self {
             Environment::Constant(le) => !(le.max_element() > 0.0),
+            Environment::Map(m) => m.is_black(),
         }
     }
 
@@ -26,13 +31,24 @@ impl Environment {
     pub fn constant_radiance(&self) -> Option<Rgb> {
         match self {
             Environment::Constant(le) => Some(*le),
+            Environment::Map(_) => None,
+        }
+    }
+
+    /// The map, if it is one.
+    pub fn map(&self) -> Option<&EnvironmentMap> {
+        match self {
+            Environment::Map(m) => Some(m),
+            Environment::Constant(_) => None,
         }
     }
 
     /// Radiance arriving along `-dir` (`dir` unit, pointing away from the scene).
-    pub fn radiance(&self, _dir: Vec3) -> Rgb {
+    #[inline]
+    pub fn radiance(&self, dir: Vec3) -> Rgb {
         match self {
             Environment::Constant(le) => *le,
+            Environment::Map(m) => m.radiance(dir),
         }
     }
 
@@ -40,6 +56,7 @@ impl Environment {
     pub fn power(&self, radius: f32) -> f32 {
         match self {
             Environment::Constant(le) => infinite_power(luminance(*le), radius),
+            Environment::Map(m) => m.power(radius),
         }
     }
 
@@ -52,14 +69,24 @@ impl Environment {
                 pdf: pmf / (4.0 * PI),
                 point: LightPoint::Infinite,
             },
+            Environment::Map(m) => {
+                let (wi, le, pdf) = m.sample(u);
+                LightSample {
+                    le,
+                    wi,
+                    pdf: pmf * pdf,
+                    point: LightPoint::Infinite,
+                }
+            }
         }
     }
 
     /// Solid-angle density of [`Environment::sample`] in direction `dir`, with the
     /// choice probability `pmf`.
-    pub fn pdf(&self, _dir: Vec3, pmf: f32) -> f32 {
+    pub fn pdf(&self, dir: Vec3, pmf: f32) -> f32 {
         match self {
             Environment::Constant(_) => pmf / (4.0 * PI),
+            Environment::Map(m) => pmf * m.pdf(dir),
         }
     }
 }

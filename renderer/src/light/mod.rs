@@ -13,10 +13,14 @@
 //! decided by a [`LightSampler`] (today the power-proportional [`PowerLightSampler`]).
 
 mod environment;
+mod envmap;
 mod sampler;
 mod triangle;
 
 pub use environment::Environment;
+pub use envmap::{
+    read_latlong, EnvMapError, EnvMapSource, EnvSampling, EnvironmentMap, LatLongImage,
+};
 pub use sampler::{LightSampler, PowerLightSampler};
 pub use triangle::{TriangleLight, TriangleShape};
 
@@ -136,6 +140,16 @@ impl Lights {
         match self.environment.map(|i| &self.lights[i as usize]) {
             Some(Light::Environment(e)) => Some(e),
             _ => None,
+        }
+    }
+
+    /// Sets how an environment map is sampled (no effect on a constant environment or
+    /// without one); light selection is unchanged.
+    pub fn set_environment_sampling(&mut self, sampling: EnvSampling) {
+        if let Some(Light::Environment(Environment::Map(m))) =
+            self.environment.map(|i| &mut self.lights[i as usize])
+        {
+            m.set_sampling(sampling);
         }
     }
 

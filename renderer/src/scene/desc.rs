@@ -35,9 +35,9 @@ pub struct SceneDesc {
     pub render: RenderDesc,
     /// The camera.
     pub camera: CameraDesc,
-    /// Light from infinitely far away (a constant colour).
+    /// Light from infinitely far away (a constant colour or a lat-long map).
     #[serde(default)]
-    pub environment: Option<EnvironmentDesc>,
+    pub environment: Option<Spanned<EnvironmentDesc>>,
     /// Named materials, referenced by shapes (and overriding MTL materials of that name).
     #[serde(default)]
     pub materials: BTreeMap<String, MaterialDesc>,
@@ -177,12 +177,23 @@ pub struct CameraKeyDesc {
     pub up: Option<Vec3Desc>,
 }
 
-/// `[environment]`: constant radiance from every direction.
+/// `[environment]`: constant `radiance` from every direction, or a lat-long `map` (one of
+/// the two; the map convention is in `light/envmap.rs`).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EnvironmentDesc {
-    /// Radiance (linear RGB).
-    pub radiance: ColorDesc,
+    /// Constant radiance (linear RGB).
+    pub radiance: Option<Spanned<ColorDesc>>,
+    /// A lat-long `.hdr` or `.exr` image, relative to the scene file.
+    pub map: Option<Spanned<String>>,
+    /// `map`: rotation about the up axis (+y) in degrees, counter-clockwise seen from
+    /// above (default 0).
+    pub rotate: Option<Spanned<Finite>>,
+    /// `map`: factor on every pixel (default 1).
+    pub scale: Option<Spanned<NonNegative>>,
+    /// `map`: how next-event estimation samples it, `"importance"` (default) or
+    /// `"uniform"`.
+    pub sampling: Option<Spanned<crate::light::EnvSampling>>,
 }
 
 /// The kinds of material.

@@ -153,12 +153,16 @@ impl Builder<'_> {
         if camera.is_moving() {
             self.features.insert("camera motion".into());
         }
+        let environment = match &desc.environment {
+            Some(e) => Some(self.environment(e)?),
+            None => None,
+        };
         let geometry = SceneGeometry {
             meshes: self.meshes,
             instances: self.instances,
         };
         let mut shading = self.shading;
-        let lights = lights::build(&geometry, &mut shading, desc.environment.as_ref());
+        let lights = lights::build(&geometry, &mut shading, environment);
         if lights.is_empty() {
             self.warnings.push(
                 "the scene has no lights (no emitters and a black or absent environment): the image will be black".into(),

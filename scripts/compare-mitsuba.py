@@ -144,6 +144,10 @@ def ember_toml(desc, manifest, folder, notes, width, height, max_depth):
             lines.append(f"{k} = {json.dumps(cam[k])}")
     if manifest["environment"]:
         lines += ["[environment]", f"radiance = {json.dumps(manifest['environment'])}"]
+    env_map = manifest.get("environment_map")
+    if env_map:
+        lines += ["[environment]", f"map = {json.dumps(env_map['file'])}",
+                  f"rotate = {env_map['rotate']}", f"scale = {env_map['scale']}"]
     for i, mesh in enumerate(manifest["meshes"]):
         m = material_of(mesh["material"], notes)
         lines.append(f"[materials.m{i}]")
@@ -178,6 +182,19 @@ def mitsuba_scene(desc, manifest, folder, spp, max_depth, rr_depth, width, heigh
     }
     if manifest["environment"]:
         scene["sky"] = {"type": "constant", "radiance": {"type": "rgb", "value": manifest["environment"]}}
+    env_map = manifest.get("environment_map")
+    if env_map:
+        # Mitsuba 3's envmap uses Ember's lat-long convention (OpenEXR's: +y up, the image
+        # centre along +z); Ember's `rotate` is a right-handed turn about +y, as is
+        # Mitsuba's rotate. Mitsuba filters the map bilinearly where Ember takes the
+        # nearest pixel: the images differ by that blur where the map is seen directly.
+        notes.add("environment map: Mitsuba filters it bilinearly, Ember takes the nearest pixel")
+        scene["sky"] = {
+            "type": "envmap",
+            "filename": env_map["file"],
+            "scale": env_map["scale"],
+            "to_world": mi.ScalarTransform4f().rotate([0, 1, 0], env_map["rotate"]),
+        }
     for i, mesh in enumerate(manifest["meshes"]):
         m = material_of(mesh["material"], notes)
         if m["type"] == "diffuse":

@@ -392,3 +392,115 @@ fn a_render_whose_output_fails_at_the_end_is_saved_elsewhere() {
     assert_eq!((img.width, img.height), (16, 16));
     assert!(img.variance.is_some());
 }
+
+#[test]
+fn an_environment_map_scene_exports_checks_and_converges() {
+    // The export names the map (absolute), its rotation and scale; a scene rebuilt from
+    // the manifest renders bit-identically; `check` describes the map; `converge` varies
+    // its sampling.
+    let dir = tempfile::tempdir().unwrap();
+    let p = |f: &str| dir.path().join(f).to_str().unwrap().to_string();
+    let scene = root().join("scenes/spheres-under-sky.toml");
+    let scene = scene.to_str().unwrap();
+    let o = run(&["check", scene]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("environment map") && out.contains("quarry_01_1k.hdr (1024x512, rotate -60°"),
+        "{out}"
+    );
+    let o = run(&["export", scene, "-o", &p("export")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p("export/manifest.json")).unwrap()).unwrap();
+    let env = &manifest["environment_map"];
+    assert!(
+        Path::new(env["file"].as_str().unwrap()).is_absolute(),
+        "{env}"
+    );
+    assert_eq!(
+        (env["rotate"].as_f64(), env["scale"].as_f64()),
+        (Some(-60.0), Some(1.0))
+    );
+    let mut toml = format!(
+        "version = 1\n[camera]\nlook_from = [0, 1.4, 6]\nlook_at = [0, 0.7, 0]\nfov = 40\n\
+         [environment]\nmap = {}\nrotate = {}\nscale = {}\n",
+        env["file"], env["rotate"], env["scale"]
+    );
+    let meshes = manifest["meshes"].as_array().unwrap();
+    for (i, m) in meshes.iter().enumerate() {
+        toml += &format!("[materials.m{i}]\n");
+        for (k, v) in m["material"].as_object().unwrap() {
+            toml += &format!("{k} = {v}\n");
+        }
+    }
+    for (i, m) in meshes.iter().enumerate() {
+        let file = Path::new(&p("export")).join(m["file"].as_str().unwrap());
+        toml += &format!(
+            "[[shapes]]\ntype = \"mesh\"\nfile = {}\nmaterial = \"m{i}\"\n",
+            serde_json::Value::from(file.to_str().unwrap())
+        );
+    }
+    std::fs::write(p("reimported.toml"), toml).unwrap();
+    let images: Vec<_> = [scene.to_string(), p("reimported.toml")]
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let out = p(&format!("{i}.exr"));
+            let o = run(&[
+                "render", s, "--spp", "4", "--res", "32x18", "-q", "-o", &out,
+            ]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            renderer::film::read_exr(Path::new(&out)).unwrap()
+        })
+        .collect();
+    assert!(
+        images[0].pixels == images[1].pixels,
+        "the re-imported scene renders differently"
+    );
+    let o = run(&[
+        "render",
+        scene,
+        "--spp",
+        "32",
+        "--res",
+        "16x9",
+        "--variance",
+        "-q",
+        "-o",
+        &p("ref.exr"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&[
+        "converge",
+        scene,
+        "--reference",
+        &p("ref.exr"),
+        "--res",
+        "16x9",
+        "--spp-ladder",
+        "1,2",
+        "--runs",
+        "2",
+        "--vary",
+        "env_sampling=importance,uniform",
+        "-o",
+        &p("conv"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let fit = std::fs::read_to_string(p("conv/fit.json")).unwrap();
+    assert!(fit.contains("env_sampling=uniform"), "{fit}");
+    let o = run(&[
+        "converge",
+        scene,
+        "--reference",
+        &p("ref.exr"),
+        "--res",
+        "16x9",
+        "--vary",
+        "env_sampling=cosine",
+        "-o",
+        &p("conv2"),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}

@@ -27,8 +27,20 @@ pub fn summary(scene: &Scene) -> String {
         moving_meshes,
         g.instances.iter().filter(|i| i.is_moving()).count(),
         scene.lights.triangle_count(),
-        match scene.lights.environment().and_then(|e| e.constant_radiance()) {
-            Some(e) => format!(", environment {:?}", e.to_array()),
+        match scene.lights.environment() {
+            Some(e) => match (e.constant_radiance(), e.map()) {
+                (Some(c), _) => format!(", environment {:?}", c.to_array()),
+                (None, Some(m)) => format!(
+                    ", environment map {} ({}x{}, rotate {}°, scale {}, {} sampling)",
+                    m.source().path.display(),
+                    m.resolution().0,
+                    m.resolution().1,
+                    m.source().rotate_degrees,
+                    m.source().scale,
+                    m.sampling()
+                ),
+                (None, None) => String::new(),
+            },
             None => String::new(),
         },
         scene.info.material_names.len(),

@@ -17,6 +17,7 @@ use clap::Args;
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions};
 use renderer::film::{read_exr, RgbImage};
+use renderer::light::EnvSampling;
 use renderer::metrics::{compare_pixels, fit_line, LineFit, REL_EPSILON};
 use renderer::render::{render_kind, EngineKind, RenderControl};
 use renderer::sampler::SamplerKind;
@@ -44,7 +45,8 @@ pub struct ConvergeArgs {
     #[arg(long, default_value_t = 4)]
     pub runs: u32,
     /// One setting to vary: integrator=bsdf,nee,mis | roulette=off,throughput,0.95 |
-    /// sampler=independent,sobol | accel=embree,bvh.
+    /// sampler=independent,sobol | accel=embree,bvh | engine=path,wavefront |
+    /// env_sampling=importance,uniform (how an environment map is sampled).
     #[arg(long)]
     pub vary: Option<String>,
     /// Sampler of every configuration (unless `--vary sampler=...`).
@@ -87,10 +89,14 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
         "roulette" => |s, v| s.settings.roulette = v.parse().unwrap_or_default(),
         "sampler" => |s, v| s.settings.sampler = v.parse().unwrap_or_default(),
         "roulette_depth" => |s, v| s.settings.roulette_depth = v.parse().unwrap_or(3),
+        "env_sampling" => |s, v| {
+            s.lights
+                .set_environment_sampling(v.parse().unwrap_or_default())
+        },
         "accel" | "engine" => |_, _| {},
         _ => {
             return Err(UsageError(format!(
-                "--vary: unknown key `{key}` (integrator, roulette, roulette_depth, sampler, accel, engine)"
+                "--vary: unknown key `{key}` (integrator, roulette, roulette_depth, sampler, accel, engine, env_sampling)"
             ))
             .into())
         }
@@ -104,6 +110,7 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
                 "sampler" => val.parse::<SamplerKind>().is_ok(),
                 "engine" => val.parse::<EngineKind>().is_ok(),
                 "roulette_depth" => val.parse::<u32>().is_ok(),
+                "env_sampling" => val.parse::<EnvSampling>().is_ok(),
                 _ => val.parse::<AccelKind>().is_ok(),
             };
             if !ok {

@@ -70,7 +70,19 @@ struct MeshOut {
 #[derive(Serialize)]
 struct Manifest {
     meshes: Vec<MeshOut>,
+    /// A constant environment's radiance.
     environment: Option<[f32; 3]>,
+    /// An environment map (Ember's lat-long convention, which is Mitsuba 3's).
+    environment_map: Option<EnvMapOut>,
+}
+
+#[derive(Serialize)]
+struct EnvMapOut {
+    /// The image, absolute.
+    file: String,
+    /// Degrees about +y, right-handed.
+    rotate: f32,
+    scale: f32,
 }
 
 fn material(m: &Material) -> Result<MaterialOut> {
@@ -172,12 +184,22 @@ pub fn export(scene: &Scene, dir: &Path, face_normals: bool) -> Result<usize> {
     let written = meshes.len();
     let manifest = Manifest {
         meshes,
-        environment: match scene.lights.environment() {
-            Some(e) => Some(
-                e.constant_radiance()
-                    .ok_or_else(|| UsageError("export writes constant environments only".into()))?
-                    .into(),
-            ),
+        environment: scene
+            .lights
+            .environment()
+            .and_then(|e| e.constant_radiance())
+            .map(Into::into),
+        environment_map: match scene.lights.environment().and_then(|e| e.map()) {
+            Some(m) => {
+                let src = m.source();
+                let file = std::fs::canonicalize(&src.path)
+                    .with_context(|| format!("resolving {}", src.path.display()))?;
+                Some(EnvMapOut {
+                    file: file.display().to_string(),
+                    rotate: src.rotate_degrees,
+                    scale: src.scale,
+                })
+            }
             None => None,
         },
     };

@@ -243,7 +243,8 @@ impl PiecewiseConstant1D {
     }
 
     /// A point `x ∈ [0, 1)` and its cell, by inversion of the CDF at `u ∈ [0, 1)`; the
-    /// density of `x` is [`PiecewiseConstant1D::pdf`] of the cell.
+    /// density of `x` is the cell's value over [`PiecewiseConstant1D::integral`] (1 if
+    /// that is 0).
     pub fn sample(&self, u: f32) -> (f32, usize) {
         let n = self.len();
         // The last cell whose start is ≤ u (cells of zero probability are skipped).
@@ -256,15 +257,6 @@ impl PiecewiseConstant1D {
         };
         let x = ((i as f32 + du) / n as f32).min(1.0 - f32::EPSILON / 2.0);
         (x, i)
-    }
-
-    /// Density on [0, 1) of the points of cell `i`.
-    pub fn pdf(&self, i: usize) -> f32 {
-        if self.integral > 0.0 {
-            (self.func[i] as f64 / self.integral) as f32
-        } else {
-            1.0
-        }
     }
 }
 

@@ -43,7 +43,7 @@ fn pixel(x: usize, y: usize, sun: f32) -> [f32; 3] {
             0.4 + 0.3 * (6.0 * u).sin().abs(),
             1.0 - 0.5 * v,
         ]
-    } else if (x * 7 + y * 3) % 5 == 0 {
+    } else if (x * 7 + y * 3).is_multiple_of(5) {
         [0.0; 3]
     } else {
         [0.3 * v, 0.2, 0.1 + 0.2 * u]

@@ -311,7 +311,7 @@ mod tests {
                 );
                 let sky = if v < 0.5 {
                     Rgb::new(0.3, 0.5, 1.0) * (1.0 + (6.0 * u).sin() * 0.5)
-                } else if (x + y) % 3 == 0 {
+                } else if (x + y).is_multiple_of(3) {
                     Rgb::ZERO
                 } else {
                     Rgb::splat(0.1 * v)

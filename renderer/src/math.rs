@@ -7,6 +7,9 @@
 use glam::{Vec2, Vec3};
 use std::f32::consts::{FRAC_1_PI, FRAC_PI_2, FRAC_PI_4, PI};
 
+/// The largest `f32` below 1: clamps sample positions into `[0, 1)`.
+pub const BELOW_ONE: f32 = f32::from_bits(0x3f7f_ffff);
+
 /// Linear RGB radiance, reflectance or throughput.
 pub type Rgb = Vec3;
 
@@ -255,7 +258,7 @@ impl PiecewiseConstant1D {
         } else {
             0.0
         };
-        let x = ((i as f32 + du) / n as f32).min(1.0 - f32::EPSILON / 2.0);
+        let x = ((i as f32 + du) / n as f32).min(BELOW_ONE);
         (x, i)
     }
 }

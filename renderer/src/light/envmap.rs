@@ -32,7 +32,7 @@
 //! [`EnvSampling::Uniform`] samples the sphere uniformly instead (for comparisons).
 
 use super::sampler::infinite_power;
-use crate::math::{luminance, sample_uniform_sphere, PiecewiseConstant2D, Rgb};
+use crate::math::{luminance, sample_uniform_sphere, PiecewiseConstant2D, Rgb, BELOW_ONE};
 use glam::{Mat3, Vec2, Vec3};
 use std::f32::consts::PI;
 use std::path::{Path, PathBuf};
@@ -234,15 +234,15 @@ impl EnvironmentMap {
             u += 1.0;
         }
         let v = d.y.clamp(-1.0, 1.0).acos() / PI;
-        Vec2::new(u.min(1.0 - f32::EPSILON / 2.0), v)
+        Vec2::new(u.min(BELOW_ONE), v)
     }
 
-    /// The world direction of `(u, v)`, and sin θ there.
-    pub fn direction(&self, uv: Vec2) -> (Vec3, f32) {
+    /// The world direction (unit) of `(u, v)`.
+    pub fn direction(&self, uv: Vec2) -> Vec3 {
         let (sin_t, cos_t) = (PI * uv.y).sin_cos();
         let (sin_p, cos_p) = (2.0 * PI * uv.x).sin_cos();
         let d = Vec3::new(sin_t * sin_p, cos_t, -sin_t * cos_p);
-        (self.to_world * d, sin_t)
+        self.to_world * d
     }
 
     fn pixel(&self, uv: Vec2) -> (usize, usize) {
@@ -271,7 +271,7 @@ impl EnvironmentMap {
     pub fn sample(&self, u: Vec2) -> (Vec3, Rgb, f32) {
         let wi = match self.sampling {
             EnvSampling::Uniform => sample_uniform_sphere(u),
-            EnvSampling::Importance => self.direction(self.distribution.sample(u).0).0,
+            EnvSampling::Importance => self.direction(self.distribution.sample(u).0),
         };
         (wi, self.radiance(wi), self.pdf(wi))
     }
@@ -361,7 +361,7 @@ mod tests {
                 (i as f32 * 0.618).fract(),
                 0.01 + 0.98 * (i as f32 * 0.377).fract(),
             );
-            let (d, _) = r.direction(uv);
+            let d = r.direction(uv);
             assert!(near(r.uv(d), uv), "{uv} → {d} → {}", r.uv(d));
         }
     }

@@ -216,17 +216,43 @@ mod tests {
     use std::path::Path;
 
     /// Light sampling from a point: the sampled directions follow `pdf`, where the pdf of a
-    /// direction is found independently by tracing it to the emitter it hits.
+    /// direction is found independently by tracing it to the emitter it hits; with a
+    /// constant environment, and with an environment map (a turned sky with a bright
+    /// patch) competing with the area lights for the light choice.
     #[test]
     fn chi2_light_sampling_matches_light_pdf() {
+        let dir = tempfile::tempdir().unwrap();
+        let map = dir.path().join("sky.exr");
+        exr::prelude::write_rgb_file(&map, 24, 12, |x, y| {
+            let bright = if (x, y) == (5, 3) { 40.0 } else { 1.0 };
+            (
+                0.1 * bright,
+                0.05 * (1 + x % 4) as f32 * bright,
+                0.02 * (1 + y) as f32,
+            )
+        })
+        .unwrap();
+        for environment in [
+            "radiance = [0.2, 0.2, 0.2]".to_string(),
+            format!(
+                "map = {:?}\nrotate = 20\nscale = 0.3",
+                map.display().to_string()
+            ),
+        ] {
+            chi2_light_sampling(&environment);
+        }
+    }
+
+    fn chi2_light_sampling(environment: &str) {
         let scene = load_scene_str(
-            r#"
+            &format!(
+                r#"
             version = 1
             [camera]
             look_from = [0, 0, 5]
             look_at = [0, 0, 0]
             [environment]
-            radiance = [0.2, 0.2, 0.2]
+            {environment}
             [[shapes]]
             type = "quad"
             corners = [[-1, 2, -1], [1, 2, -1], [1, 2, 1], [-1, 2, 1]]
@@ -238,7 +264,8 @@ mod tests {
             radius = 0.6
             subdivisions = 2
             emission = [2, 1, 1]
-            "#,
+            "#
+            ),
             Path::new("light-test.toml"),
         )
         .unwrap();
@@ -259,8 +286,13 @@ mod tests {
             mesh: u32::MAX,
             prim: 0,
         };
+        let name = if scene.lights.environment().and_then(|e| e.map()).is_some() {
+            "light_sampling_envmap"
+        } else {
+            "light_sampling"
+        };
         let out = chi2_test_sphere(
-            "light_sampling",
+            name,
             &Chi2Config {
                 theta_res: 40,
                 phi_res: 80,

@@ -457,18 +457,23 @@ fn report(output: &std::path::Path, scene: &Scene, phases: &Phases, stats: &Rend
     );
     if let Some(m) = renderer::memory::peak_memory() {
         let mib = |b: u64| b as f64 / (1 << 20) as f64;
-        let data = scene.mesh_bytes() + phases.accel_bytes;
+        let data = scene.mesh_bytes() + scene.info.texture_bytes + phases.accel_bytes;
         // The ratio means something once the scene outweighs the process itself (code,
         // libraries, threads: about 15 MiB).
         let ratio = if data >= 64 << 20 {
-            format!(" = {:.2}× meshes + accelerator", m as f64 / data as f64)
+            format!(
+                " = {:.2}× meshes + textures + accelerator",
+                m as f64 / data as f64
+            )
         } else {
             String::new()
         };
         eprintln!(
-            "peak memory: {:.1} MiB (meshes {:.1} MiB, accelerator {:.1} MiB){ratio}",
+            "peak memory: {:.1} MiB (meshes {:.1} MiB, textures {:.1} MiB in {} image(s), accelerator {:.1} MiB){ratio}",
             mib(m),
             mib(scene.mesh_bytes()),
+            mib(scene.info.texture_bytes),
+            scene.info.textures,
             mib(phases.accel_bytes),
         );
     }

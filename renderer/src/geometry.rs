@@ -133,6 +133,8 @@ pub struct TriangleMesh {
     pub keys: Vec<Vec<Vec3>>,
     /// The part of the shutter in which the mesh exists; `(0, 1)` is always.
     pub time_range: (f32, f32),
+    /// The alpha cut-out, if the mesh has one (None: opaque, tested by nothing).
+    pub alpha: Option<std::sync::Arc<crate::alpha::AlphaMask>>,
 }
 
 impl TriangleMesh {

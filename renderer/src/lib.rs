@@ -6,6 +6,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod accel;
+pub mod alpha;
 pub mod bench;
 pub mod bsdf;
 pub mod camera;
@@ -31,4 +32,5 @@ pub mod spawn;
 /// benchmarks only, behind the `testing` feature.
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
+pub mod texture;
 pub mod triangle;

@@ -62,6 +62,7 @@ fn soup(n: usize, scale: f32, offset: Vec3, size: f32, seed: u64) -> TriangleMes
             .collect(),
         keys: vec![v],
         time_range: (0.0, 1.0),
+        alpha: None,
     }
 }
 
@@ -351,6 +352,7 @@ fn shared_scenes_when_present() {
                 indices: g.indices,
                 keys: vec![g.positions],
                 time_range: (0.0, 1.0),
+                alpha: None,
             })
             .collect();
         let g = SceneGeometry {

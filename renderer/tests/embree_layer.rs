@@ -13,6 +13,7 @@ fn mesh(keys: Vec<Vec<Vec3>>, indices: Vec<[u32; 3]>) -> TriangleMesh {
         indices,
         keys,
         time_range: (0.0, 1.0),
+        alpha: None,
     }
 }
 

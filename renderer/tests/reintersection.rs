@@ -37,6 +37,7 @@ fn check<A: Accel>(name: &str, build: impl Fn(&SceneGeometry) -> A) {
                 indices: vec![[0, 1, 2]],
                 keys: vec![tri.clone()],
                 time_range: (0.0, 1.0),
+                alpha: None,
             }],
             instances: vec![],
         };

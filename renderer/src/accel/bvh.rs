@@ -25,6 +25,10 @@ use std::time::Duration;
 
 /// Marks a primitive reference whose triangle must be fetched at the ray's time.
 const TIMED: u32 = 1 << 31;
+/// Marks a primitive reference whose mesh has an alpha cut-out ([`crate::alpha`]).
+const ALPHA: u32 = 1 << 30;
+/// The mesh index of a primitive reference.
+const MESH: u32 = !(TIMED | ALPHA);
 
 /// obvhs 0.4's node test clamps the entry distance to 1e-4 (`cwbvh::node::EPSILON`), so
 /// nodes entirely closer than that to the ray origin are skipped, which would lose every
@@ -62,7 +66,7 @@ fn traversal_ray(ray: &Ray, t_max: f32) -> (obvhs::ray::Ray, f32) {
 struct Blas {
     bvh: CwBvh,
     /// Per BVH primitive (in BVH order): mesh (with `TIMED` set for moving or
-    /// time-limited meshes) and triangle index.
+    /// time-limited meshes, `ALPHA` for cut-outs) and triangle index.
     refs: Vec<(u32, u32)>,
     /// Per BVH primitive: the triangle, for static ones (copied in BVH order for locality).
     tris: Vec<[Vec3; 3]>,
@@ -140,7 +144,9 @@ impl Blas {
             let (m, p) = prims[i as usize];
             let mesh = &meshes[m as usize];
             let timed = mesh.is_deforming() || mesh.time_range != (0.0, 1.0);
-            refs.push((if timed { m | TIMED } else { m }, p));
+            let flags =
+                if timed { TIMED } else { 0 } | if mesh.alpha.is_some() { ALPHA } else { 0 };
+            refs.push((m | flags, p));
             tris.push(if timed {
                 [Vec3::ZERO; 3]
             } else {
@@ -150,13 +156,15 @@ impl Blas {
         Blas { bvh, refs, tris }
     }
 
-    /// Closest hit of `ray` (world or object space) with `t < t_max`.
+    /// Closest hit of `ray` (world or object space) with `t < t_max`; `seed` is the world
+    /// ray's [`crate::alpha::ray_seed`] (for alpha cut-outs).
     fn intersect(
         &self,
         meshes: &[TriangleMesh],
         ray: &Ray,
         time: f32,
         t_max: f32,
+        seed: u32,
     ) -> Option<(f32, u32, u32, f32, f32)> {
         if self.refs.is_empty() {
             return None;
@@ -167,7 +175,7 @@ impl Blas {
         let mut hit = obvhs::ray::RayHit::none();
         self.bvh.ray_traverse(traverse, &mut hit, |_, i| {
             let limit = best.map_or(t_max, |b| b.0);
-            match self.test(meshes, &wt, i, time, limit) {
+            match self.test(meshes, &wt, i, time, limit, seed) {
                 Some((t, m, p, b1, b2)) => {
                     best = Some((t, m, p, b1, b2));
                     t * len + ORIGIN_SHIFT
@@ -178,14 +186,21 @@ impl Blas {
         best
     }
 
-    fn occluded(&self, meshes: &[TriangleMesh], ray: &Ray, time: f32, t_max: f32) -> bool {
+    fn occluded(
+        &self,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+        seed: u32,
+    ) -> bool {
         if self.refs.is_empty() {
             return false;
         }
         let wt = WatertightRay::new(ray.o, ray.d);
         let (traverse, _) = traversal_ray(ray, t_max);
         !self.bvh.ray_traverse_miss(traverse, |_, i| {
-            match self.test(meshes, &wt, i, time, t_max) {
+            match self.test(meshes, &wt, i, time, t_max, seed) {
                 // Any hit ends the traversal: report it inside the traversal range.
                 Some(_) => 0.0,
                 None => f32::INFINITY,
@@ -204,18 +219,25 @@ impl Blas {
         i: usize,
         time: f32,
         t_max: f32,
+        seed: u32,
     ) -> Option<(f32, u32, u32, f32, f32)> {
         let (m, p) = self.refs[i];
         let h = if m & TIMED == 0 {
             wt.intersect(&self.tris[i], t_max)?
         } else {
-            let mesh = &meshes[(m & !TIMED) as usize];
+            let mesh = &meshes[(m & MESH) as usize];
             if !mesh.exists_at(time) {
                 return None;
             }
             wt.intersect(&mesh.triangle_at(p, time), t_max)?
         };
-        Some((h.t, m & !TIMED, p, h.b1, h.b2))
+        if m & ALPHA != 0 {
+            let mask = meshes[(m & MESH) as usize].alpha.as_ref()?;
+            if !mask.keeps(p, h.b1, h.b2, seed) {
+                return None;
+            }
+        }
+        Some((h.t, m & MESH, p, h.b1, h.b2))
     }
 }
 
@@ -239,6 +261,8 @@ struct InstanceAccel {
 /// search (the killeroo pair traced 45× slower than Embree that way).
 pub struct BvhAccel {
     geometry: SceneGeometry,
+    /// Whether any mesh has an alpha cut-out (else rays need no seed).
+    has_alpha: bool,
     world: Blas,
     moving: MotionBvh,
     instances: Vec<InstanceAccel>,
@@ -297,6 +321,7 @@ impl BvhAccel {
             })
             .collect();
         BvhAccel {
+            has_alpha: geometry.meshes.iter().any(|m| m.alpha.is_some()),
             geometry: geometry.clone(),
             world,
             moving,
@@ -337,6 +362,16 @@ impl BvhAccel {
         )
     }
 
+    /// The ray's alpha seed, computed only when some mesh has a cut-out.
+    #[inline]
+    fn seed(&self, ray: &Ray) -> u32 {
+        if self.has_alpha {
+            crate::alpha::ray_seed(ray)
+        } else {
+            0
+        }
+    }
+
     fn hits_box(b: &obvhs::aabb::Aabb, ray: &Ray, t_max: f32) -> bool {
         let inv = Vec3A::ONE / Vec3A::from(ray.d);
         let o = Vec3A::from(ray.o);
@@ -356,6 +391,7 @@ impl Accel for BvhAccel {
         }
         let time = ray.clamped_time();
         let meshes = &self.geometry.meshes;
+        let seed = self.seed(ray);
         let to_hit = |(t, m, p, b1, b2): (f32, u32, u32, f32, f32)| Hit {
             t,
             mesh: m,
@@ -364,10 +400,13 @@ impl Accel for BvhAccel {
             b2,
             instance: None,
         };
-        let mut best = self.world.intersect(meshes, ray, time, t_max).map(to_hit);
+        let mut best = self
+            .world
+            .intersect(meshes, ray, time, t_max, seed)
+            .map(to_hit);
         if !self.moving.is_empty() {
             let limit = best.map_or(t_max, |h| h.t);
-            if let Some(h) = self.moving.intersect(meshes, ray, time, limit) {
+            if let Some(h) = self.moving.intersect(meshes, ray, time, limit, seed) {
                 best = Some(to_hit(h));
             }
         }
@@ -378,8 +417,8 @@ impl Accel for BvhAccel {
             }
             let local = Self::to_object(inst, ray, time);
             let h = match &inst.moving {
-                Some(bvh) => bvh.intersect(meshes, &local, time, limit),
-                None => inst.blas.intersect(meshes, &local, time, limit),
+                Some(bvh) => bvh.intersect(meshes, &local, time, limit, seed),
+                None => inst.blas.intersect(meshes, &local, time, limit, seed),
             };
             if let Some((t, m, p, b1, b2)) = h {
                 best = Some(Hit {
@@ -401,8 +440,9 @@ impl Accel for BvhAccel {
         }
         let time = ray.clamped_time();
         let meshes = &self.geometry.meshes;
-        if self.world.occluded(meshes, ray, time, t_max)
-            || (!self.moving.is_empty() && self.moving.occluded(meshes, ray, time, t_max))
+        let seed = self.seed(ray);
+        if self.world.occluded(meshes, ray, time, t_max, seed)
+            || (!self.moving.is_empty() && self.moving.occluded(meshes, ray, time, t_max, seed))
         {
             return true;
         }
@@ -412,8 +452,8 @@ impl Accel for BvhAccel {
             }
             let local = Self::to_object(inst, ray, time);
             match &inst.moving {
-                Some(bvh) => bvh.occluded(meshes, &local, time, t_max),
-                None => inst.blas.occluded(meshes, &local, time, t_max),
+                Some(bvh) => bvh.occluded(meshes, &local, time, t_max, seed),
+                None => inst.blas.occluded(meshes, &local, time, t_max, seed),
             }
         })
     }

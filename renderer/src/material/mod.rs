@@ -1,9 +1,10 @@
 //! Materials: what a surface is made of. A [`Material`] is evaluated at an
 //! [`Interaction`] into a [`Bsdf`], the scattering function at that point.
 //!
-//! Parameters are [`Param`]s: values that may vary over the surface. Today every
-//! parameter is a constant; a texture becomes another `Param` variant, looked up at the
-//! interaction's texture coordinates, without touching the materials.
+//! Parameters are [`Param`]s: values that may vary over the surface, a constant or a
+//! texture looked up at the interaction's texture coordinates ([`crate::texture`]).
+//! Besides its scattering, a material may carry [`SurfaceMaps`]: an alpha cut-out and a
+//! normal or bump map, which apply to every kind alike.
 //!
 //! Adding a material: one file here (its parameters, the scene keys it takes and its
 //! `bsdf`), one arm of [`Material`], and its entry in the scene loader's material table
@@ -13,38 +14,28 @@ mod conductor;
 mod dielectric;
 mod diffuse;
 mod glossy;
+mod maps;
 mod mirror;
 
 pub use conductor::ConductorMaterial;
 pub use dielectric::DielectricMaterial;
 pub use diffuse::DiffuseMaterial;
 pub use glossy::GlossyMaterial;
+pub use maps::{NormalMap, SurfaceMaps};
 pub use mirror::MirrorMaterial;
+
+pub use crate::texture::Param;
 
 use crate::bsdf::Bsdf;
 use crate::interaction::Interaction;
+use crate::texture::Texel;
 
-/// A material parameter: a value that may vary over the surface.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Param<T> {
-    /// The same value everywhere.
-    Constant(T),
-}
-
-impl<T: Copy> Param<T> {
+/// Material parameters are evaluated at an interaction's texture coordinates.
+impl<T: Texel> Param<T> {
     /// The value at `it`.
     #[inline]
-    pub fn eval(&self, _it: &Interaction) -> T {
-        match self {
-            Param::Constant(v) => *v,
-        }
-    }
-
-    /// The value, if it is the same everywhere.
-    pub fn constant(&self) -> Option<T> {
-        match self {
-            Param::Constant(v) => Some(*v),
-        }
+    pub fn eval(&self, it: &Interaction) -> T {
+        self.at(it.uv)
     }
 }
 

@@ -203,7 +203,8 @@ pub enum MaterialKind {
 }
 
 /// A material definition: `type` says which keys apply (one flat table, so that every
-/// error points at its key).
+/// error points at its key). Every colour and scalar parameter is a value or a texture
+/// ([`ParamDesc`]).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialDesc {
@@ -211,30 +212,84 @@ pub struct MaterialDesc {
     #[serde(rename = "type")]
     pub kind: Spanned<MaterialKind>,
     /// `diffuse`, `mirror`: albedo in [0, 1] (defaults 0.5 and 1).
-    pub reflectance: Option<Spanned<Albedo>>,
+    pub reflectance: Option<Spanned<ParamDesc<Albedo>>>,
     /// `conductor`: Schlick F0 in [0, 1] (default 0.9).
-    pub f0: Option<Spanned<Albedo>>,
+    pub f0: Option<Spanned<ParamDesc<Albedo>>>,
     /// `conductor`, `glossy`: GGX alpha in [0, 1] (default 0.2; 0 is a perfect mirror).
-    pub roughness: Option<Spanned<UnitInterval>>,
+    pub roughness: Option<Spanned<ParamDesc<UnitInterval>>>,
     /// `glossy`: diffuse albedo (default 0.5).
-    pub diffuse: Option<Spanned<Albedo>>,
+    pub diffuse: Option<Spanned<ParamDesc<Albedo>>>,
     /// `glossy`: specular F0 (default 0.04).
-    pub specular: Option<Spanned<Albedo>>,
+    pub specular: Option<Spanned<ParamDesc<Albedo>>>,
     /// `dielectric`: index of refraction inside over outside (default 1.5).
-    pub eta: Option<Spanned<Positive<f32>>>,
+    pub eta: Option<Spanned<ParamDesc<Positive<f32>>>>,
+    /// Every kind: coverage in [0, 1] for cut-outs (default 1, opaque); a texture reads
+    /// its alpha channel when it has one.
+    pub alpha: Option<Spanned<ParamDesc<UnitInterval>>>,
+    /// Every kind: a tangent-space normal map (linear data).
+    pub normal_map: Option<Spanned<TextureDesc>>,
+    /// Every kind: a height (bump) map; `scale` is the height in scene units of a texel
+    /// value of 1.
+    pub bump_map: Option<Spanned<TextureDesc>>,
 }
 
-impl MaterialDesc {
-    /// A reflectance key's value, or `default` (grey) when absent.
-    pub fn albedo(&self, v: &Option<Spanned<Albedo>>, default: f32) -> crate::math::Rgb {
-        v.as_ref().map_or(crate::math::Rgb::splat(default), |a| {
-            crate::math::Rgb::from(a.get_ref().0)
-        })
-    }
+/// A parameter: a value, or a texture table `{ texture = "file.png", ... }`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ParamDesc<V> {
+    /// The same value everywhere.
+    Value(V),
+    /// An image looked up at the texture coordinates.
+    Texture(TextureDesc),
+}
 
-    /// The `roughness` key (GGX alpha), or `default`.
-    pub fn roughness_or(&self, default: f32) -> f32 {
-        self.roughness.as_ref().map_or(default, |r| r.get_ref().0)
+impl<'de, V: serde::de::DeserializeOwned> Deserialize<'de> for ParamDesc<V> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        // Through a `toml::Value`, to choose by shape (a table is a texture): an untagged
+        // enum would hide both variants' messages behind "did not match any variant".
+        let v = toml::Value::deserialize(d)?;
+        if v.is_table() {
+            TextureDesc::deserialize(v)
+                .map(ParamDesc::Texture)
+                .map_err(|e| D::Error::custom(format!("texture: {}", e.message())))
+        } else {
+            V::deserialize(v).map(ParamDesc::Value).map_err(|e| {
+                D::Error::custom(format!(
+                    "{}, or a texture `{{ texture = \"file.png\" }}`",
+                    e.message()
+                ))
+            })
+        }
+    }
+}
+
+/// A texture reference: `{ texture = "wood.png", channel = "r", srgb = true, scale = 1,
+/// wrap = "repeat" }`; the path is relative to the scene file.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TextureDesc {
+    /// The image file (PNG, JPEG, TGA, BMP, HDR, EXR).
+    pub texture: String,
+    /// The channel a scalar parameter reads: `r`, `g`, `b` or `a` (default `r`; for
+    /// `alpha`, `a` when the image has an alpha channel).
+    pub channel: Option<Named<crate::texture::Channel>>,
+    /// Whether 8- and 16-bit colour channels are sRGB-encoded (default: true for colour
+    /// parameters, false for scalars and normal maps).
+    pub srgb: Option<bool>,
+    /// Multiplies the value (default 1).
+    pub scale: Option<NonNegative>,
+    /// `repeat` (default) or `clamp`.
+    pub wrap: Option<Named<crate::texture::Wrap>>,
+}
+
+/// A value given by its name (an enum with `FromStr`, e.g. a wrap mode).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Named<T>(pub T);
+
+impl<'de, T: std::str::FromStr<Err = String>> Deserialize<'de> for Named<T> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        s.parse().map(Named).map_err(serde::de::Error::custom)
     }
 }
 

@@ -19,7 +19,7 @@ use crate::bsdf::Bsdf;
 use crate::camera::Camera;
 use crate::geometry::{vertex_at, Hit, Ray};
 use crate::light::Lights;
-use crate::material::Material;
+use crate::material::{Material, SurfaceMaps};
 use crate::math::Rgb;
 use crate::motion::Trs;
 use crate::sampler::SamplerKind;
@@ -98,6 +98,10 @@ pub struct SceneInfo {
     pub warnings: Vec<String>,
     /// Features used (e.g. "thin lens", "deformation motion blur").
     pub features: Vec<String>,
+    /// Image files decoded (each once).
+    pub textures: usize,
+    /// Bytes of texels they hold (8-bit images at one byte per channel).
+    pub texture_bytes: u64,
 }
 
 /// A loaded, ready-to-render scene (without acceleration structure).
@@ -109,6 +113,8 @@ pub struct Scene {
     pub shading: Vec<MeshShading>,
     /// Materials.
     pub materials: Vec<Material>,
+    /// Alpha and normal maps per material (parallel to `materials`).
+    pub surface_maps: Vec<SurfaceMaps>,
     /// Lights and their sampling distribution.
     pub lights: Lights,
     /// The camera.
@@ -220,6 +226,10 @@ impl Scene {
             ns = ng;
         } else if ng.dot(ns) < 0.0 {
             ns = -ns;
+        }
+        if let Some(map) = &self.surface_maps[shading.material as usize].normal {
+            // The map's normal, kept on the front side like the interpolated one.
+            ns = map.shading_normal(ns, ng, uv, dpdu, dpdv);
         }
         Interaction {
             sp: SurfacePoint { p, p_error, n: ng },

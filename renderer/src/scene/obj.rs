@@ -4,7 +4,8 @@
 
 use super::error::SceneError;
 use glam::{Vec2, Vec3};
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
+use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
@@ -34,8 +35,140 @@ pub struct ObjFile {
     pub groups: Vec<ObjGroup>,
     /// The MTL materials.
     pub materials: Vec<tobj::Material>,
+    /// The texture statements of each MTL material, by material name.
+    pub maps: HashMap<String, Vec<MtlMap>>,
     /// Problems that did not stop loading (one line each).
     pub warnings: Vec<String>,
+}
+
+/// What an MTL texture statement sets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MtlMapKind {
+    /// `map_Kd`: the diffuse colour.
+    Diffuse,
+    /// `map_Ks`: the specular colour.
+    Specular,
+    /// `map_Ns` or `map_Pr`: the roughness (read as GGX alpha in [0, 1]).
+    Roughness,
+    /// `map_d`: the alpha cut-out.
+    Alpha,
+    /// `map_bump` or `bump`: a height map (`-bm` scales it).
+    Bump,
+    /// `norm`: a tangent-space normal map.
+    Normal,
+}
+
+/// One texture statement of an MTL material, with where it is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MtlMap {
+    /// What it sets.
+    pub kind: MtlMapKind,
+    /// The image path as written (relative to the MTL file).
+    pub file: String,
+    /// `-bm`: the bump multiplier.
+    pub bump_scale: Option<f32>,
+    /// `-clamp on`.
+    pub clamp: bool,
+    /// `-imfchan`: the channel a scalar map reads (`r`, `g`, `b`; `m` and `l` read r).
+    pub channel: Option<crate::texture::Channel>,
+    /// The MTL file.
+    pub mtl: PathBuf,
+    /// 1-based line and column of the image path.
+    pub line: usize,
+    /// See `line`.
+    pub col: usize,
+}
+
+/// The texture statements of an MTL file, by material. Options (`-bm`, `-clamp`,
+/// `-imfchan`; others are skipped with their arguments) come before the file name.
+pub fn mtl_maps(mtl: &Path, text: &str) -> HashMap<String, Vec<MtlMap>> {
+    use crate::texture::Channel;
+    let mut maps: HashMap<String, Vec<MtlMap>> = HashMap::new();
+    let mut current: Option<String> = None;
+    for (i, line) in text.lines().enumerate() {
+        let trimmed = line.trim_start();
+        let mut words = trimmed.split_whitespace();
+        let Some(key) = words.next() else { continue };
+        if key == "newmtl" {
+            current = Some(trimmed[key.len()..].trim().to_string());
+            continue;
+        }
+        let kind = match key {
+            "map_Kd" => MtlMapKind::Diffuse,
+            "map_Ks" => MtlMapKind::Specular,
+            "map_Ns" | "map_ns" | "map_NS" | "map_Pr" => MtlMapKind::Roughness,
+            "map_d" => MtlMapKind::Alpha,
+            "map_bump" | "map_Bump" | "bump" => MtlMapKind::Bump,
+            "norm" => MtlMapKind::Normal,
+            _ => continue,
+        };
+        let Some(material) = &current else { continue };
+        // Walk the options by byte offset, so the file name's column is known.
+        let mut rest = &trimmed[key.len()..];
+        let (mut bump_scale, mut clamp, mut channel) = (None, false, None);
+        loop {
+            let r = rest.trim_start();
+            if !r.starts_with('-') || r.len() < 2 || r.as_bytes()[1].is_ascii_digit() {
+                rest = r;
+                break;
+            }
+            let opt_end = r.find(char::is_whitespace).unwrap_or(r.len());
+            let opt = &r[..opt_end];
+            let mut after = &r[opt_end..];
+            let mut take = || {
+                let a = after.trim_start();
+                let end = a.find(char::is_whitespace).unwrap_or(a.len());
+                after = &a[end..];
+                &a[..end]
+            };
+            match opt {
+                "-bm" => bump_scale = take().parse().ok(),
+                "-clamp" => clamp = take() == "on",
+                "-imfchan" => {
+                    channel = match take() {
+                        "g" => Some(Channel::G),
+                        "b" => Some(Channel::B),
+                        _ => Some(Channel::R),
+                    }
+                }
+                "-blendu" | "-blendv" | "-cc" | "-type" | "-texres" | "-boost" => {
+                    take();
+                }
+                "-mm" => {
+                    take();
+                    take();
+                }
+                // -o, -s, -t and unknown options: up to three numbers.
+                _ => {
+                    for _ in 0..3 {
+                        let a = after.trim_start();
+                        let end = a.find(char::is_whitespace).unwrap_or(a.len());
+                        if a[..end].parse::<f32>().is_err() {
+                            break;
+                        }
+                        after = &a[end..];
+                    }
+                }
+            }
+            rest = after;
+        }
+        let file = rest.trim();
+        if file.is_empty() {
+            continue;
+        }
+        let offset = line.len() - rest.len();
+        maps.entry(material.clone()).or_default().push(MtlMap {
+            kind,
+            file: file.to_string(),
+            bump_scale,
+            clamp,
+            channel,
+            mtl: mtl.to_path_buf(),
+            line: i + 1,
+            col: line[..offset].chars().count() + 1,
+        });
+    }
+    maps
 }
 
 /// Counts the lines tobj has consumed, so its errors can name a line: `lines` complete
@@ -112,29 +245,6 @@ fn prescan(path: &Path, text: &[u8]) -> Result<Option<usize>, SceneError> {
     Ok(mtllib)
 }
 
-/// A warning for every texture map the materials name (textures are not read yet).
-fn texture_warnings(materials: &[tobj::Material], dir: &Path) -> Vec<String> {
-    let mut warnings = Vec::new();
-    for m in materials {
-        for (what, tex) in [
-            ("map_Kd", &m.diffuse_texture),
-            ("map_Ks", &m.specular_texture),
-            ("map_Bump", &m.normal_texture),
-        ] {
-            if let Some(t) = tex {
-                let exists = dir.join(t).is_file();
-                warnings.push(format!(
-                    "material `{}`: {what} `{t}`{}; textures are not supported, using the constant colour",
-                    m.name,
-                    if exists { "" } else { " is missing" }
-                ));
-            }
-        }
-    }
-
-    warnings
-}
-
 /// One tobj model as a group of triangles.
 fn group(model: tobj::Model) -> ObjGroup {
     let mesh = model.mesh;
@@ -173,7 +283,7 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
     // The prescan runs beside tobj's parse (on another core when there is one): both only
     // read `text`, and the prescan's error, if any, is reported first as before.
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let (mtllib_line, loaded, lines, mtl_error) = std::thread::scope(|scope| {
+    let (mtllib_line, loaded, lines, mtl_error, mtl_texts) = std::thread::scope(|scope| {
         let pre = scope.spawn(|| prescan(path, &text));
         let lines = Rc::new(Cell::new((0, false)));
         let mut reader = LineCounter {
@@ -182,6 +292,8 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
         };
         let mtl_error: Rc<Cell<Option<(PathBuf, String)>>> = Rc::new(Cell::new(None));
         let mtl_err = mtl_error.clone();
+        let mtl_texts: Rc<RefCell<Vec<(PathBuf, String)>>> = Rc::default();
+        let texts = mtl_texts.clone();
         let opts = tobj::LoadOptions {
             triangulate: true,
             single_index: true,
@@ -190,10 +302,16 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
         };
         let loaded = tobj::load_obj_buf(&mut reader, &opts, |mtl: &Path| {
             let full = dir.join(mtl);
-            match std::fs::File::open(&full) {
-                Ok(f) => tobj::load_mtl_buf(&mut BufReader::new(f)).inspect_err(|e| {
-                    mtl_err.set(Some((full.clone(), e.to_string())));
-                }),
+            match std::fs::read(&full) {
+                Ok(bytes) => {
+                    let loaded =
+                        tobj::load_mtl_buf(&mut BufReader::new(&bytes[..])).inspect_err(|e| {
+                            mtl_err.set(Some((full.clone(), e.to_string())));
+                        });
+                    let text = String::from_utf8_lossy(&bytes).into_owned();
+                    texts.borrow_mut().push((full.clone(), text));
+                    loaded
+                }
                 Err(e) => {
                     mtl_err.set(Some((full.clone(), e.to_string())));
                     Err(tobj::LoadError::OpenFileFailed)
@@ -201,7 +319,8 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
             }
         });
         let pre = pre.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
-        (pre, loaded, lines, mtl_error)
+        let texts = mtl_texts.take();
+        (pre, loaded, lines, mtl_error, texts)
     });
     let mtllib_line = mtllib_line?;
     let (models, materials) = loaded.map_err(|e| {
@@ -223,11 +342,47 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
     }
     let materials = materials.map_err(|e| SceneError::invalid(path, format!("materials: {e}")))?;
 
-    let warnings = texture_warnings(&materials, &dir);
+    let mut maps = HashMap::new();
+    for (mtl, text) in &mtl_texts {
+        maps.extend(mtl_maps(mtl, text));
+    }
     let groups = models.into_iter().map(group).collect();
     Ok(ObjFile {
         groups,
         materials,
-        warnings,
+        maps,
+        warnings: Vec::new(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mtl_maps_are_found_with_options_and_columns() {
+        let text = "newmtl leaf\n\tmap_Kd textures/leaf.png\n  map_d -clamp on tex/mask.png\nbump -bm 0.5 -o 1 2 h.png\nmap_Ka ignored.png\nnewmtl b\nnorm -imfchan g n.png\n";
+        let maps = mtl_maps(Path::new("a.mtl"), text);
+        let leaf = &maps["leaf"];
+        assert_eq!(leaf.len(), 3);
+        assert_eq!(
+            (leaf[0].kind, leaf[0].file.as_str()),
+            (MtlMapKind::Diffuse, "textures/leaf.png")
+        );
+        assert_eq!((leaf[0].line, leaf[0].col), (2, 9));
+        assert_eq!(
+            (leaf[1].kind, leaf[1].clamp, leaf[1].file.as_str()),
+            (MtlMapKind::Alpha, true, "tex/mask.png")
+        );
+        assert_eq!((leaf[1].line, leaf[1].col), (3, 19));
+        assert_eq!(
+            (leaf[2].kind, leaf[2].bump_scale, leaf[2].file.as_str()),
+            (MtlMapKind::Bump, Some(0.5), "h.png")
+        );
+        let b = &maps["b"];
+        assert_eq!(
+            (b[0].kind, b[0].channel),
+            (MtlMapKind::Normal, Some(crate::texture::Channel::G))
+        );
+    }
 }

@@ -254,6 +254,7 @@ pub fn load(path: &Path) -> Result<ObjFile, SceneError> {
             material: None,
         }],
         materials: Vec::new(),
+        maps: Default::default(),
         warnings: Vec::new(),
     })
 }

@@ -1,26 +1,36 @@
 //! Built-in shapes, generated as triangle meshes so every backend sees only triangles.
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
-/// Positions, per-vertex normals (if smooth) and triangles.
+/// Positions, per-vertex normals (if smooth), texture coordinates and triangles.
 pub struct Generated {
     pub positions: Vec<Vec3>,
     pub normals: Option<Vec<Vec3>>,
+    pub uvs: Vec<Vec2>,
     pub indices: Vec<[u32; 3]>,
 }
 
 /// A quad from four corners in order: triangles (0,1,2) and (0,2,3); the front side is
-/// the one from which the corners run counter-clockwise.
+/// the one from which the corners run counter-clockwise. Texture coordinates run
+/// (0,0), (1,0), (1,1), (0,1) over the corners.
 pub fn quad(corners: [Vec3; 4]) -> Generated {
     Generated {
         positions: corners.to_vec(),
         normals: None,
+        uvs: vec![
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(0.0, 1.0),
+        ],
         indices: vec![[0, 1, 2], [0, 2, 3]],
     }
 }
 
 /// An icosphere: an icosahedron subdivided `level` times (20·4^level triangles), with
-/// outward normals and counter-clockwise (outward-facing) winding.
+/// outward normals and counter-clockwise (outward-facing) winding. Texture coordinates are
+/// latitude-longitude (u around +y from +x, v from the south pole up); triangles across
+/// the seam where u wraps interpolate across the whole map, as shared vertices must.
 pub fn icosphere(center: Vec3, radius: f32, level: u32) -> Generated {
     let t = (1.0 + 5f32.sqrt()) / 2.0;
     let mut verts: Vec<Vec3> = [
@@ -79,9 +89,18 @@ pub fn icosphere(center: Vec3, radius: f32, level: u32) -> Generated {
         }
         faces = next;
     }
+    let uvs = verts
+        .iter()
+        .map(|n| {
+            let u = 0.5 + n.z.atan2(n.x) / std::f32::consts::TAU;
+            let v = 0.5 + n.y.clamp(-1.0, 1.0).asin() / std::f32::consts::PI;
+            Vec2::new(u, v)
+        })
+        .collect();
     Generated {
         positions: verts.iter().map(|&n| center + radius * n).collect(),
         normals: Some(verts),
+        uvs,
         indices: faces,
     }
 }

@@ -25,7 +25,7 @@ impl Drop for RawScene {
 /// An owned geometry handle; dropped (released) once attached, since the scene keeps its
 /// own reference (rtcAttachGeometry(3)).
 pub(super) struct RawGeometry {
-    raw: sys::RTCGeometry,
+    pub(super) raw: sys::RTCGeometry,
 }
 
 impl Drop for RawGeometry {
@@ -196,6 +196,9 @@ pub(super) fn triangle_geometry(
             return Err(EmbreeError::ember("EMBER_NULL", "index buffer is null"));
         }
         std::slice::from_raw_parts_mut(ptr, mesh.indices.len()).copy_from_slice(&mesh.indices);
+    }
+    if let Some(mask) = &mesh.alpha {
+        super::filter::attach_alpha(device, &geom, mask)?;
     }
     device.check("building triangle geometry")?;
     Ok(geom)

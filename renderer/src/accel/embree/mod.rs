@@ -19,6 +19,7 @@
 
 mod build;
 mod device;
+mod filter;
 
 pub use device::{Device, EmbreeError};
 
@@ -38,6 +39,10 @@ pub struct EmbreeAccel {
     instance_mesh: Vec<u32>,
     /// Geometry ids of instances start here (after all top-level meshes).
     instance_base: u32,
+    /// The alpha masks the filter callbacks read (their geometries' user data), kept alive.
+    _alpha: Vec<std::sync::Arc<crate::alpha::AlphaMask>>,
+    /// Whether any geometry has an alpha filter (else rays carry no seed).
+    has_alpha: bool,
     device: Device,
 }
 
@@ -93,11 +98,18 @@ impl EmbreeAccel {
             children.push(child);
         }
         top.commit(device)?;
+        let alpha: Vec<_> = geometry
+            .meshes
+            .iter()
+            .filter_map(|m| m.alpha.clone())
+            .collect();
         Ok(EmbreeAccel {
             top,
             _children: children,
             instance_mesh,
             instance_base,
+            has_alpha: !alpha.is_empty(),
+            _alpha: alpha,
             device: device.clone(),
         })
     }
@@ -107,7 +119,17 @@ impl EmbreeAccel {
         self.device.version()
     }
 
-    fn ray(ray: &Ray, t_max: f32) -> sys::RTCRay {
+    /// The ray's alpha seed, carried in its `id` (read by the alpha filters).
+    #[inline]
+    fn seed(&self, ray: &Ray) -> u32 {
+        if self.has_alpha {
+            crate::alpha::ray_seed(ray)
+        } else {
+            0
+        }
+    }
+
+    fn ray(ray: &Ray, t_max: f32, seed: u32) -> sys::RTCRay {
         sys::RTCRay {
             org_x: ray.o.x,
             org_y: ray.o.y,
@@ -119,7 +141,7 @@ impl EmbreeAccel {
             time: ray.clamped_time(),
             tfar: t_max,
             mask: u32::MAX,
-            id: 0,
+            id: seed,
             flags: 0,
         }
     }
@@ -157,7 +179,7 @@ impl Accel for EmbreeAccel {
             return None;
         }
         let mut rh = sys::RTCRayHit {
-            ray: Self::ray(ray, t_max),
+            ray: Self::ray(ray, t_max, self.seed(ray)),
             hit: sys::RTCHit {
                 geomID: RTC_INVALID_GEOMETRY_ID,
                 ..Default::default()
@@ -192,7 +214,7 @@ impl Accel for EmbreeAccel {
         if !Self::accepts(ray, t_max) {
             return false;
         }
-        let mut r = Self::ray(ray, t_max);
+        let mut r = Self::ray(ray, t_max, self.seed(ray));
         #[cfg(embree3)]
         {
             let mut ctx = sys::inline::rtcInitIntersectContext();
@@ -216,7 +238,7 @@ impl Accel for EmbreeAccel {
             // SAFETY: RTCRayHit16 is plain old data (floats and integers): all zeros is a
             // valid value; every lane Embree reads is filled below or masked off.
             let mut rh: sys::RTCRayHit16 = unsafe { std::mem::zeroed() };
-            let valid = fill_packet(&mut rh.ray, rays);
+            let valid = self.fill_packet(&mut rh.ray, rays);
             rh.hit.geomID.fill(RTC_INVALID_GEOMETRY_ID);
             for level in rh.hit.instID.iter_mut() {
                 level.fill(RTC_INVALID_GEOMETRY_ID);
@@ -254,7 +276,7 @@ impl Accel for EmbreeAccel {
         for (rays, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
             // SAFETY: as in `intersect_batch`.
             let mut r: sys::RTCRay16 = unsafe { std::mem::zeroed() };
-            let valid = fill_packet(&mut r, rays);
+            let valid = self.fill_packet(&mut r, rays);
             #[cfg(embree3)]
             {
                 let mut ctx = sys::inline::rtcInitIntersectContext();
@@ -287,26 +309,35 @@ const PACKET: usize = 16;
 #[repr(C, align(64))]
 struct ValidMask([i32; PACKET]);
 
-/// Writes `rays` (at most [`PACKET`]) into the first lanes of a packet; returns the mask
-/// of the lanes Embree may trace: those whose ray [`EmbreeAccel::accepts`].
-fn fill_packet(p: &mut sys::RTCRay16, rays: &[(Ray, f32)]) -> ValidMask {
-    let mut valid = ValidMask([0; PACKET]);
-    for (i, (ray, t_max)) in rays.iter().enumerate() {
-        if EmbreeAccel::accepts(ray, *t_max) {
-            fill_lane(p, i, ray, *t_max);
-            valid.0[i] = -1;
-        } else {
-            // Masked-off lanes still hold a well-formed ray: Debian's Embree 3.13.5 asserts
-            // that packet rays are valid (`bvh_intersector_hybrid.cpp:141`) on AVX2, where it
-            // traces a 16-ray packet as narrower ones, and a NaN lane aborted the process.
-            fill_lane(p, i, &Ray::new(glam::Vec3::ZERO, glam::Vec3::Z, 0.0), 0.0);
+impl EmbreeAccel {
+    /// Writes `rays` (at most [`PACKET`]) into the first lanes of a packet; returns the
+    /// mask of the lanes Embree may trace: those whose ray [`EmbreeAccel::accepts`].
+    fn fill_packet(&self, p: &mut sys::RTCRay16, rays: &[(Ray, f32)]) -> ValidMask {
+        let mut valid = ValidMask([0; PACKET]);
+        for (i, (ray, t_max)) in rays.iter().enumerate() {
+            if EmbreeAccel::accepts(ray, *t_max) {
+                fill_lane(p, i, ray, *t_max, self.seed(ray));
+                valid.0[i] = -1;
+            } else {
+                // Masked-off lanes still hold a well-formed ray: Debian's Embree 3.13.5
+                // asserts that packet rays are valid (`bvh_intersector_hybrid.cpp:141`) on
+                // AVX2, where it traces a 16-ray packet as narrower ones, and a NaN lane
+                // aborted the process.
+                fill_lane(
+                    p,
+                    i,
+                    &Ray::new(glam::Vec3::ZERO, glam::Vec3::Z, 0.0),
+                    0.0,
+                    0,
+                );
+            }
         }
+        valid
     }
-    valid
 }
 
-/// Writes one ray into lane `i` of a packet.
-fn fill_lane(p: &mut sys::RTCRay16, i: usize, ray: &Ray, t_max: f32) {
+/// Writes one ray into lane `i` of a packet, with its alpha seed as its `id`.
+fn fill_lane(p: &mut sys::RTCRay16, i: usize, ray: &Ray, t_max: f32, seed: u32) {
     p.org_x[i] = ray.o.x;
     p.org_y[i] = ray.o.y;
     p.org_z[i] = ray.o.z;
@@ -317,6 +348,6 @@ fn fill_lane(p: &mut sys::RTCRay16, i: usize, ray: &Ray, t_max: f32) {
     p.time[i] = ray.clamped_time();
     p.tfar[i] = t_max;
     p.mask[i] = u32::MAX;
-    p.id[i] = i as u32;
+    p.id[i] = seed;
     p.flags[i] = 0;
 }

@@ -457,7 +457,8 @@ impl MotionBvh {
         self.nodes.is_empty()
     }
 
-    /// Closest hit with `t < t_max`: `(t, mesh, triangle, b1, b2)`.
+    /// Closest hit with `t < t_max`: `(t, mesh, triangle, b1, b2)`; `seed` is the world
+    /// ray's [`crate::alpha::ray_seed`] (for alpha cut-outs).
     // Why not inlined: inlined into the backend's per-ray function it slowed the static
     // path (obvhs) by 8 % on the Cornell box.
     #[inline(never)]
@@ -467,6 +468,7 @@ impl MotionBvh {
         ray: &Ray,
         time: f32,
         t_max: f32,
+        seed: u32,
     ) -> Option<(f32, u32, u32, f32, f32)> {
         // Why first: static scenes have an empty motion BVH and trace every ray through it.
         if self.nodes.is_empty() {
@@ -481,6 +483,9 @@ impl MotionBvh {
                     continue;
                 };
                 if let Some(h) = wt.intersect(&tri, limit) {
+                    if !alpha_keeps(meshes, m, p, h.b1, h.b2, seed) {
+                        continue;
+                    }
                     limit = h.t;
                     best = Some((h.t, m, p, h.b1, h.b2));
                 }
@@ -490,9 +495,16 @@ impl MotionBvh {
         best
     }
 
-    /// Whether anything is hit with `t < t_max`.
+    /// Whether anything is hit with `t < t_max` (`seed`: as for [`MotionBvh::intersect`]).
     #[inline(never)]
-    pub fn occluded(&self, meshes: &[TriangleMesh], ray: &Ray, time: f32, t_max: f32) -> bool {
+    pub fn occluded(
+        &self,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+        seed: u32,
+    ) -> bool {
         if self.nodes.is_empty() {
             return false;
         }
@@ -504,7 +516,10 @@ impl MotionBvh {
                 let Some(tri) = cache.triangle(meshes, m, p, copy, time) else {
                     continue;
                 };
-                if wt.intersect(&tri, limit).is_some() {
+                if let Some(h) = wt.intersect(&tri, limit) {
+                    if !alpha_keeps(meshes, m, p, h.b1, h.b2, seed) {
+                        continue;
+                    }
                     hit = true;
                     return None;
                 }
@@ -513,6 +528,15 @@ impl MotionBvh {
         });
         hit
     }
+}
+
+/// Whether a hit on triangle `p` of mesh `m` survives the mesh's alpha cut-out, if any.
+#[inline]
+fn alpha_keeps(meshes: &[TriangleMesh], m: u32, p: u32, b1: f32, b2: f32, seed: u32) -> bool {
+    meshes[m as usize]
+        .alpha
+        .as_ref()
+        .is_none_or(|a| a.keeps(p, b1, b2, seed))
 }
 
 /// The last mesh's existence and key blend at the ray's time: most leaves reference one
@@ -603,6 +627,7 @@ mod tests {
             indices: vec![[0, 1, 2]],
             keys: vec![k0.clone(), k1, k0],
             time_range: (0.0, 1.0),
+            alpha: None,
         };
         let b = prim_bounds(&mesh, 0, 0.0, 1.0, prim_pad(&mesh, 0)).unwrap();
         for s in 0..=100 {

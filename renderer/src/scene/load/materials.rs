@@ -1,32 +1,140 @@
-//! Materials: `[materials.NAME]` tables and the MTL mapping (README's table).
+//! Materials: `[materials.NAME]` tables and the MTL mapping (README's table), with their
+//! textures (decoded once each through the builder's [`crate::texture::TextureCache`]).
 
 use super::{rgb, Builder};
 use crate::bsdf::roughness_from_phong_exponent;
 use crate::material::{
     ConductorMaterial, DielectricMaterial, DiffuseMaterial, GlossyMaterial, Material,
-    MirrorMaterial, Param,
+    MirrorMaterial, NormalMap, Param, SurfaceMaps,
 };
 use crate::math::Rgb;
-use crate::scene::desc::{MaterialDesc, MaterialKind};
+use crate::scene::desc::{
+    Albedo, MaterialDesc, MaterialKind, ParamDesc, TextureDesc, UnitInterval,
+};
 use crate::scene::error::SceneError;
+use crate::scene::obj::{MtlMap, MtlMapKind};
+use crate::texture::{Channel, TextureParam, Wrap};
 use std::ops::Range;
 use toml::Spanned;
 
+/// How a texture is read: as colour (sRGB by default, r g b) or as data (linear, one
+/// channel), and the largest value it may give.
+#[derive(Clone, Copy)]
+struct Use {
+    colour: bool,
+    /// Alpha reads the image's alpha channel by default, when it has one.
+    alpha: bool,
+    max: f32,
+}
+
+const COLOUR: Use = Use {
+    colour: true,
+    alpha: false,
+    max: 1.0,
+};
+const UNIT: Use = Use {
+    colour: false,
+    alpha: false,
+    max: 1.0,
+};
+const ALPHA: Use = Use {
+    colour: false,
+    alpha: true,
+    max: 1.0,
+};
+const DATA: Use = Use {
+    colour: false,
+    alpha: false,
+    max: f32::INFINITY,
+};
+
 impl Builder<'_> {
-    pub(super) fn add_material(&mut self, name: String, material: Material) -> u32 {
+    pub(super) fn add_material(
+        &mut self,
+        name: String,
+        material: Material,
+        maps: SurfaceMaps,
+    ) -> u32 {
         let id = self.materials.len() as u32;
         self.materials.push(material);
+        self.surface_maps.push(maps);
         self.by_name.insert(name.clone(), id);
         self.material_names.push(name);
         id
     }
 
-    /// A `[materials.NAME]` table → material, rejecting keys of other kinds.
+    /// A texture table of the scene file (at `span`) → texture parameter.
+    fn toml_texture(
+        &mut self,
+        span: Range<usize>,
+        t: &TextureDesc,
+        using: Use,
+    ) -> Result<TextureParam, SceneError> {
+        if using.colour && t.channel.is_some() {
+            return Err(self.err(
+                span,
+                "`channel` applies to scalar parameters; a colour reads r, g and b",
+            ));
+        }
+        let path = self.dir.join(&t.texture);
+        let texture = self
+            .textures
+            .load(&path)
+            .map_err(|e| self.err(span.clone(), e))?;
+        let channel = match &t.channel {
+            Some(c) => c.0,
+            None if using.alpha && texture.has_alpha() => Channel::A,
+            None => Channel::R,
+        };
+        Ok(TextureParam {
+            texture,
+            channel,
+            scale: t.scale.map_or(1.0, |s| s.0),
+            wrap: t.wrap.map_or(Wrap::Repeat, |w| w.0),
+            srgb: t.srgb.unwrap_or(using.colour),
+            max: using.max,
+        })
+    }
+
+    /// A colour key: its value, its texture, or `default` (grey).
+    fn colour(
+        &mut self,
+        v: &Option<Spanned<ParamDesc<Albedo>>>,
+        default: f32,
+    ) -> Result<Param<Rgb>, SceneError> {
+        Ok(match v {
+            None => Param::Constant(Rgb::splat(default)),
+            Some(s) => match s.get_ref() {
+                ParamDesc::Value(a) => Param::Constant(Rgb::from(a.0)),
+                ParamDesc::Texture(t) => Param::Texture(self.toml_texture(s.span(), t, COLOUR)?),
+            },
+        })
+    }
+
+    /// A scalar key: its value (through `value`), its texture, or `default`.
+    fn scalar<V>(
+        &mut self,
+        v: &Option<Spanned<ParamDesc<V>>>,
+        default: f32,
+        value: impl Fn(&V) -> f32,
+        using: Use,
+    ) -> Result<Param<f32>, SceneError> {
+        Ok(match v {
+            None => Param::Constant(default),
+            Some(s) => match s.get_ref() {
+                ParamDesc::Value(x) => Param::Constant(value(x)),
+                ParamDesc::Texture(t) => Param::Texture(self.toml_texture(s.span(), t, using)?),
+            },
+        })
+    }
+
+    /// A `[materials.NAME]` table → material and surface maps, rejecting keys of other
+    /// kinds.
     pub(super) fn material(
         &mut self,
         name: &str,
         m: &MaterialDesc,
-    ) -> Result<Material, SceneError> {
+    ) -> Result<(Material, SurfaceMaps), SceneError> {
         let kind = *m.kind.get_ref();
         // The material table: each kind's keys, then (below) its parameters and defaults.
         let takes = match kind {
@@ -49,45 +157,144 @@ impl Builder<'_> {
                 return Err(self.err(
                     span,
                     format!(
-                        "material `{name}`: key `{key}` does not apply to type `{kind:?}` (it takes: {})",
+                        "material `{name}`: key `{key}` does not apply to type `{kind:?}` (it takes: {}, and alpha, normal_map, bump_map)",
                         takes.join(", ")
                     )
                     .to_lowercase(),
                 ));
             }
         }
-        let c = Param::Constant;
-        Ok(match kind {
+        let rough = |r: &UnitInterval| r.0;
+        let material = match kind {
             MaterialKind::Diffuse => Material::Diffuse(DiffuseMaterial {
-                reflectance: c(m.albedo(&m.reflectance, 0.5)),
+                reflectance: self.colour(&m.reflectance, 0.5)?,
             }),
             MaterialKind::Mirror => Material::Mirror(MirrorMaterial {
-                reflectance: c(m.albedo(&m.reflectance, 1.0)),
+                reflectance: self.colour(&m.reflectance, 1.0)?,
             }),
             MaterialKind::Conductor => Material::Conductor(ConductorMaterial {
-                f0: c(m.albedo(&m.f0, 0.9)),
-                alpha: Param::Constant(m.roughness_or(0.2)),
+                f0: self.colour(&m.f0, 0.9)?,
+                alpha: self.scalar(&m.roughness, 0.2, rough, UNIT)?,
             }),
             MaterialKind::Glossy => Material::Glossy(GlossyMaterial {
-                diffuse: c(m.albedo(&m.diffuse, 0.5)),
-                specular: c(m.albedo(&m.specular, 0.04)),
-                alpha: Param::Constant(m.roughness_or(0.2)),
+                diffuse: self.colour(&m.diffuse, 0.5)?,
+                specular: self.colour(&m.specular, 0.04)?,
+                alpha: self.scalar(&m.roughness, 0.2, rough, UNIT)?,
             }),
             MaterialKind::Dielectric => Material::Dielectric(DielectricMaterial {
-                eta: Param::Constant(m.eta.as_ref().map_or(1.5, |e| e.get_ref().0)),
+                eta: self.scalar(&m.eta, 1.5, |e| e.0, DATA)?,
             }),
-        })
+        };
+        let alpha = match &m.alpha {
+            // A constant 1 is opaque: no cut-out to test.
+            Some(_) => Some(self.scalar(&m.alpha, 1.0, rough, ALPHA)?)
+                .filter(|a| a.constant() != Some(1.0)),
+            None => None,
+        };
+        let normal = match (&m.normal_map, &m.bump_map) {
+            (Some(_), Some(b)) => {
+                return Err(self.err(
+                    b.span(),
+                    format!("material `{name}`: give `normal_map` or `bump_map`, not both"),
+                ));
+            }
+            (Some(n), None) => Some(NormalMap::Tangent(self.toml_texture(
+                n.span(),
+                n.get_ref(),
+                DATA,
+            )?)),
+            (None, Some(b)) => Some(NormalMap::Bump(self.toml_texture(
+                b.span(),
+                b.get_ref(),
+                DATA,
+            )?)),
+            (None, None) => None,
+        };
+        Ok((material, SurfaceMaps { alpha, normal }))
+    }
+
+    /// An MTL texture statement → texture parameter. A missing or unreadable image is an
+    /// error for `map_d` (a silently opaque leaf changes the image's structure) and a
+    /// warning otherwise (the constant is used).
+    fn mtl_texture(
+        &mut self,
+        material: &str,
+        map: &MtlMap,
+        using: Use,
+    ) -> Result<Option<TextureParam>, SceneError> {
+        let dir = map
+            .mtl
+            .parent()
+            .map(std::path::Path::to_path_buf)
+            .unwrap_or_default();
+        let texture = match self.textures.load(&dir.join(&map.file)) {
+            Ok(t) => t,
+            Err(e) if map.kind == MtlMapKind::Alpha => {
+                return Err(SceneError::at_line(
+                    &map.mtl,
+                    map.line,
+                    map.col,
+                    format!("material `{material}`: alpha map (map_d): {e}"),
+                ));
+            }
+            Err(e) => {
+                self.warnings.push(format!(
+                    "{}:{}:{}: material `{material}`: {e}; ignoring the map",
+                    map.mtl.display(),
+                    map.line,
+                    map.col
+                ));
+                return Ok(None);
+            }
+        };
+        let channel = match map.channel {
+            Some(c) => c,
+            None if using.alpha && texture.has_alpha() => Channel::A,
+            None => Channel::R,
+        };
+        Ok(Some(TextureParam {
+            texture,
+            channel,
+            scale: if map.kind == MtlMapKind::Bump {
+                map.bump_scale.unwrap_or(1.0)
+            } else {
+                1.0
+            },
+            wrap: if map.clamp { Wrap::Clamp } else { Wrap::Repeat },
+            srgb: using.colour,
+            max: using.max,
+        }))
     }
 
     /// An MTL material → material (see the README's mapping table), or the scene's
     /// material of the same name, which overrides it.
-    pub(super) fn mtl_material(&mut self, file: &str, m: &tobj::Material) -> u32 {
+    pub(super) fn mtl_material(
+        &mut self,
+        file: &str,
+        m: &tobj::Material,
+        maps: &[MtlMap],
+    ) -> Result<u32, SceneError> {
         if let Some(&id) = self.by_name.get(&m.name) {
-            return id;
+            return Ok(id);
         }
         let key = format!("{file}:{}", m.name);
         if let Some(&id) = self.by_name.get(&key) {
-            return id;
+            return Ok(id);
+        }
+        // The last statement of each kind wins, as in most MTL readers.
+        let (mut kd_t, mut ks_t, mut rough_t, mut alpha_t, mut bump_t, mut norm_t) =
+            (None, None, None, None, None, None);
+        for map in maps {
+            let (slot, using) = match map.kind {
+                MtlMapKind::Diffuse => (&mut kd_t, COLOUR),
+                MtlMapKind::Specular => (&mut ks_t, COLOUR),
+                MtlMapKind::Roughness => (&mut rough_t, UNIT),
+                MtlMapKind::Alpha => (&mut alpha_t, ALPHA),
+                MtlMapKind::Bump => (&mut bump_t, DATA),
+                MtlMapKind::Normal => (&mut norm_t, DATA),
+            };
+            let t = self.mtl_texture(&m.name, map, using)?;
+            *slot = t.or(slot.take());
         }
         let clamp01 = |c: Option<[f32; 3]>, d: f32| {
             let c = rgb(c.unwrap_or([d; 3]));
@@ -97,9 +304,14 @@ impl Builder<'_> {
         let kd = clamp01(m.diffuse, 0.5);
         let ks = clamp01(m.specular, 0.0);
         let ns = m.shininess.filter(|s| s.is_finite()).unwrap_or(10.0);
+        // A texture replaces its constant (Kd is not multiplied in, as most renderers do).
+        let has_kd = kd.max_element() > 0.0 || kd_t.is_some();
+        let has_ks = ks.max_element() > 0.0 || ks_t.is_some();
+        let kd_p = kd_t.map_or(Param::Constant(kd), Param::Texture);
+        let ks_p = ks_t.map_or(Param::Constant(ks), Param::Texture);
         let material = match m.illumination_model.unwrap_or(2) {
             3 | 5 => Material::Mirror(MirrorMaterial {
-                reflectance: Param::Constant(if ks.max_element() > 0.0 { ks } else { kd }),
+                reflectance: if has_ks { ks_p } else { kd_p },
             }),
             4 | 6 | 7 => Material::Dielectric(DielectricMaterial {
                 eta: Param::Constant(
@@ -108,26 +320,35 @@ impl Builder<'_> {
                         .unwrap_or(1.5),
                 ),
             }),
-            _ if ks.max_element() > 0.0 => {
-                let alpha = Param::Constant(roughness_from_phong_exponent(ns));
-                if kd.max_element() > 0.0 {
+            _ if has_ks => {
+                let alpha = rough_t.map_or(
+                    Param::Constant(roughness_from_phong_exponent(ns)),
+                    Param::Texture,
+                );
+                if has_kd {
                     Material::Glossy(GlossyMaterial {
-                        diffuse: Param::Constant(kd),
-                        specular: Param::Constant(ks),
+                        diffuse: kd_p,
+                        specular: ks_p,
                         alpha,
                     })
                 } else {
-                    Material::Conductor(ConductorMaterial {
-                        f0: Param::Constant(ks),
-                        alpha,
-                    })
+                    Material::Conductor(ConductorMaterial { f0: ks_p, alpha })
                 }
             }
-            _ => Material::Diffuse(DiffuseMaterial {
-                reflectance: Param::Constant(kd),
-            }),
+            _ => Material::Diffuse(DiffuseMaterial { reflectance: kd_p }),
         };
-        self.add_material(key, material)
+        // A normal map is preferred to a bump map when both are given (Sponza's MTL has
+        // both: the height maps were derived from the normal maps).
+        let normal = match (norm_t, bump_t) {
+            (Some(n), _) => Some(NormalMap::Tangent(n)),
+            (None, Some(b)) => Some(NormalMap::Bump(b)),
+            (None, None) => None,
+        };
+        let maps = SurfaceMaps {
+            alpha: alpha_t.map(Param::Texture),
+            normal,
+        };
+        Ok(self.add_material(key, material, maps))
     }
 
     pub(super) fn named_material(&self, m: &Spanned<String>) -> Result<u32, SceneError> {
@@ -162,6 +383,7 @@ impl Builder<'_> {
                 Material::Diffuse(DiffuseMaterial {
                     reflectance: Param::Constant(Rgb::splat(0.5)),
                 }),
+                SurfaceMaps::default(),
             ),
         }
     }

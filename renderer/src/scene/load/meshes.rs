@@ -129,7 +129,7 @@ impl Builder<'_> {
             name: s.name.clone().unwrap_or_else(|| kind.to_string()),
             keys: vec![g.positions],
             normals: g.normals.map(|n| vec![n]),
-            uvs: None,
+            uvs: Some(g.uvs),
             indices: g.indices,
             material,
             emission,
@@ -182,7 +182,10 @@ impl Builder<'_> {
             let mtl = group.material.and_then(|i| first.materials.get(i));
             let mat = match (material, mtl) {
                 (Some(m), _) => m,
-                (None, Some(m)) => self.mtl_material(&file_label, m),
+                (None, Some(m)) => {
+                    let maps = first.maps.get(&m.name).map_or(&[][..], Vec::as_slice);
+                    self.mtl_material(&file_label, m, maps)?
+                }
                 (None, None) => self.default_material(),
             };
             let ke = mtl

@@ -23,9 +23,10 @@ use super::error::SceneError;
 use super::{MeshShading, Scene, SceneInfo};
 use crate::accel::SceneGeometry;
 use crate::geometry::TriangleMesh;
-use crate::material::Material;
+use crate::material::{Material, SurfaceMaps};
 use crate::math::Rgb;
 use crate::motion::Instance;
+use crate::texture::TextureCache;
 use glam::{Vec2, Vec3};
 use std::collections::{BTreeSet, HashMap};
 use std::ops::Range;
@@ -73,6 +74,8 @@ pub fn load_scene_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
         text,
         dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
         materials: Vec::new(),
+        surface_maps: Vec::new(),
+        textures: TextureCache::default(),
         material_names: Vec::new(),
         by_name: HashMap::new(),
         meshes: Vec::new(),
@@ -89,6 +92,9 @@ struct Builder<'a> {
     text: &'a str,
     dir: PathBuf,
     materials: Vec<Material>,
+    /// Parallel to `materials`.
+    surface_maps: Vec<SurfaceMaps>,
+    textures: TextureCache,
     material_names: Vec<String>,
     by_name: HashMap<String, u32>,
     meshes: Vec<TriangleMesh>,
@@ -130,8 +136,8 @@ impl Builder<'_> {
             ));
         }
         for (name, m) in &desc.materials {
-            let material = self.material(name, m)?;
-            self.add_material(name.clone(), material);
+            let (material, maps) = self.material(name, m)?;
+            self.add_material(name.clone(), material, maps);
         }
         for shape in &desc.shapes {
             self.shape(shape)?;
@@ -167,15 +173,27 @@ impl Builder<'_> {
         if geometry.triangle_count() == 0 {
             self.warnings.push("the scene has no triangles".into());
         }
+        if !self.textures.is_empty() {
+            self.features.insert("image textures".into());
+        }
+        if geometry.meshes.iter().any(|m| m.alpha.is_some()) {
+            self.features.insert("alpha cut-outs".into());
+        }
+        if self.surface_maps.iter().any(|m| m.normal.is_some()) {
+            self.features.insert("normal or bump maps".into());
+        }
         let info = SceneInfo {
             material_names: self.material_names,
             warnings: self.warnings,
             features: self.features.into_iter().collect(),
+            textures: self.textures.len(),
+            texture_bytes: self.textures.bytes(),
         };
         let mut scene = Scene {
             geometry,
             shading,
             materials: self.materials,
+            surface_maps: self.surface_maps,
             lights,
             camera,
             settings: settings.clone(),

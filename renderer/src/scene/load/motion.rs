@@ -3,12 +3,14 @@
 
 use super::parts::{bake, clean, orient_to_normals, split_static};
 use super::{Builder, Part, MAX_TIME_STEPS};
+use crate::alpha::AlphaMask;
 use crate::geometry::TriangleMesh;
 use crate::motion::{Instance, Trs};
 use crate::scene::desc::{self, ShapeDesc, TransformDesc};
 use crate::scene::error::SceneError;
 use crate::scene::MeshShading;
 use glam::{Quat, Vec3};
+use std::sync::Arc;
 use toml::Spanned;
 
 /// Where a shape's pieces go.
@@ -120,10 +122,29 @@ impl Builder<'_> {
             }
             Placement::Fixed(_) => None,
         };
+        // The cut-out, tested in traversal (uvs do not move: one set serves every key).
+        let alpha = self.surface_maps[piece.material as usize]
+            .alpha
+            .clone()
+            .map(|a| {
+                Arc::new(AlphaMask::new(
+                    mesh,
+                    &piece.indices,
+                    piece.uvs.as_deref(),
+                    a,
+                ))
+            });
+        if alpha.is_some() && piece.emission.is_some() {
+            self.warnings.push(format!(
+                "{}: an emitter with an alpha cut-out: its holes block no light, but light sampling still picks points in them",
+                piece.name
+            ));
+        }
         self.meshes.push(TriangleMesh {
             indices: piece.indices,
             keys: piece.keys,
             time_range,
+            alpha,
         });
         self.shading.push(MeshShading {
             name: piece.name,

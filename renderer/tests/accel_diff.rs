@@ -230,6 +230,93 @@ fn random_triangle_soups() {
     compare(&g, &rays(100_000, Vec3::ZERO, 1.0, 3), 50);
 }
 
+/// Alpha cut-outs: a constant half coverage on one soup, a checkerboard coverage texture
+/// (bilinear, so fractional near cell edges) on another, an instanced and a moving copy:
+/// Embree's filter callbacks, the BVH's traversal test and brute force keep and drop the
+/// same hits (the decision is a hash of the world ray, the mesh and the triangle, so it is
+/// the same whichever backend, instance space or packet asks).
+#[test]
+fn alpha_cut_outs_agree_between_backends() {
+    use renderer::alpha::AlphaMask;
+    use renderer::texture::{Channel, Param, Texture, TextureParam, Wrap};
+    use std::sync::Arc;
+    let checker: Vec<u8> = (0..64)
+        .map(|i| if (i % 8 + i / 8) % 2 == 0 { 255 } else { 0 })
+        .collect();
+    let tex = Param::Texture(TextureParam {
+        texture: Arc::new(Texture::from_u8(8, 8, 1, checker)),
+        channel: Channel::R,
+        scale: 1.0,
+        wrap: Wrap::Repeat,
+        srgb: false,
+        max: 1.0,
+    });
+    let with_alpha = |mut m: TriangleMesh, id: u32, alpha: Param<f32>| {
+        // Per-vertex uvs spread over several checker periods.
+        let uvs: Vec<glam::Vec2> = m.keys[0]
+            .iter()
+            .map(|p| glam::Vec2::new(p.x * 3.0, p.z * 3.0))
+            .collect();
+        m.alpha = Some(Arc::new(AlphaMask::new(id, &m.indices, Some(&uvs), alpha)));
+        m
+    };
+    let mut moving = with_alpha(soup(600, 1.0, Vec3::ZERO, 0.2, 33), 3, Param::Constant(0.3));
+    let step: Vec<Vec3> = moving.keys[0]
+        .iter()
+        .map(|p| *p + Vec3::new(0.1, 0.0, 0.0))
+        .collect();
+    moving.keys.push(step);
+    let g = SceneGeometry {
+        meshes: vec![
+            with_alpha(
+                soup(1500, 1.0, Vec3::ZERO, 0.3, 30),
+                0,
+                Param::Constant(0.5),
+            ),
+            with_alpha(soup(1500, 1.0, Vec3::ZERO, 0.3, 31), 1, tex.clone()),
+            with_alpha(soup(400, 0.5, Vec3::ZERO, 0.3, 32), 2, tex),
+            moving,
+        ],
+        instances: vec![Instance {
+            mesh: 2,
+            keys: vec![Trs {
+                translation: Vec3::new(0.2, 0.1, 0.0),
+                ..Trs::IDENTITY
+            }],
+        }],
+    };
+    let rays = rays(40_000, Vec3::ZERO, 1.0, 34);
+    compare(&g, &rays, 20);
+    // The cut-outs do cut: without them, more rays hit.
+    let mut opaque = g.clone();
+    opaque.meshes.iter_mut().for_each(|m| m.alpha = None);
+    let count = |g: &SceneGeometry| {
+        let e = EmbreeAccel::build(&Device::new("").unwrap(), g, &BuildOptions::default()).unwrap();
+        rays.iter().filter(|(r, t)| e.occluded(r, *t)).count()
+    };
+    let (cut, solid) = (count(&g), count(&opaque));
+    assert!(
+        cut < solid * 95 / 100,
+        "{cut} occluded with alpha, {solid} without"
+    );
+    // Packets (the wavefront engine's queries) agree with single rays.
+    let embree =
+        EmbreeAccel::build(&Device::new("").unwrap(), &g, &BuildOptions::default()).unwrap();
+    let mut hits = vec![None; rays.len()];
+    let mut occ = vec![false; rays.len()];
+    embree.intersect_batch(&rays, &mut hits);
+    embree.occluded_batch(&rays, &mut occ);
+    for (i, (r, t)) in rays.iter().enumerate() {
+        let single = embree.intersect(r, *t);
+        assert_eq!(
+            hits[i].map(|h| (h.mesh, h.prim)),
+            single.map(|h| (h.mesh, h.prim)),
+            "ray {i}"
+        );
+        assert_eq!(occ[i], embree.occluded(r, *t), "ray {i}");
+    }
+}
+
 #[test]
 fn huge_and_tiny_coordinates() {
     // Triangles stay a few ulps of their coordinates wide (smaller ones are not

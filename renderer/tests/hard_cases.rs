@@ -193,6 +193,76 @@ fn closed_unlit_mesh_with_shading_normals_leaks_nothing() {
     }
 }
 
+/// The closed unlit sphere again, with a normal map (and, separately, a bump map) whose
+/// normals tilt up to nearly 90° in random directions, texel by texel: a map's normal
+/// behind the geometric normal is refused and directions are still checked against the
+/// geometric side, so nothing leaks in either: the image is exactly black.
+#[test]
+fn closed_unlit_mesh_with_normal_and_bump_maps_leaks_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut state = 12345u32;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        (state >> 24) as u8
+    };
+    // Tangent-space normals with z ≥ 0 (blue ≥ 128) but x, y anywhere: grazing tilts.
+    let normals = image::RgbImage::from_fn(16, 16, |_, _| {
+        image::Rgb([next(), next(), 128 + next() / 8])
+    });
+    normals.save(dir.path().join("normals.png")).unwrap();
+    let heights = image::GrayImage::from_fn(16, 16, |_, _| image::Luma([next()]));
+    heights.save(dir.path().join("heights.png")).unwrap();
+    for map in [
+        r#"normal_map = { texture = "normals.png" }"#,
+        r#"bump_map = { texture = "heights.png", scale = 0.5 }"#,
+    ] {
+        for flip in [false, true] {
+            let file = dir.path().join("sphere.toml");
+            std::fs::write(
+                &file,
+                format!(
+                    r#"
+                    version = 1
+                    [render]
+                    resolution = [16, 16]
+                    spp = 16
+                    [camera]
+                    look_from = [0.3, -0.2, 0.1]
+                    look_at = [1, 0, 0]
+                    fov = 120
+                    [environment]
+                    radiance = [5, 5, 5]
+                    [materials.glossy]
+                    type = "glossy"
+                    diffuse = 0.5
+                    specular = 0.3
+                    roughness = 0.3
+                    {map}
+                    [[shapes]]
+                    type = "sphere"
+                    center = [0, 0, 0]
+                    radius = 1
+                    subdivisions = 1
+                    material = "glossy"
+                    flip_normals = {flip}
+                    "#
+                ),
+            )
+            .unwrap();
+            let s = renderer::scene::load_scene(&file).unwrap_or_else(|e| panic!("{e}"));
+            for (i, f) in both(&s).iter().enumerate() {
+                let lit = f.mean().iter().filter(|p| **p != glam::Vec3::ZERO).count();
+                assert_eq!(
+                    lit, 0,
+                    "light leaked into {lit} pixels ({map}, flip {flip}, backend {i})"
+                );
+            }
+        }
+    }
+}
+
 /// Between two parallel emitting mirrors of reflectance r, a ray bounces forever; with
 /// Russian roulette the render terminates and converges to Le·(1 + r + r² + …) = Le/(1-r).
 /// With r = 1 (no loss at all) it still terminates in bounded time.

@@ -1,5 +1,6 @@
 //! The brute-force reference: every triangle of every mesh and instance, tested with the
-//! same watertight test as the BVH backend. O(n) per ray; for differential tests only.
+//! same watertight test and the same alpha cut-outs as the BVH backend. O(n) per ray; for
+//! differential tests only.
 
 use super::{Accel, SceneGeometry};
 use crate::geometry::{Hit, Ray};
@@ -23,6 +24,7 @@ impl BruteForce {
             return None;
         }
         let time = ray.clamped_time();
+        let seed = crate::alpha::ray_seed(ray);
         let g = &self.geometry;
         let instanced = g.instanced_mask();
         let mut best: Option<Hit> = None;
@@ -35,6 +37,12 @@ impl BruteForce {
             for p in 0..m.indices.len() as u32 {
                 let limit = best.map_or(t_max, |h| h.t);
                 if let Some(h) = wt.intersect(&m.triangle_at(p, time), limit) {
+                    if m.alpha
+                        .as_ref()
+                        .is_some_and(|a| !a.keeps(p, h.b1, h.b2, seed))
+                    {
+                        continue;
+                    }
                     best = Some(Hit {
                         t: h.t,
                         mesh,

@@ -79,7 +79,12 @@ fn every_bad_input_gives_its_clear_error() {
             match field(header, "location") {
                 Some("none") | None => {}
                 Some(loc) => {
-                    let want = format!("{name}:{loc}");
+                    // `L:C` is in the scene file; `FILE:L:C` in another (an MTL).
+                    let want = if loc.starts_with(|c: char| c.is_ascii_digit()) {
+                        format!("{name}:{loc}")
+                    } else {
+                        loc.to_string()
+                    };
                     assert!(
                         stderr.contains(&want),
                         "{name}: expected location `{want}` in: {stderr}"

@@ -63,6 +63,8 @@ pub enum MtlMapKind {
 pub struct MtlMap {
     /// What it sets.
     pub kind: MtlMapKind,
+    /// The statement's keyword as written (`map_Kd`, `bump`, ...).
+    pub keyword: String,
     /// The image path as written (relative to the MTL file).
     pub file: String,
     /// `-bm`: the bump multiplier.
@@ -159,6 +161,7 @@ pub fn mtl_maps(mtl: &Path, text: &str) -> HashMap<String, Vec<MtlMap>> {
         let offset = line.len() - rest.len();
         maps.entry(material.clone()).or_default().push(MtlMap {
             kind,
+            keyword: key.to_string(),
             file: file.to_string(),
             bump_scale,
             clamp,

@@ -234,15 +234,19 @@ impl Builder<'_> {
                     &map.mtl,
                     map.line,
                     map.col,
-                    format!("material `{material}`: alpha map (map_d): {e}"),
+                    format!(
+                        "material `{material}`: alpha map ({}): {e} (an alpha map is required: a leaf drawn opaque changes the image)",
+                        map.keyword
+                    ),
                 ));
             }
             Err(e) => {
                 self.warnings.push(format!(
-                    "{}:{}:{}: material `{material}`: {e}; ignoring the map",
+                    "{}:{}:{}: material `{material}`: {}: {e}; ignoring the map",
                     map.mtl.display(),
                     map.line,
-                    map.col
+                    map.col,
+                    map.keyword
                 ));
                 return Ok(None);
             }

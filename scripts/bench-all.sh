@@ -19,6 +19,7 @@ scenes=(
     "cornell-box/cornell-box-original.toml"
     "shared/bunny-in-box.toml"
     "shared/sponza-sky.toml"
+    "shared/sponza-textured.toml"
     "shared/conference-lights.toml"
     "shared/armadillo-1m.toml"
     "killeroo-moving/killeroo-frozen.toml"

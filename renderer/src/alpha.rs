@@ -15,9 +15,8 @@
 //! both backends make the same one, and a backend may test the same hit several times
 //! (Embree does, with spatial splits) and get one answer.
 
-use crate::geometry::Ray;
 use crate::texture::Param;
-use glam::Vec2;
+use glam::{Vec2, Vec3};
 
 /// The coverage of one mesh, with what is needed to evaluate it at a hit: the triangles'
 /// texture coordinates (by corner) and the alpha parameter.
@@ -40,19 +39,12 @@ fn mix(mut h: u64) -> u64 {
     h ^ (h >> 33)
 }
 
-/// The ray's identity for alpha tests: a hash of its origin, direction and (clamped)
-/// time, as traced. Both backends compute it from the world-space ray.
+/// A ray's identity for alpha tests: a hash of its origin `o`, direction `d` and clamped
+/// time, as traced (plain vectors, so that `geometry`, which holds the masks, need not be
+/// imported here). Every backend computes it from the world-space ray.
 #[inline]
-pub fn ray_seed(ray: &Ray) -> u32 {
-    let words = [
-        ray.o.x,
-        ray.o.y,
-        ray.o.z,
-        ray.d.x,
-        ray.d.y,
-        ray.d.z,
-        ray.clamped_time(),
-    ];
+pub fn ray_seed(o: Vec3, d: Vec3, time: f32) -> u32 {
+    let words = [o.x, o.y, o.z, d.x, d.y, d.z, time];
     let h = words
         .iter()
         .fold(0x9e37_79b9_7f4a_7c15u64, |h, w| mix(h ^ w.to_bits() as u64));
@@ -105,7 +97,6 @@ impl AlphaMask {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::Vec3;
 
     #[test]
     fn coverage_is_kept_in_proportion_to_alpha_over_many_rays() {
@@ -113,8 +104,8 @@ mod tests {
         let n = 100_000;
         let kept = (0..n)
             .filter(|&i| {
-                let ray = Ray::new(Vec3::new(i as f32 * 1e-3, 0.0, 1.0), -Vec3::Z, 0.5);
-                mask.keeps(0, 0.2, 0.2, ray_seed(&ray))
+                let o = Vec3::new(i as f32 * 1e-3, 0.0, 1.0);
+                mask.keeps(0, 0.2, 0.2, ray_seed(o, -Vec3::Z, 0.5))
             })
             .count();
         // Binomial: standard deviation sqrt(n·0.3·0.7) ≈ 145; allow 5 of them.
@@ -133,9 +124,8 @@ mod tests {
     #[test]
     fn the_same_ray_gets_the_same_answer() {
         let mask = AlphaMask::new(3, &[[0, 1, 2]], None, Param::Constant(0.5));
-        let ray = Ray::new(Vec3::new(0.1, 0.2, 0.3), Vec3::new(0.0, 0.0, -1.0), 0.25);
-        let s = ray_seed(&ray);
-        let first = mask.keeps(0, 0.3, 0.3, s);
-        assert!((0..10).all(|_| mask.keeps(0, 0.3, 0.3, ray_seed(&ray)) == first));
+        let (o, d) = (Vec3::new(0.1, 0.2, 0.3), Vec3::new(0.0, 0.0, -1.0));
+        let first = mask.keeps(0, 0.3, 0.3, ray_seed(o, d, 0.25));
+        assert!((0..10).all(|_| mask.keeps(0, 0.3, 0.3, ray_seed(o, d, 0.25)) == first));
     }
 }

@@ -24,7 +24,7 @@ impl BruteForce {
             return None;
         }
         let time = ray.clamped_time();
-        let seed = crate::alpha::ray_seed(ray);
+        let seed = crate::alpha::ray_seed(ray.o, ray.d, ray.clamped_time());
         let g = &self.geometry;
         let instanced = g.instanced_mask();
         let mut best: Option<Hit> = None;

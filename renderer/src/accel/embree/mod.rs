@@ -123,7 +123,7 @@ impl EmbreeAccel {
     #[inline]
     fn seed(&self, ray: &Ray) -> u32 {
         if self.has_alpha {
-            crate::alpha::ray_seed(ray)
+            crate::alpha::ray_seed(ray.o, ray.d, ray.clamped_time())
         } else {
             0
         }

@@ -42,6 +42,13 @@ pub fn summary(scene: &Scene) -> String {
         s.roulette,
         s.roulette_depth,
     );
+    if scene.info.textures > 0 {
+        out.push_str(&format!(
+            "textures: {} image(s), {:.1} MiB of texels\n",
+            scene.info.textures,
+            scene.info.texture_bytes as f64 / (1 << 20) as f64
+        ));
+    }
     out.push_str(&format!(
         "features: {}\n",
         if scene.info.features.is_empty() {

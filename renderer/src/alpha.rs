@@ -64,6 +64,11 @@ impl AlphaMask {
         AlphaMask { mesh, uvs, alpha }
     }
 
+    /// Bytes held (the per-corner texture coordinates).
+    pub fn bytes(&self) -> u64 {
+        self.uvs.as_ref().map_or(0, |u| u.len() as u64 * 24)
+    }
+
     /// The coverage at barycentrics `(b1, b2)` of triangle `prim` (texture coordinates
     /// interpolated as [`crate::scene::Scene::interaction`] does).
     #[inline]
@@ -87,7 +92,7 @@ impl AlphaMask {
         if !(a > 0.0) {
             return false;
         }
-        let h = mix(((seed as u64) << 32) ^ ((self.mesh as u64) << 20 | prim as u64) ^ 0x5851_f42d);
+        let h = mix(mix(((seed as u64) << 32) | self.mesh as u64) ^ prim as u64);
         // 24 bits: exactly representable as f32 in [0, 1).
         let u = (h >> 40) as f32 * (1.0 / (1u64 << 24) as f32);
         u < a

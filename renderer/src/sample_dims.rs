@@ -15,6 +15,9 @@
 //! | 14 + 8k               | BSDF lobe choice                      | at every vertex       |
 //! | 15 + 8k               | unused                                |                       |
 //!
+//! Alpha cut-outs draw no dimension: their random number is a hash of the traced ray
+//! (see [`crate::alpha`]), itself a function of the numbers above.
+//!
 //! Vertex `k` is the surface point that path segment `k + 1` arrives at (the camera ray
 //! is segment 1). Each use has a fixed dimension, so a branch that uses fewer numbers
 //! does not shift the others. 2D uses start at a multiple of 4: the Sobol sampler

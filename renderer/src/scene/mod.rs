@@ -275,8 +275,8 @@ impl Scene {
         self.camera.set_resolution(width, height);
     }
 
-    /// Bytes of mesh data the scene holds: positions of every key, triangle indices, and
-    /// shading normals.
+    /// Bytes of mesh data the scene holds: positions of every key, triangle indices,
+    /// shading normals, texture coordinates, and the alpha masks' per-corner copies of them.
     pub fn mesh_bytes(&self) -> u64 {
         let vec3 = std::mem::size_of::<Vec3>() as u64;
         let geometry: u64 = self
@@ -301,7 +301,14 @@ impl Scene {
             .filter_map(|s| s.uvs.as_ref())
             .map(|u| u.len() as u64 * std::mem::size_of::<Vec2>() as u64)
             .sum();
-        geometry + normals + uvs
+        let alpha: u64 = self
+            .geometry
+            .meshes
+            .iter()
+            .filter_map(|m| m.alpha.as_ref())
+            .map(|a| a.bytes())
+            .sum();
+        geometry + normals + uvs + alpha
     }
 
     /// Estimated bytes that building the acceleration structure and rendering still need

@@ -164,26 +164,25 @@ impl Texture {
     pub fn fetch(&self, x: usize, y: usize, srgb: bool) -> Vec4 {
         let n = self.channels as usize;
         let i = (y * self.width as usize + x) * n;
-        let colour = srgb;
         match n {
             1 => {
-                let g = self.channel(i, 0, colour);
+                let g = self.channel(i, 0, srgb);
                 Vec4::new(g, g, g, 1.0)
             }
             2 => {
-                let g = self.channel(i, 0, colour);
+                let g = self.channel(i, 0, srgb);
                 Vec4::new(g, g, g, self.channel(i, 1, false))
             }
             3 => Vec4::new(
-                self.channel(i, 0, colour),
-                self.channel(i, 1, colour),
-                self.channel(i, 2, colour),
+                self.channel(i, 0, srgb),
+                self.channel(i, 1, srgb),
+                self.channel(i, 2, srgb),
                 1.0,
             ),
             _ => Vec4::new(
-                self.channel(i, 0, colour),
-                self.channel(i, 1, colour),
-                self.channel(i, 2, colour),
+                self.channel(i, 0, srgb),
+                self.channel(i, 1, srgb),
+                self.channel(i, 2, srgb),
                 self.channel(i, 3, false),
             ),
         }

@@ -92,14 +92,19 @@ fn uvs_are_interpolated_at_hits_from_obj_and_ply() {
 }
 
 /// A mesh without texture coordinates gets pbrt's default per-triangle ones, and no
-/// derivatives.
+/// derivatives. (Quads have coordinates, (0,0) to (1,1) over their corners: they are
+/// taken away here to stand for a mesh file without any.)
 #[test]
 fn meshes_without_uvs_get_the_default_coordinates() {
-    let scene = common::scene(
+    let mut scene = common::scene(
         "version = 1\n[camera]\nlook_from = [0, 0, 3]\nlook_at = [0, 0, 0]\n\
          [[shapes]]\ntype = \"quad\"\ncorners = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]\n",
     );
-    assert!(scene.shading[0].uvs.is_none());
+    let quad_uvs = scene.shading[0]
+        .uvs
+        .take()
+        .expect("quads have texture coordinates");
+    assert_eq!(quad_uvs[2], glam::Vec2::ONE);
     let backend =
         Backend::build(AccelKind::Bvh, &scene.geometry, &BuildOptions::default(), 0).unwrap();
     let ray = Ray::new(Vec3::new(0.3, -0.2, 2.0), -Vec3::Z, 0.0);

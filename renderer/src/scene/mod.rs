@@ -19,7 +19,7 @@ use crate::bsdf::Bsdf;
 use crate::camera::Camera;
 use crate::geometry::{vertex_at, Hit, Ray};
 use crate::light::Lights;
-use crate::material::Material;
+use crate::material::{Material, SurfaceMaps};
 use crate::math::Rgb;
 use crate::motion::Trs;
 use crate::sampler::SamplerKind;
@@ -100,8 +100,12 @@ pub struct SceneInfo {
     pub features: Vec<String>,
     /// The BLAKE3 hash of the scene file's text.
     pub text_hash: [u8; 32],
-    /// Every other file the scene read (meshes, MTL files), in reading order.
+    /// Every other file the scene read (meshes, MTL files, textures), in reading order.
     pub files: Vec<std::path::PathBuf>,
+    /// Image files decoded (each once).
+    pub textures: usize,
+    /// Bytes of texels they hold (8-bit images at one byte per channel).
+    pub texture_bytes: u64,
 }
 
 /// A loaded, ready-to-render scene (without acceleration structure).
@@ -113,6 +117,8 @@ pub struct Scene {
     pub shading: Vec<MeshShading>,
     /// Materials.
     pub materials: Vec<Material>,
+    /// Alpha and normal maps per material (parallel to `materials`).
+    pub surface_maps: Vec<SurfaceMaps>,
     /// Lights and their sampling distribution.
     pub lights: Lights,
     /// The camera.
@@ -247,6 +253,10 @@ impl Scene {
         } else if ng.dot(ns) < 0.0 {
             ns = -ns;
         }
+        if let Some(map) = &self.surface_maps[shading.material as usize].normal {
+            // The map's normal, kept on the front side like the interpolated one.
+            ns = map.shading_normal(ns, ng, uv, dpdu, dpdv);
+        }
         Interaction {
             sp: SurfacePoint { p, p_error, n: ng },
             ns,
@@ -315,8 +325,8 @@ impl Scene {
         self.camera.set_resolution(width, height);
     }
 
-    /// Bytes of mesh data the scene holds: positions of every key, triangle indices, and
-    /// shading normals.
+    /// Bytes of mesh data the scene holds: positions of every key, triangle indices,
+    /// shading normals, texture coordinates, and the alpha masks' per-corner copies of them.
     pub fn mesh_bytes(&self) -> u64 {
         let vec3 = std::mem::size_of::<Vec3>() as u64;
         let geometry: u64 = self
@@ -341,7 +351,14 @@ impl Scene {
             .filter_map(|s| s.uvs.as_ref())
             .map(|u| u.len() as u64 * std::mem::size_of::<Vec2>() as u64)
             .sum();
-        geometry + normals + uvs
+        let alpha: u64 = self
+            .geometry
+            .meshes
+            .iter()
+            .filter_map(|m| m.alpha.as_ref())
+            .map(|a| a.bytes())
+            .sum();
+        geometry + normals + uvs + alpha
     }
 
     /// Estimated bytes that building the acceleration structure and rendering still need

@@ -19,6 +19,7 @@
 
 mod build;
 mod device;
+mod filter;
 
 pub use device::{Device, EmbreeError};
 
@@ -40,6 +41,10 @@ pub struct EmbreeAccel {
     instance_base: u32,
     /// The packet width batched queries use (never `Auto`: resolved at build).
     packets: PacketWidth,
+    /// The alpha masks the filter callbacks read (their geometries' user data), kept alive.
+    _alpha: Vec<std::sync::Arc<crate::alpha::AlphaMask>>,
+    /// Whether any geometry has an alpha filter (else rays carry no seed).
+    has_alpha: bool,
     device: Device,
 }
 
@@ -95,12 +100,19 @@ impl EmbreeAccel {
             children.push(child);
         }
         top.commit(device)?;
+        let alpha: Vec<_> = geometry
+            .meshes
+            .iter()
+            .filter_map(|m| m.alpha.clone())
+            .collect();
         Ok(EmbreeAccel {
             top,
             _children: children,
             instance_mesh,
             instance_base,
             packets: device.resolve_packets(opts.packets),
+            has_alpha: !alpha.is_empty(),
+            _alpha: alpha,
             device: device.clone(),
         })
     }
@@ -115,7 +127,17 @@ impl EmbreeAccel {
         self.device.version()
     }
 
-    fn ray(ray: &Ray, t_max: f32) -> sys::RTCRay {
+    /// The ray's alpha seed, carried in its `id` (read by the alpha filters).
+    #[inline]
+    fn seed(&self, ray: &Ray) -> u32 {
+        if self.has_alpha {
+            crate::alpha::ray_seed(ray.o, ray.d, ray.clamped_time())
+        } else {
+            0
+        }
+    }
+
+    fn ray(ray: &Ray, t_max: f32, seed: u32) -> sys::RTCRay {
         sys::RTCRay {
             org_x: ray.o.x,
             org_y: ray.o.y,
@@ -127,7 +149,7 @@ impl EmbreeAccel {
             time: ray.clamped_time(),
             tfar: t_max,
             mask: u32::MAX,
-            id: 0,
+            id: seed,
             flags: 0,
         }
     }
@@ -165,7 +187,7 @@ impl Accel for EmbreeAccel {
             return None;
         }
         let mut rh = sys::RTCRayHit {
-            ray: Self::ray(ray, t_max),
+            ray: Self::ray(ray, t_max, self.seed(ray)),
             hit: sys::RTCHit {
                 geomID: RTC_INVALID_GEOMETRY_ID,
                 ..Default::default()
@@ -200,7 +222,7 @@ impl Accel for EmbreeAccel {
         if !Self::accepts(ray, t_max) {
             return false;
         }
-        let mut r = Self::ray(ray, t_max);
+        let mut r = Self::ray(ray, t_max, self.seed(ray));
         #[cfg(embree3)]
         {
             let mut ctx = sys::inline::rtcInitIntersectContext();
@@ -262,7 +284,7 @@ macro_rules! packet_queries {
                     // all zeros is a valid value; every lane Embree reads is filled below or
                     // masked off.
                     let mut rh: sys::$rayhit_n = unsafe { std::mem::zeroed() };
-                    let valid = $fill(&mut rh.ray, rays);
+                    let valid = self.$fill(&mut rh.ray, rays);
                     rh.hit.geomID.fill(RTC_INVALID_GEOMETRY_ID);
                     for level in rh.hit.instID.iter_mut() {
                         level.fill(RTC_INVALID_GEOMETRY_ID);
@@ -300,7 +322,7 @@ macro_rules! packet_queries {
                 for (rays, out) in rays.chunks($n).zip(out.chunks_mut($n)) {
                     // SAFETY: as in the intersection query above.
                     let mut r: sys::$ray_n = unsafe { std::mem::zeroed() };
-                    let valid = $fill(&mut r, rays);
+                    let valid = self.$fill(&mut r, rays);
                     #[cfg(embree3)]
                     {
                         let mut ctx = sys::inline::rtcInitIntersectContext();
@@ -324,27 +346,31 @@ macro_rules! packet_queries {
             }
         }
 
-        /// Writes `rays` (at most a packet's worth) into the first lanes of a packet;
-        /// returns the mask of the lanes Embree may trace: those whose ray
-        /// [`EmbreeAccel::accepts`].
-        fn $fill(p: &mut sys::$ray_n, rays: &[(Ray, f32)]) -> $mask {
-            let mut valid = $mask([0; $n]);
-            for (i, (ray, t_max)) in rays.iter().enumerate() {
-                if EmbreeAccel::accepts(ray, *t_max) {
-                    $fill_lane(p, i, ray, *t_max);
-                    valid.0[i] = -1;
-                } else {
-                    // Masked-off lanes still hold a well-formed ray: Debian's Embree 3.13.5
-                    // asserts that packet rays are valid (`bvh_intersector_hybrid.cpp:141`)
-                    // on AVX2, and a NaN lane aborted the process.
-                    $fill_lane(p, i, &Ray::new(glam::Vec3::ZERO, glam::Vec3::Z, 0.0), 0.0);
+        impl EmbreeAccel {
+            /// Writes `rays` (at most a packet's worth) into the first lanes of a packet;
+            /// returns the mask of the lanes Embree may trace: those whose ray
+            /// [`EmbreeAccel::accepts`].
+            fn $fill(&self, p: &mut sys::$ray_n, rays: &[(Ray, f32)]) -> $mask {
+                let mut valid = $mask([0; $n]);
+                for (i, (ray, t_max)) in rays.iter().enumerate() {
+                    if EmbreeAccel::accepts(ray, *t_max) {
+                        $fill_lane(p, i, ray, *t_max, self.seed(ray));
+                        valid.0[i] = -1;
+                    } else {
+                        // Masked-off lanes still hold a well-formed ray: Debian's Embree
+                        // 3.13.5 asserts that packet rays are valid
+                        // (`bvh_intersector_hybrid.cpp:141`) on AVX2, and a NaN lane aborted
+                        // the process.
+                        let placeholder = Ray::new(glam::Vec3::ZERO, glam::Vec3::Z, 0.0);
+                        $fill_lane(p, i, &placeholder, 0.0, 0);
+                    }
                 }
+                valid
             }
-            valid
         }
 
-        /// Writes one ray into lane `i` of a packet.
-        fn $fill_lane(p: &mut sys::$ray_n, i: usize, ray: &Ray, t_max: f32) {
+        /// Writes one ray into lane `i` of a packet, with its alpha seed as its `id`.
+        fn $fill_lane(p: &mut sys::$ray_n, i: usize, ray: &Ray, t_max: f32, seed: u32) {
             p.org_x[i] = ray.o.x;
             p.org_y[i] = ray.o.y;
             p.org_z[i] = ray.o.z;
@@ -355,7 +381,7 @@ macro_rules! packet_queries {
             p.time[i] = ray.clamped_time();
             p.tfar[i] = t_max;
             p.mask[i] = u32::MAX;
-            p.id[i] = i as u32;
+            p.id[i] = seed;
             p.flags[i] = 0;
         }
     };

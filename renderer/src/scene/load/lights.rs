@@ -73,6 +73,7 @@ impl Builder<'_> {
                     ));
                 }
                 self.features.insert("environment map".into());
+                self.files.push(path.clone());
                 let source = EnvMapSource {
                     path,
                     rotate_degrees: d.rotate.as_ref().map_or(0.0, |r| r.get_ref().0),

@@ -94,13 +94,13 @@ impl Trs {
     }
 }
 
-/// A mesh placed in the world through a rigid motion: `keys` are equally spaced over the
-/// shutter (one key: a fixed transform).
+/// A prototype placed in the world through a rigid motion: `keys` are equally spaced over
+/// the shutter (one key: a fixed transform).
 #[derive(Clone, Debug)]
 pub struct Instance {
-    /// The instanced mesh (in object space), an index into
-    /// [`SceneGeometry::meshes`](crate::accel::SceneGeometry::meshes).
-    pub mesh: u32,
+    /// The instanced prototype (its meshes in object space), an index into
+    /// [`SceneGeometry::prototypes`](crate::accel::SceneGeometry::prototypes).
+    pub prototype: u32,
     /// Transforms at equally spaced times over [0, 1].
     pub keys: Vec<Trs>,
 }

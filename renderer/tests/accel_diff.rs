@@ -8,7 +8,7 @@ use glam::{Quat, Vec3};
 use renderer::accel::brute::BruteForce;
 use renderer::accel::bvh::BvhAccel;
 use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::{Accel, BuildOptions, SceneGeometry};
+use renderer::accel::{Accel, BuildOptions, Prototype, SceneGeometry};
 use renderer::geometry::{Hit, Ray, TriangleMesh};
 use renderer::motion::{Instance, Trs};
 use renderer::sampler::{PixelSampler, SamplerKind};
@@ -224,7 +224,7 @@ fn random_triangle_soups() {
             soup(3000, 1.0, Vec3::ZERO, 0.3, 1),
             soup(500, 1.0, Vec3::ZERO, 0.05, 2),
         ],
-        instances: vec![],
+        ..Default::default()
     };
     compare(&g, &rays(100_000, Vec3::ZERO, 1.0, 3), 50);
 }
@@ -241,7 +241,7 @@ fn huge_and_tiny_coordinates() {
     ] {
         let g = SceneGeometry {
             meshes: vec![soup(1000, scale, offset, 0.3 * scale, 4)],
-            instances: vec![],
+            ..Default::default()
         };
         compare(&g, &rays(20_000, offset, scale, 5), 20);
     }
@@ -263,7 +263,7 @@ fn axis_aligned_rays_and_triangles() {
     }
     let g = SceneGeometry {
         meshes: vec![m],
-        instances: vec![],
+        ..Default::default()
     };
     let axes = [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z];
     let rays: Vec<(Ray, f32)> = (0..30_000)
@@ -288,7 +288,7 @@ fn degenerate_triangles_are_never_hit() {
     }
     let g = SceneGeometry {
         meshes: vec![m],
-        instances: vec![],
+        ..Default::default()
     };
     let bvh = BvhAccel::build(&g);
     for (ray, t_max) in rays(20_000, Vec3::ZERO, 1.0, 7) {
@@ -321,8 +321,9 @@ fn moving_meshes_and_instances() {
         .collect();
     let g = SceneGeometry {
         meshes: vec![deforming, partial, object],
+        prototypes: vec![Prototype { meshes: vec![2] }],
         instances: vec![Instance {
-            mesh: 2,
+            prototype: 0,
             keys: spin,
         }],
     };
@@ -355,7 +356,7 @@ fn shared_scenes_when_present() {
             .collect();
         let g = SceneGeometry {
             meshes,
-            instances: vec![],
+            ..Default::default()
         };
         let b = g.bounds();
         let c = (b.min + b.max) * 0.5;
@@ -449,7 +450,7 @@ fn motion_bvh_matches_brute_force_hit_for_hit() {
                     s
                 },
             ],
-            instances: vec![],
+            ..Default::default()
         };
         let bvh = BvhAccel::build(&g);
         let (_, _, depth, temporal) = bvh.motion_bvh().stats();
@@ -496,8 +497,9 @@ fn deforming_instanced_meshes_match_brute_force() {
         .collect();
     let g = SceneGeometry {
         meshes: vec![deforming_soup(600, 3, 0.4, (0.1, 0.9), 41)],
+        prototypes: vec![Prototype { meshes: vec![0] }],
         instances: vec![Instance {
-            mesh: 0,
+            prototype: 0,
             keys: spin,
         }],
     };

@@ -3,7 +3,7 @@
 
 use glam::{Quat, Vec3};
 use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::{Accel, BuildOptions, SceneGeometry};
+use renderer::accel::{Accel, BuildOptions, Prototype, SceneGeometry};
 use renderer::geometry::{Ray, TriangleMesh};
 use renderer::motion::{Instance, Trs};
 use renderer::sampler::{PixelSampler, SamplerKind};
@@ -32,7 +32,7 @@ fn unit_triangle() -> Vec<Vec3> {
 fn single_triangle_hit_matches_hand_computation() {
     let g = SceneGeometry {
         meshes: vec![mesh(vec![unit_triangle()], vec![[0, 1, 2]])],
-        instances: vec![],
+        ..Default::default()
     };
     let a = build(&g);
     // From (0.25, 0.5, 2) straight down: t = 2 (|d| = 1), b1 = x = 0.25, b2 = y = 0.5.
@@ -76,7 +76,7 @@ fn soup(n: usize, seed: u64) -> SceneGeometry {
         .collect();
     SceneGeometry {
         meshes: vec![mesh(vec![v], indices)],
-        instances: vec![],
+        ..Default::default()
     }
 }
 
@@ -115,7 +115,7 @@ fn moving_triangle_follows_its_time_steps() {
     let t1: Vec<Vec3> = t0.iter().map(|p| *p + Vec3::new(2.0, 0.0, 0.0)).collect();
     let a = build(&SceneGeometry {
         meshes: vec![mesh(vec![t0, t1], vec![[0, 1, 2]])],
-        instances: vec![],
+        ..Default::default()
     });
     let ray = Ray::new(Vec3::new(0.25, 0.25, 1.0), -Vec3::Z, 0.0);
     assert!(a.intersect(&ray, f32::INFINITY).is_some());
@@ -165,7 +165,8 @@ fn rotating_instance_rotates_as_a_rotation() {
         .collect();
     let g = SceneGeometry {
         meshes: vec![mesh(vec![bar], vec![[0, 1, 2], [0, 2, 3]])],
-        instances: vec![Instance { mesh: 0, keys }],
+        prototypes: vec![Prototype { meshes: vec![0] }],
+        instances: vec![Instance { prototype: 0, keys }],
     };
     let a = build(&g);
     for i in 0..=16 {
@@ -193,7 +194,7 @@ fn bad_input_gives_errors_or_misses() {
     // Out-of-range index: refused before Embree sees it.
     let bad = SceneGeometry {
         meshes: vec![mesh(vec![unit_triangle()], vec![[0, 1, 7]])],
-        instances: vec![],
+        ..Default::default()
     };
     let e = EmbreeAccel::build(&device, &bad, &BuildOptions::default())
         .err()
@@ -205,14 +206,14 @@ fn bad_input_gives_errors_or_misses() {
             vec![unit_triangle(), vec![Vec3::ZERO]],
             vec![[0, 1, 2]],
         )],
-        instances: vec![],
+        ..Default::default()
     };
     assert!(EmbreeAccel::build(&device, &bad, &BuildOptions::default()).is_err());
     // NaN vertices: Embree skips the triangle.
     let nan = vec![Vec3::new(f32::NAN, 0.0, 0.0), Vec3::X, Vec3::Y];
     let a = build(&SceneGeometry {
         meshes: vec![mesh(vec![nan], vec![[0, 1, 2]])],
-        instances: vec![],
+        ..Default::default()
     });
     assert!(a
         .intersect(
@@ -223,7 +224,7 @@ fn bad_input_gives_errors_or_misses() {
     // Zero triangles, and an empty scene.
     let a = build(&SceneGeometry {
         meshes: vec![mesh(vec![vec![]], vec![])],
-        instances: vec![],
+        ..Default::default()
     });
     assert!(a
         .intersect(&Ray::new(Vec3::ZERO, Vec3::Z, 0.0), f32::INFINITY)
@@ -275,7 +276,7 @@ fn geometry_exists_only_in_its_time_range() {
         m.time_range = (0.25, 0.5);
         let a = build(&SceneGeometry {
             meshes: vec![m],
-            instances: vec![],
+            ..Default::default()
         });
         for (t, expect) in [
             (0.0f32, false),
@@ -306,7 +307,7 @@ fn embree_errors_surface_as_errors() {
         &Device::new("").unwrap(),
         &SceneGeometry {
             meshes: vec![m],
-            instances: vec![],
+            ..Default::default()
         },
         &BuildOptions::default(),
     );
@@ -322,9 +323,9 @@ fn packet_queries_answer_as_single_queries() {
     // the packet width, and rays Embree must not see (NaN, zero direction, t_max <= 0).
     let mut g = soup(3000, 5);
     g.meshes.push(mesh(vec![unit_triangle()], vec![[0, 1, 2]]));
-    g.instances.push(Instance {
-        mesh: 1,
-        keys: vec![
+    g.instance_mesh(
+        1,
+        vec![
             Trs::IDENTITY,
             Trs {
                 rotation: Quat::from_rotation_y(1.0),
@@ -332,7 +333,7 @@ fn packet_queries_answer_as_single_queries() {
                 ..Trs::IDENTITY
             },
         ],
-    });
+    );
     let a = build(&g);
     let mut rays = random_rays(10_007, 6);
     // Rays down onto the instance's triangle, through the shutter.

@@ -38,7 +38,7 @@ fn check<A: Accel>(name: &str, build: impl Fn(&SceneGeometry) -> A) {
                 keys: vec![tri.clone()],
                 time_range: (0.0, 1.0),
             }],
-            instances: vec![],
+            ..Default::default()
         };
         let accel = build(&g);
         let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();

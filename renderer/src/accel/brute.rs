@@ -1,4 +1,5 @@
-//! The brute-force reference: every triangle of every mesh and instance, tested with the
+//! The brute-force reference: every triangle of every world mesh and of every instance's
+//! prototype, tested with the
 //! same watertight test as the BVH backend. O(n) per ray; for differential tests only.
 
 use super::{Accel, SceneGeometry};
@@ -56,7 +57,9 @@ impl BruteForce {
                 inv.transform_vector3(ray.d),
                 time,
             );
-            test(inst.mesh, &local, Some(i as u32));
+            for &m in &g.prototypes[inst.prototype as usize].meshes {
+                test(m, &local, Some(i as u32));
+            }
         }
         best
     }

@@ -8,15 +8,15 @@
 //! linear bounds over each motion-BVH node's time interval), time ranges outside which a
 //! mesh does not exist, and instances with a TRS transform per time
 //! step (scale and translation lerped, rotation slerped). Instances are a second level:
-//! each instanced mesh has its own BVH in object space, and the ray is transformed into it
-//! at its time.
+//! each prototype has one BVH in object space, shared by its instances; a top-level BVH
+//! over the instances' bounds finds them, and the ray is transformed into the prototype's
+//! space at its time.
 //!
 //! Why obvhs: it is the fastest well-kept pure-Rust BVH we measured (README, "Rust BVH").
 
 use super::mbvh::{MotionBuildOptions, MotionBvh};
 use super::{Accel, SceneGeometry};
 use crate::geometry::{Aabb, Hit, Ray, TriangleMesh};
-use crate::motion::Instance;
 use crate::triangle::WatertightRay;
 use glam::{Affine3A, Vec3, Vec3A};
 use obvhs::cwbvh::CwBvh;
@@ -150,6 +150,13 @@ impl Blas {
         Blas { bvh, refs, tris }
     }
 
+    fn memory_bytes(&self) -> usize {
+        self.bvh.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>()
+            + self.bvh.primitive_indices.len() * 4
+            + self.refs.len() * 8
+            + self.tris.len() * 36
+    }
+
     /// Closest hit of `ray` (world or object space) with `t < t_max`.
     fn intersect(
         &self,
@@ -219,15 +226,130 @@ impl Blas {
     }
 }
 
-/// An instance: its mesh's object-space BVH and its world bounds over the shutter.
-struct InstanceAccel {
+/// A group of meshes as one unit of traversal (the world-space meshes, or one prototype's
+/// meshes in object space): its static triangles in an obvhs BVH, its moving or
+/// time-limited ones in a motion BVH.
+struct Group {
     blas: Blas,
-    /// The motion BVH instead, when the instanced mesh deforms or is time-limited.
-    moving: Option<MotionBvh>,
-    bounds: obvhs::aabb::Aabb,
-    instance: Instance,
-    /// The inverse transform, when it does not change over the shutter.
-    fixed_inverse: Option<Affine3A>,
+    moving: MotionBvh,
+}
+
+impl Group {
+    fn build(geometry: &SceneGeometry, meshes: &[u32], opts: MotionBuildOptions) -> Group {
+        type Prims = Vec<(u32, u32)>;
+        let (moving_prims, static_prims): (Prims, Prims) = meshes
+            .iter()
+            .flat_map(|&m| {
+                (0..geometry.meshes[m as usize].indices.len() as u32).map(move |p| (m, p))
+            })
+            .partition(|&(m, _)| timed(&geometry.meshes[m as usize]));
+        let (blas, moving) = rayon::join(
+            || Blas::build(&geometry.meshes, static_prims, (0.0, 1.0)),
+            || MotionBvh::build(&geometry.meshes, &moving_prims, opts),
+        );
+        Group { blas, moving }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.blas.refs.is_empty() && self.moving.is_empty()
+    }
+
+    fn memory_bytes(&self) -> usize {
+        self.blas.memory_bytes() + self.moving.memory_bytes()
+    }
+
+    #[inline]
+    fn intersect(
+        &self,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+    ) -> Option<(f32, u32, u32, f32, f32)> {
+        let mut best = self.blas.intersect(meshes, ray, time, t_max);
+        if !self.moving.is_empty() {
+            let limit = best.map_or(t_max, |h| h.0);
+            if let Some(h) = self.moving.intersect(meshes, ray, time, limit) {
+                best = Some(h);
+            }
+        }
+        best
+    }
+
+    #[inline]
+    fn occluded(&self, meshes: &[TriangleMesh], ray: &Ray, time: f32, t_max: f32) -> bool {
+        self.blas.occluded(meshes, ray, time, t_max)
+            || (!self.moving.is_empty() && self.moving.occluded(meshes, ray, time, t_max))
+    }
+}
+
+/// The top level: an obvhs BVH over the instances' world bounds over the whole shutter,
+/// each leaf an instance of a prototype's [`Group`] (shared by all its instances, so memory
+/// grows with the instances, not with their triangles).
+#[derive(Default)]
+struct TopLevel {
+    bvh: CwBvh,
+    /// Per BVH primitive (in BVH order): the instance index.
+    instances: Vec<u32>,
+    /// Per instance: its inverse transform when it does not change over the shutter.
+    fixed_inverse: Vec<Option<Affine3A>>,
+}
+
+impl TopLevel {
+    fn build(geometry: &SceneGeometry, prototypes: &[Group]) -> TopLevel {
+        // Instances of empty prototypes are left out.
+        let placed: Vec<u32> = (0..geometry.instances.len() as u32)
+            .filter(|&i| {
+                let p = geometry.instances[i as usize].prototype as usize;
+                !prototypes[p].is_empty()
+            })
+            .collect();
+        let bounds: Vec<PrimBounds> = placed
+            .iter()
+            .map(|&i| {
+                let b = geometry.instance_bounds(&geometry.instances[i as usize]);
+                PrimBounds(to_obvhs(padded(b)))
+            })
+            .collect();
+        let bvh = if bounds.is_empty() {
+            CwBvh::default()
+        } else {
+            obvhs::cwbvh::builder::build_cwbvh(
+                &bounds,
+                BvhBuildParams::medium_build(),
+                &mut Duration::default(),
+            )
+        };
+        TopLevel {
+            instances: bvh
+                .primitive_indices
+                .iter()
+                .map(|&k| placed[k as usize])
+                .collect(),
+            bvh,
+            fixed_inverse: geometry
+                .instances
+                .iter()
+                .map(|inst| (!inst.is_moving()).then(|| inst.keys[0].matrix().inverse()))
+                .collect(),
+        }
+    }
+
+    /// `ray` in the object space of instance `i` at `time`.
+    #[inline]
+    fn to_object(&self, geometry: &SceneGeometry, i: u32, ray: &Ray, time: f32) -> Ray {
+        let inv = self.fixed_inverse[i as usize].unwrap_or_else(|| {
+            geometry.instances[i as usize]
+                .transform_at(time)
+                .matrix()
+                .inverse()
+        });
+        Ray::new(
+            inv.transform_point3(ray.o),
+            inv.transform_vector3(ray.d),
+            time,
+        )
+    }
 }
 
 /// The pure-Rust accelerator.
@@ -236,12 +358,14 @@ struct InstanceAccel {
 /// time-limited) ones in one motion BVH ([`MotionBvh`]: linear bounds lerped at the ray's
 /// time, temporal splits). Bounds over the whole shutter in one static BVH made a
 /// fast-moving triangle's box cover its whole path and the BVH degrade to a near-linear
-/// search (the killeroo pair traced 45× slower than Embree that way).
+/// search (the killeroo pair traced 45× slower than Embree that way). Each prototype is
+/// built the same way once, in object space, and a top level over the instances
+/// ([`TopLevel`]) reaches it.
 pub struct BvhAccel {
     geometry: SceneGeometry,
-    world: Blas,
-    moving: MotionBvh,
-    instances: Vec<InstanceAccel>,
+    world: Group,
+    prototypes: Vec<Group>,
+    top: TopLevel,
 }
 
 /// Whether a mesh's triangles must be fetched and bounded at the ray's time.
@@ -258,94 +382,45 @@ impl BvhAccel {
     /// Builds with the given motion-BVH options (for ablations).
     pub fn build_with(geometry: &SceneGeometry, opts: MotionBuildOptions) -> BvhAccel {
         let instanced = geometry.instanced_mask();
-        type Prims = Vec<(u32, u32)>;
-        let (moving_prims, static_prims): (Prims, Prims) = geometry
-            .meshes
-            .iter()
-            .enumerate()
-            .filter(|(m, _)| !instanced[*m])
-            .flat_map(|(m, mesh)| (0..mesh.indices.len() as u32).map(move |p| (m as u32, p)))
-            .partition(|&(m, _)| timed(&geometry.meshes[m as usize]));
-        let (world, moving) = rayon::join(
-            || Blas::build(&geometry.meshes, static_prims, (0.0, 1.0)),
-            || MotionBvh::build(&geometry.meshes, &moving_prims, opts),
-        );
-        let instances = geometry
-            .instances
-            .iter()
-            .map(|inst| {
-                let mesh = &geometry.meshes[inst.mesh as usize];
-                let prims: Vec<(u32, u32)> = (0..mesh.indices.len() as u32)
-                    .map(|p| (inst.mesh, p))
-                    .collect();
-                let fixed = !inst.is_moving();
-                let (blas, moving) = if timed(mesh) {
-                    (
-                        Blas::build(&geometry.meshes, Vec::new(), (0.0, 1.0)),
-                        Some(MotionBvh::build(&geometry.meshes, &prims, opts)),
-                    )
-                } else {
-                    (Blas::build(&geometry.meshes, prims, (0.0, 1.0)), None)
-                };
-                InstanceAccel {
-                    blas,
-                    moving,
-                    bounds: to_obvhs(geometry.instance_bounds(inst)),
-                    fixed_inverse: fixed.then(|| inst.keys[0].matrix().inverse()),
-                    instance: inst.clone(),
-                }
-            })
+        let world_meshes: Vec<u32> = (0..geometry.meshes.len() as u32)
+            .filter(|&m| !instanced[m as usize])
             .collect();
+        let (world, prototypes) = rayon::join(
+            || Group::build(geometry, &world_meshes, opts),
+            || {
+                use rayon::prelude::*;
+                geometry
+                    .prototypes
+                    .par_iter()
+                    .map(|p| Group::build(geometry, &p.meshes, opts))
+                    .collect::<Vec<_>>()
+            },
+        );
+        let top = TopLevel::build(geometry, &prototypes);
         BvhAccel {
             geometry: geometry.clone(),
             world,
-            moving,
-            instances,
+            prototypes,
+            top,
         }
     }
 
-    /// Bytes used by the BVH nodes and primitive data (not the meshes).
+    /// Bytes used by the BVH nodes, primitive data and instance records (not the meshes).
     pub fn memory_bytes(&self) -> usize {
-        let blas = |b: &Blas| {
-            b.bvh.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>()
-                + b.bvh.primitive_indices.len() * 4
-                + b.refs.len() * 8
-                + b.tris.len() * 36
-        };
-        blas(&self.world)
-            + self.moving.memory_bytes()
+        self.world.memory_bytes()
             + self
-                .instances
+                .prototypes
                 .iter()
-                .map(|i| blas(&i.blas) + i.moving.as_ref().map_or(0, MotionBvh::memory_bytes))
+                .map(Group::memory_bytes)
                 .sum::<usize>()
+            + self.top.bvh.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>()
+            + self.top.bvh.primitive_indices.len() * 8
+            + self.top.fixed_inverse.len() * std::mem::size_of::<Option<Affine3A>>()
     }
 
     /// The motion BVH of the world's moving triangles.
     pub fn motion_bvh(&self) -> &MotionBvh {
-        &self.moving
-    }
-
-    fn to_object(inst: &InstanceAccel, ray: &Ray, time: f32) -> Ray {
-        let inv = inst
-            .fixed_inverse
-            .unwrap_or_else(|| inst.instance.transform_at(time).matrix().inverse());
-        Ray::new(
-            inv.transform_point3(ray.o),
-            inv.transform_vector3(ray.d),
-            time,
-        )
-    }
-
-    fn hits_box(b: &obvhs::aabb::Aabb, ray: &Ray, t_max: f32) -> bool {
-        let inv = Vec3A::ONE / Vec3A::from(ray.d);
-        let o = Vec3A::from(ray.o);
-        let t0 = (b.min - o) * inv;
-        let t1 = (b.max - o) * inv;
-        let near = t0.min(t1).max_element().max(0.0);
-        let far = t0.max(t1).min_element().min(t_max);
-        // NaN (0·inf on a slab boundary) counts as a hit: conservative.
-        !(near > far)
+        &self.world.moving
     }
 }
 
@@ -356,42 +431,37 @@ impl Accel for BvhAccel {
         }
         let time = ray.clamped_time();
         let meshes = &self.geometry.meshes;
-        let to_hit = |(t, m, p, b1, b2): (f32, u32, u32, f32, f32)| Hit {
+        let to_hit = |(t, m, p, b1, b2): (f32, u32, u32, f32, f32), instance| Hit {
             t,
             mesh: m,
             prim: p,
             b1,
             b2,
-            instance: None,
+            instance,
         };
-        let mut best = self.world.intersect(meshes, ray, time, t_max).map(to_hit);
-        if !self.moving.is_empty() {
-            let limit = best.map_or(t_max, |h| h.t);
-            if let Some(h) = self.moving.intersect(meshes, ray, time, limit) {
-                best = Some(to_hit(h));
-            }
+        let mut best = self
+            .world
+            .intersect(meshes, ray, time, t_max)
+            .map(|h| to_hit(h, None));
+        if self.top.instances.is_empty() {
+            return best;
         }
-        for (i, inst) in self.instances.iter().enumerate() {
+        let limit = best.map_or(t_max, |h| h.t);
+        let (traverse, len) = traversal_ray(ray, limit);
+        let mut top_hit = obvhs::ray::RayHit::none();
+        self.top.bvh.ray_traverse(traverse, &mut top_hit, |_, k| {
+            let i = self.top.instances[k];
             let limit = best.map_or(t_max, |h| h.t);
-            if !Self::hits_box(&inst.bounds, ray, limit) {
-                continue;
+            let local = self.top.to_object(&self.geometry, i, ray, time);
+            let p = self.geometry.instances[i as usize].prototype as usize;
+            match self.prototypes[p].intersect(meshes, &local, time, limit) {
+                Some(h) => {
+                    best = Some(to_hit(h, Some(i)));
+                    h.0 * len + ORIGIN_SHIFT
+                }
+                None => f32::INFINITY,
             }
-            let local = Self::to_object(inst, ray, time);
-            let h = match &inst.moving {
-                Some(bvh) => bvh.intersect(meshes, &local, time, limit),
-                None => inst.blas.intersect(meshes, &local, time, limit),
-            };
-            if let Some((t, m, p, b1, b2)) = h {
-                best = Some(Hit {
-                    t,
-                    mesh: m,
-                    prim: p,
-                    b1,
-                    b2,
-                    instance: Some(i as u32),
-                });
-            }
-        }
+        });
         best
     }
 
@@ -401,19 +471,21 @@ impl Accel for BvhAccel {
         }
         let time = ray.clamped_time();
         let meshes = &self.geometry.meshes;
-        if self.world.occluded(meshes, ray, time, t_max)
-            || (!self.moving.is_empty() && self.moving.occluded(meshes, ray, time, t_max))
-        {
+        if self.world.occluded(meshes, ray, time, t_max) {
             return true;
         }
-        self.instances.iter().any(|inst| {
-            if !Self::hits_box(&inst.bounds, ray, t_max) {
-                return false;
-            }
-            let local = Self::to_object(inst, ray, time);
-            match &inst.moving {
-                Some(bvh) => bvh.occluded(meshes, &local, time, t_max),
-                None => inst.blas.occluded(meshes, &local, time, t_max),
+        if self.top.instances.is_empty() {
+            return false;
+        }
+        let (traverse, _) = traversal_ray(ray, t_max);
+        !self.top.bvh.ray_traverse_miss(traverse, |_, k| {
+            let i = self.top.instances[k];
+            let local = self.top.to_object(&self.geometry, i, ray, time);
+            let p = self.geometry.instances[i as usize].prototype as usize;
+            if self.prototypes[p].occluded(meshes, &local, time, t_max) {
+                0.0
+            } else {
+                f32::INFINITY
             }
         })
     }

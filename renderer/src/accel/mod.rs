@@ -43,22 +43,45 @@ pub trait Accel: Send + Sync {
     }
 }
 
+/// A group of meshes in object space, placed in the world only through instances
+/// (instancing: many instances share one prototype, and its triangles are stored and
+/// bounded once). A mesh belongs to at most one prototype; a mesh in none is in world
+/// space. Prototypes do not nest.
+#[derive(Clone, Debug, Default)]
+pub struct Prototype {
+    /// Its meshes: indices into [`SceneGeometry::meshes`].
+    pub meshes: Vec<u32>,
+}
+
 /// Everything an accelerator builds from.
 #[derive(Clone, Debug, Default)]
 pub struct SceneGeometry {
-    /// All meshes. A mesh no instance names is in world space; an instanced one is in
-    /// object space and is reached only through its instances.
+    /// All meshes. A mesh of no prototype is in world space; a prototype's meshes are in
+    /// object space and reached only through the prototype's instances.
     pub meshes: Vec<TriangleMesh>,
-    /// Rigid placements of meshes.
+    /// Groups of meshes that instances place.
+    pub prototypes: Vec<Prototype>,
+    /// Rigid placements of prototypes.
     pub instances: Vec<Instance>,
 }
 
 impl SceneGeometry {
-    /// Per mesh: whether an instance refers to it (and so it is not in the top level).
+    /// Places `mesh` through its own one-mesh prototype with the rigid motion `keys`
+    /// (a rigidly moving shape); returns the instance's index.
+    pub fn instance_mesh(&mut self, mesh: u32, keys: Vec<crate::motion::Trs>) -> u32 {
+        self.prototypes.push(Prototype { meshes: vec![mesh] });
+        self.instances.push(Instance {
+            prototype: self.prototypes.len() as u32 - 1,
+            keys,
+        });
+        self.instances.len() as u32 - 1
+    }
+
+    /// Per mesh: whether it belongs to a prototype (and so is not in the top level).
     pub fn instanced_mask(&self) -> Vec<bool> {
         let mut mask = vec![false; self.meshes.len()];
-        for inst in &self.instances {
-            if let Some(m) = mask.get_mut(inst.mesh as usize) {
+        for &m in self.prototypes.iter().flat_map(|p| &p.meshes) {
+            if let Some(m) = mask.get_mut(m as usize) {
                 *m = true;
             }
         }
@@ -78,41 +101,20 @@ impl SceneGeometry {
         b
     }
 
-    /// World-space bounds of an instance over the whole shutter (conservative: the motion
-    /// is sampled densely, since rotations sweep arcs between keys, and padded by the
-    /// chord error of that sampling).
+    /// Object-space bounds of prototype `p` over the whole shutter (empty for an unknown
+    /// prototype or mesh).
+    pub fn prototype_bounds(&self, p: u32) -> Aabb {
+        self.prototypes.get(p as usize).map_or(Aabb::EMPTY, |p| {
+            p.meshes
+                .iter()
+                .filter_map(|&m| self.meshes.get(m as usize))
+                .fold(Aabb::EMPTY, |b, m| b.union(m.bounds()))
+        })
+    }
+
+    /// World-space bounds of an instance over the whole shutter ([`transformed_bounds`]).
     pub fn instance_bounds(&self, inst: &Instance) -> Aabb {
-        let mb = match self.meshes.get(inst.mesh as usize) {
-            Some(m) => m.bounds(),
-            None => return Aabb::EMPTY,
-        };
-        if mb.is_empty() {
-            return Aabb::EMPTY;
-        }
-        let steps = if inst.keys.len() > 1 { 256 } else { 1 };
-        let mut b = Aabb::EMPTY;
-        for s in 0..=steps {
-            let m = inst.transform_at(s as f32 / steps as f32).matrix();
-            for c in 0..8 {
-                let corner = Vec3::new(
-                    if c & 1 == 0 { mb.min.x } else { mb.max.x },
-                    if c & 2 == 0 { mb.min.y } else { mb.max.y },
-                    if c & 4 == 0 { mb.min.z } else { mb.max.z },
-                );
-                b = b.grow(m.transform_point3(corner));
-            }
-        }
-        if steps > 1 {
-            // Between samples a point on a circle of radius r leaves the chord by at most
-            // r·(1 - cos(Δθ/2)); Δθ ≤ π/steps per key interval for turns up to a half turn
-            // per key. Pad by a generous 1e-3 of the extent.
-            let pad = b.diagonal().length() * 1e-3;
-            b = Aabb {
-                min: b.min - Vec3::splat(pad),
-                max: b.max + Vec3::splat(pad),
-            };
-        }
-        b
+        transformed_bounds(self.prototype_bounds(inst.prototype), inst, (0.0, 1.0))
     }
 
     /// The world-space corners of triangle `prim` of `mesh` at `time`, placed by
@@ -134,10 +136,66 @@ impl SceneGeometry {
         }
     }
 
-    /// Total triangles over all meshes.
+    /// Total triangles over all meshes (a prototype's triangles once).
     pub fn triangle_count(&self) -> usize {
         self.meshes.iter().map(|m| m.indices.len()).sum()
     }
+
+    /// Triangles as the world sees them: world-space meshes plus, per instance, its
+    /// prototype's triangles.
+    pub fn instanced_triangle_count(&self) -> u64 {
+        let instanced = self.instanced_mask();
+        let world: u64 = (self.meshes.iter().zip(&instanced))
+            .filter(|(_, &i)| !i)
+            .map(|(m, _)| m.indices.len() as u64)
+            .sum();
+        let per_proto: Vec<u64> = (self.prototypes.iter())
+            .map(|p| {
+                (p.meshes.iter())
+                    .filter_map(|&m| self.meshes.get(m as usize))
+                    .map(|m| m.indices.len() as u64)
+                    .sum()
+            })
+            .collect();
+        world
+            + (self.instances.iter())
+                .map(|i| per_proto.get(i.prototype as usize).copied().unwrap_or(0))
+                .sum::<u64>()
+    }
+}
+
+/// World-space bounds of object-space box `ob` placed by `inst` over the time interval
+/// `[t0, t1]` (conservative: the motion is sampled densely, since rotations sweep arcs
+/// between keys, and padded by the chord error of that sampling).
+pub fn transformed_bounds(ob: Aabb, inst: &Instance, (t0, t1): (f32, f32)) -> Aabb {
+    if ob.is_empty() {
+        return Aabb::EMPTY;
+    }
+    let steps = if inst.keys.len() > 1 { 256 } else { 1 };
+    let mut b = Aabb::EMPTY;
+    for s in 0..=steps {
+        let t = t0 + (t1 - t0) * s as f32 / steps as f32;
+        let m = inst.transform_at(t).matrix();
+        for c in 0..8 {
+            let corner = Vec3::new(
+                if c & 1 == 0 { ob.min.x } else { ob.max.x },
+                if c & 2 == 0 { ob.min.y } else { ob.max.y },
+                if c & 4 == 0 { ob.min.z } else { ob.max.z },
+            );
+            b = b.grow(m.transform_point3(corner));
+        }
+    }
+    if steps > 1 {
+        // Between samples a point on a circle of radius r leaves the chord by at most
+        // r·(1 - cos(Δθ/2)); Δθ ≤ π/steps per key interval for turns up to a half turn
+        // per key. Pad by a generous 1e-3 of the extent.
+        let pad = b.diagonal().length() * 1e-3;
+        b = Aabb {
+            min: b.min - Vec3::splat(pad),
+            max: b.max + Vec3::splat(pad),
+        };
+    }
+    b
 }
 
 /// How much effort the builder spends: a choice of the caller (scene-dependent).

@@ -44,6 +44,19 @@ pub struct SceneDesc {
     /// The shapes.
     #[serde(default)]
     pub shapes: Vec<ShapeDesc>,
+    /// Named groups of shapes placed by `instance` shapes (instancing).
+    #[serde(default)]
+    pub prototypes: BTreeMap<String, PrototypeDesc>,
+}
+
+/// `[prototypes.NAME]`: a group of shapes defined once, in object space, placed by
+/// `instance` shapes. Prototypes do not nest (they hold no instances, so no cycles), hold
+/// no emitters and no rigid `motion` (the instances carry the motion).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PrototypeDesc {
+    /// The shapes, written as `[[shapes]]` entries are.
+    pub shapes: Vec<ShapeDesc>,
 }
 
 /// Which estimator the path tracer uses.
@@ -248,6 +261,9 @@ pub enum ShapeKind {
     Quad,
     /// A tessellated sphere: `center`, `radius`, `subdivisions`.
     Sphere,
+    /// An instance of a prototype: `prototype`, placed by `transform`, `motion`, or one
+    /// instance per line of `transforms_file`.
+    Instance,
 }
 
 /// A shape: `type` says which geometry keys apply; the rest apply to every kind.
@@ -292,6 +308,11 @@ pub struct ShapeDesc {
     pub motion: Option<Spanned<Vec<TransformDesc>>>,
     /// The part of the shutter in which the shape exists, `[start, end]` ⊂ [0, 1].
     pub time_range: Option<Spanned<[f32; 2]>>,
+    /// `instance`: the name of the prototype placed.
+    pub prototype: Option<Spanned<String>>,
+    /// `instance`: a file of transforms (relative to the scene file), one instance per
+    /// line (format: README, "Instancing"); replaces `transform` and `motion`.
+    pub transforms_file: Option<Spanned<String>>,
 }
 
 /// A transform: applied as scale, then rotation, then translation.

@@ -85,7 +85,10 @@ pub struct MeshShading {
     pub uvs: Option<Vec<Vec2>>,
     /// Index of this mesh's first triangle light in [`Scene::lights`] (emitters only).
     pub light_offset: Option<u32>,
-    /// The instance placing this mesh, if it moves rigidly.
+    /// The instance placing this mesh when it is a rigidly moving shape of its own (its
+    /// one-mesh prototype has this one instance). None for world-space meshes and for the
+    /// meshes of `[prototypes]`, which many instances place: hits say which
+    /// ([`Hit::instance`]).
     pub instance: Option<u32>,
 }
 
@@ -154,21 +157,15 @@ fn uv_derivatives(p: [Vec3; 3], uv: [Vec2; 3]) -> (Vec3, Vec3) {
 }
 
 impl Scene {
-    /// The object-to-world transform of a mesh at `time` (None: the mesh is in world space).
-    pub fn mesh_transform(&self, mesh: u32, time: f32) -> Option<Trs> {
-        let inst = self.shading[mesh as usize].instance?;
-        Some(self.geometry.instances[inst as usize].transform_at(time))
-    }
-
-    /// The world-space corners of a triangle at `time`.
-    pub fn world_triangle(&self, mesh: u32, prim: u32, time: f32) -> [Vec3; 3] {
-        let instance = self.shading[mesh as usize].instance;
-        self.geometry.world_triangle(mesh, instance, prim, time)
+    /// The object-to-world transform of instance `instance` at `time` (None: world space).
+    pub fn instance_transform(&self, instance: Option<u32>, time: f32) -> Option<Trs> {
+        Some(self.geometry.instances[instance? as usize].transform_at(time))
     }
 
     /// Reconstructs the shading point of `hit` on `ray` (pbrt-v4's triangle interaction):
     /// the point from barycentrics with its error bound, normals at the ray's time,
-    /// texture coordinates and their derivatives.
+    /// texture coordinates and their derivatives; in object space for an instance's hit
+    /// (prototype mesh and triangle), then placed by the hit's instance.
     #[inline]
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> Interaction {
         let time = ray.clamped_time();
@@ -201,7 +198,7 @@ impl Scene {
             }
             None => (Vec2::new(b1 + b2, b2), Vec3::ZERO, Vec3::ZERO),
         };
-        if let Some(t) = self.mesh_transform(hit.mesh, time) {
+        if let Some(t) = self.instance_transform(hit.instance, time) {
             let m = t.matrix();
             (p, p_error) = transform_point_with_error(&m, p, p_error);
             let normal_m = m.matrix3.inverse().transpose();

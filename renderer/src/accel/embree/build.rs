@@ -1,5 +1,6 @@
 //! Building Embree scenes: owned scene and geometry handles, triangle meshes with time
-//! steps, and instances with (quaternion) motion.
+//! steps, and instances (of a prototype's scene, shared by all its instances) with
+//! (quaternion) motion.
 
 use super::device::{Device, DeviceInner, EmbreeError};
 use crate::accel::{BuildOptions, BuildQuality};
@@ -221,7 +222,7 @@ fn decomposition(key: &Trs) -> sys::RTCQuaternionDecomposition {
 pub(super) fn instance_geometry(
     device: &Device,
     inst: &Instance,
-    child: &RawScene,
+    prototype: &RawScene,
 ) -> Result<RawGeometry, EmbreeError> {
     if inst.keys.is_empty() || inst.keys.len() > sys::RTC_MAX_TIME_STEP_COUNT as usize {
         return Err(EmbreeError::ember(
@@ -233,8 +234,9 @@ pub(super) fn instance_geometry(
         ));
     }
     let geom = new_geometry(device, sys::RTCGeometryType::RTC_GEOMETRY_TYPE_INSTANCE)?;
-    // SAFETY: valid geometry and committed child scene (the instance retains it).
-    unsafe { sys::rtcSetGeometryInstancedScene(geom.raw, child.raw) };
+    // SAFETY: valid geometry and committed prototype scene (the instance retains it; any
+    // number of instances may share it).
+    unsafe { sys::rtcSetGeometryInstancedScene(geom.raw, prototype.raw) };
     if inst.keys.len() == 1 {
         let m = inst.keys[0].matrix();
         let cols = [

@@ -32,10 +32,14 @@ use embree_sys::inline::RTC_INVALID_GEOMETRY_ID;
 /// number of threads at once.
 pub struct EmbreeAccel {
     top: RawScene,
-    /// Child scenes of instances, kept alive (the instances also retain them).
-    _children: Vec<RawScene>,
-    /// Instance geometry id (in the top scene) → mesh index.
-    instance_mesh: Vec<u32>,
+    /// One scene per prototype (None: no triangles), kept alive (the instances also
+    /// retain them).
+    _prototypes: Vec<Option<RawScene>>,
+    /// Per prototype: geometry id in its scene → mesh index.
+    prototype_meshes: Vec<Vec<u32>>,
+    /// Per instance: its prototype (its geometry id in the top scene is
+    /// `instance_base` + its index).
+    instance_prototype: Vec<u32>,
     /// Geometry ids of instances start here (after all top-level meshes).
     instance_base: u32,
     device: Device,
@@ -49,8 +53,9 @@ unsafe impl Send for EmbreeAccel {}
 unsafe impl Sync for EmbreeAccel {}
 
 impl EmbreeAccel {
-    /// Builds the scene: world-space meshes keep their index as geometry id; each instance
-    /// gets a child scene with its mesh (id 0) and a top-level geometry id after the meshes.
+    /// Builds the scene: world-space meshes keep their index as geometry id; each
+    /// prototype gets one scene of its meshes (geometry id: position in the prototype),
+    /// shared by all its instances, which get top-level geometry ids after the meshes.
     pub fn build(
         device: &Device,
         geometry: &SceneGeometry,
@@ -66,37 +71,58 @@ impl EmbreeAccel {
                 top.attach(device, g, id as u32)?;
             }
         }
+        let mut prototypes = Vec::with_capacity(geometry.prototypes.len());
+        for (p, proto) in geometry.prototypes.iter().enumerate() {
+            let mut scene = None;
+            for (local, &m) in proto.meshes.iter().enumerate() {
+                let mesh = geometry.meshes.get(m as usize).ok_or_else(|| {
+                    EmbreeError::ember(
+                        "EMBER_INVALID_INSTANCE",
+                        format!("prototype {p} names mesh {m} of {}", geometry.meshes.len()),
+                    )
+                })?;
+                if mesh.indices.is_empty() {
+                    continue;
+                }
+                let s = match &mut scene {
+                    Some(s) => s,
+                    None => scene.insert(RawScene::new(device, opts)?),
+                };
+                let g = triangle_geometry(device, mesh, m)?;
+                s.attach(device, g, local as u32)?;
+            }
+            if let Some(s) = &scene {
+                s.commit(device)?;
+            }
+            prototypes.push(scene);
+        }
         let instance_base = geometry.meshes.len() as u32;
-        let mut children = Vec::new();
-        let mut instance_mesh = Vec::new();
         for (i, inst) in geometry.instances.iter().enumerate() {
-            let mesh = geometry.meshes.get(inst.mesh as usize).ok_or_else(|| {
+            let scene = prototypes.get(inst.prototype as usize).ok_or_else(|| {
                 EmbreeError::ember(
                     "EMBER_INVALID_INSTANCE",
                     format!(
-                        "instance {i} names mesh {} of {}",
-                        inst.mesh,
-                        geometry.meshes.len()
+                        "instance {i} names prototype {} of {}",
+                        inst.prototype,
+                        geometry.prototypes.len()
                     ),
                 )
             })?;
-            instance_mesh.push(inst.mesh);
-            if mesh.indices.is_empty() {
-                continue;
+            if let Some(scene) = scene {
+                let ig = instance_geometry(device, inst, scene)?;
+                top.attach(device, ig, instance_base + i as u32)?;
             }
-            let child = RawScene::new(device, opts)?;
-            let g = triangle_geometry(device, mesh, inst.mesh)?;
-            child.attach(device, g, 0)?;
-            child.commit(device)?;
-            let ig = instance_geometry(device, inst, &child)?;
-            top.attach(device, ig, instance_base + i as u32)?;
-            children.push(child);
         }
         top.commit(device)?;
         Ok(EmbreeAccel {
             top,
-            _children: children,
-            instance_mesh,
+            _prototypes: prototypes,
+            prototype_meshes: geometry
+                .prototypes
+                .iter()
+                .map(|p| p.meshes.clone())
+                .collect(),
+            instance_prototype: geometry.instances.iter().map(|i| i.prototype).collect(),
             instance_base,
             device: device.clone(),
         })
@@ -133,7 +159,8 @@ impl EmbreeAccel {
             (geom, None)
         } else {
             let i = inst - self.instance_base;
-            (self.instance_mesh[i as usize], Some(i))
+            let p = self.instance_prototype[i as usize];
+            (self.prototype_meshes[p as usize][geom as usize], Some(i))
         };
         Some(Hit {
             t,

@@ -15,12 +15,22 @@ use toml::Spanned;
 
 impl Builder<'_> {
     pub(super) fn resolve(&self, file: &Spanned<String>) -> Result<PathBuf, SceneError> {
+        self.resolve_as(file, "mesh file")
+    }
+
+    /// The path of `file` (relative to the scene file), which must be a readable file;
+    /// `what` names it in errors.
+    pub(super) fn resolve_as(
+        &self,
+        file: &Spanned<String>,
+        what: &str,
+    ) -> Result<PathBuf, SceneError> {
         let p = self.dir.join(file.get_ref());
         if p.exists() && !p.is_file() {
             return Err(self.err(
                 file.span(),
                 format!(
-                    "mesh file `{}` is not a readable file ({})",
+                    "{what} `{}` is not a readable file ({})",
                     file.get_ref(),
                     p.display()
                 ),
@@ -30,7 +40,7 @@ impl Builder<'_> {
             return Err(self.err(
                 file.span(),
                 format!(
-                    "mesh file `{}` not found (looked for {})",
+                    "{what} `{}` not found (looked for {})",
                     file.get_ref(),
                     p.display()
                 ),
@@ -39,7 +49,7 @@ impl Builder<'_> {
         Ok(p)
     }
 
-    fn reject_keys(
+    pub(super) fn reject_keys(
         &self,
         s: &ShapeDesc,
         keys: &[(&str, Option<Range<usize>>)],
@@ -60,7 +70,20 @@ impl Builder<'_> {
     }
 
     pub(super) fn shape(&mut self, s: &ShapeDesc) -> Result<(), SceneError> {
+        if *s.kind.get_ref() == ShapeKind::Instance {
+            return self.instance_shape(s);
+        }
         let span = |o: &Option<Spanned<_>>| o.as_ref().map(|x: &Spanned<_>| x.span());
+        self.reject_keys(
+            s,
+            &[
+                ("prototype", s.prototype.as_ref().map(Spanned::span)),
+                (
+                    "transforms_file",
+                    s.transforms_file.as_ref().map(Spanned::span),
+                ),
+            ],
+        )?;
         let mesh_keys = [
             ("file", s.file.as_ref().map(Spanned::span)),
             ("keys", s.keys.as_ref().map(Spanned::span)),
@@ -112,6 +135,7 @@ impl Builder<'_> {
                     shapes::icosphere(Vec3::from(center.get_ref().0), radius.get_ref().0, level);
                 vec![self.generated_part(s, "sphere", g, material, emission)]
             }
+            ShapeKind::Instance => unreachable!("instances are placed above"),
         };
         self.place(s, parts)
     }

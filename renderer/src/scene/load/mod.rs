@@ -12,22 +12,22 @@
 //! `lights` (emitters and the environment).
 
 mod camera;
+mod instances;
 mod lights;
 mod materials;
 mod meshes;
 mod motion;
 mod parts;
+mod transforms;
 
-use super::desc::{SceneDesc, FORMAT_VERSION};
+use super::desc::{PrototypeDesc, SceneDesc, FORMAT_VERSION};
 use super::error::SceneError;
 use super::{MeshShading, Scene, SceneInfo};
 use crate::accel::SceneGeometry;
-use crate::geometry::TriangleMesh;
 use crate::material::Material;
 use crate::math::Rgb;
-use crate::motion::Instance;
 use glam::{Vec2, Vec3};
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
@@ -75,13 +75,15 @@ pub fn load_scene_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
         materials: Vec::new(),
         material_names: Vec::new(),
         by_name: HashMap::new(),
-        meshes: Vec::new(),
+        geometry: SceneGeometry::default(),
         shading: Vec::new(),
-        instances: Vec::new(),
+        prototype_descs: &desc.prototypes,
+        prototype_ids: HashMap::new(),
+        in_prototype: None,
         warnings: Vec::new(),
         features: BTreeSet::new(),
     };
-    b.build(desc)
+    b.build(&desc)
 }
 
 struct Builder<'a> {
@@ -91,9 +93,15 @@ struct Builder<'a> {
     materials: Vec<Material>,
     material_names: Vec<String>,
     by_name: HashMap<String, u32>,
-    meshes: Vec<TriangleMesh>,
+    /// Meshes, prototypes and instances as they are built.
+    geometry: SceneGeometry,
     shading: Vec<MeshShading>,
-    instances: Vec<Instance>,
+    /// The scene's `[prototypes]`, built when first instanced.
+    prototype_descs: &'a BTreeMap<String, PrototypeDesc>,
+    /// Prototypes built so far, by name.
+    prototype_ids: HashMap<String, u32>,
+    /// The prototype whose shapes are being built, if any.
+    in_prototype: Option<String>,
     warnings: Vec<String>,
     features: BTreeSet<String>,
 }
@@ -119,7 +127,7 @@ impl Builder<'_> {
         SceneError::at(self.path, self.text, Some(span.start), msg)
     }
 
-    fn build(mut self, desc: SceneDesc) -> Result<Scene, SceneError> {
+    fn build(mut self, desc: &SceneDesc) -> Result<Scene, SceneError> {
         if *desc.version.get_ref() != FORMAT_VERSION {
             return Err(self.err(
                 desc.version.span(),
@@ -135,6 +143,12 @@ impl Builder<'_> {
         }
         for shape in &desc.shapes {
             self.shape(shape)?;
+        }
+        for name in desc.prototypes.keys() {
+            if !self.prototype_ids.contains_key(name) {
+                self.warnings
+                    .push(format!("prototype `{name}` is never instanced (not built)"));
+            }
         }
         if let Some(r) = &desc.render.resolution {
             let [w, h] = *r.get_ref();
@@ -153,10 +167,7 @@ impl Builder<'_> {
         if camera.is_moving() {
             self.features.insert("camera motion".into());
         }
-        let geometry = SceneGeometry {
-            meshes: self.meshes,
-            instances: self.instances,
-        };
+        let geometry = self.geometry;
         let mut shading = self.shading;
         let lights = lights::build(&geometry, &mut shading, desc.environment.as_ref());
         if lights.is_empty() {

@@ -4,7 +4,7 @@
 use super::parts::{bake, clean, orient_to_normals, split_static};
 use super::{Builder, Part, MAX_TIME_STEPS};
 use crate::geometry::TriangleMesh;
-use crate::motion::{Instance, Trs};
+use crate::motion::Trs;
 use crate::scene::desc::{self, ShapeDesc, TransformDesc};
 use crate::scene::error::SceneError;
 use crate::scene::MeshShading;
@@ -44,6 +44,22 @@ impl Builder<'_> {
             Some(keys) => Placement::StillMotion(keys[0]),
             None => Placement::Fixed(fixed.unwrap_or(Trs::IDENTITY)),
         };
+        if let Some(proto) = &self.in_prototype {
+            if let (Placement::Moving(_), Some(m)) = (&placement, &s.motion) {
+                return Err(self.err(
+                    m.span(),
+                    format!("prototype `{proto}`: a shape of a prototype cannot move rigidly; give the `motion` to its instances"),
+                ));
+            }
+            if parts.iter().any(|p| p.emission.is_some()) {
+                // Why refused: each instance would be its own area light, which the light
+                // list (one entry per emissive triangle) and its pdfs do not model.
+                return Err(self.err(
+                    s.kind.span(),
+                    format!("prototype `{proto}`: a shape of a prototype cannot emit light (`emission` or an MTL `Ke`); place emitters as top-level shapes"),
+                ));
+            }
+        }
         for part in parts {
             for (piece, deforming) in split_static(part, s.flip_normals) {
                 if deforming {
@@ -57,7 +73,7 @@ impl Builder<'_> {
 
     /// The validated `motion` keys of a shape (`has_transform`: it also gives a
     /// `transform`, which excludes them).
-    fn motion_keys(
+    pub(super) fn motion_keys(
         &self,
         s: &ShapeDesc,
         has_transform: bool,
@@ -103,15 +119,9 @@ impl Builder<'_> {
             return;
         }
         orient_to_normals(&mut piece);
-        let mesh = self.meshes.len() as u32;
+        let mesh = self.geometry.meshes.len() as u32;
         let instance = match placement {
-            Placement::Moving(keys) => {
-                self.instances.push(Instance {
-                    mesh,
-                    keys: keys.clone(),
-                });
-                Some(self.instances.len() as u32 - 1)
-            }
+            Placement::Moving(keys) => Some(self.geometry.instance_mesh(mesh, keys.clone())),
             Placement::StillMotion(t) => {
                 if *t != Trs::IDENTITY {
                     bake(&mut piece, t);
@@ -120,7 +130,7 @@ impl Builder<'_> {
             }
             Placement::Fixed(_) => None,
         };
-        self.meshes.push(TriangleMesh {
+        self.geometry.meshes.push(TriangleMesh {
             indices: piece.indices,
             keys: piece.keys,
             time_range,
@@ -192,7 +202,7 @@ impl Builder<'_> {
         Ok((a, b))
     }
 
-    fn trs(&self, t: &TransformDesc) -> Result<Trs, SceneError> {
+    pub(super) fn trs(&self, t: &TransformDesc) -> Result<Trs, SceneError> {
         let scale = match &t.scale {
             None => Vec3::ONE,
             Some(desc::ScaleDesc::Uniform(s)) => Vec3::splat(*s),
@@ -200,30 +210,32 @@ impl Builder<'_> {
         };
         let rotation = match &t.rotate {
             None => Quat::IDENTITY,
-            Some(r) => {
-                let [x, y, z, deg] = *r.get_ref();
-                let axis = Vec3::new(x, y, z);
-                if !(axis.length_squared() > 0.0) || !deg.is_finite() || !axis.is_finite() {
-                    return Err(self.err(
-                        r.span(),
-                        "rotate is [axis_x, axis_y, axis_z, degrees] with a non-zero axis",
-                    ));
-                }
-                Quat::from_axis_angle(axis.normalize(), deg.to_radians())
-            }
+            Some(r) => rotation(*r.get_ref()).map_err(|e| self.err(r.span(), e))?,
         };
-        if !scale.is_finite() || scale.cmpeq(Vec3::ZERO).any() {
-            return Err(SceneError::invalid(
-                self.path,
-                "scale must be finite and non-zero",
-            ));
-        }
+        check_scale(scale).map_err(|e| SceneError::invalid(self.path, e))?;
         Ok(Trs {
             scale,
             rotation,
             translation: t.translate.map_or(Vec3::ZERO, |v| Vec3::from(v.0)),
         })
     }
+}
+
+/// The rotation `[axis_x, axis_y, axis_z, degrees]` (the `rotate` of a transform).
+pub(super) fn rotation([x, y, z, deg]: [f32; 4]) -> Result<Quat, &'static str> {
+    let axis = Vec3::new(x, y, z);
+    if !(axis.length_squared() > 0.0) || !deg.is_finite() || !axis.is_finite() {
+        return Err("rotate is [axis_x, axis_y, axis_z, degrees] with a non-zero axis");
+    }
+    Ok(Quat::from_axis_angle(axis.normalize(), deg.to_radians()))
+}
+
+/// Checks the `scale` of a transform.
+pub(super) fn check_scale(scale: Vec3) -> Result<(), &'static str> {
+    if !scale.is_finite() || scale.cmpeq(Vec3::ZERO).any() {
+        return Err("scale must be finite and non-zero");
+    }
+    Ok(())
 }
 
 /// How many equally spaced steps key shapes at `times` (`n` of them) are resampled onto:

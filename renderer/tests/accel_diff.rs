@@ -376,6 +376,7 @@ fn renders_agree_between_backends() {
         "cornell-box/cornell-box-sphere.toml",
         "motion-rigid.toml",
         "killeroo-moving/killeroo-moving.toml",
+        "instancing.toml",
     ] {
         let mut s = renderer::scene::load_scene(&dir.join(file)).unwrap();
         s.set_resolution(32, 32);
@@ -483,6 +484,51 @@ fn motion_bvh_matches_brute_force_hit_for_hit() {
             assert!(temporal > 0, "{keys} keys: no temporal split");
         }
     }
+}
+
+/// Prototypes of several meshes (static, deforming and time-limited) shared by many
+/// instances, fixed and moving, next to world-space triangles: the top level over
+/// instances and the per-prototype BVHs answer as Embree and brute force, hit for hit
+/// (mesh, triangle and instance).
+#[test]
+fn prototypes_shared_by_many_instances() {
+    let mut r = Rng::new(51);
+    let mut limited = soup(60, 0.3, Vec3::ZERO, 0.2, 52);
+    limited.time_range = (0.2, 0.8);
+    let mut g = SceneGeometry {
+        meshes: vec![
+            soup(200, 1.0, Vec3::ZERO, 0.3, 50),
+            soup(80, 0.3, Vec3::ZERO, 0.15, 53),
+            deforming_soup(50, 3, 0.1, (0.0, 1.0), 54),
+            limited,
+            soup(40, 0.2, Vec3::ZERO, 0.1, 55),
+        ],
+        prototypes: vec![
+            Prototype {
+                meshes: vec![1, 2, 3],
+            },
+            Prototype { meshes: vec![4] },
+        ],
+        ..Default::default()
+    };
+    for i in 0..300 {
+        let at = |r: &mut Rng| Trs {
+            scale: Vec3::splat(0.2 + 0.3 * r.f()),
+            rotation: Quat::from_axis_angle((r.v() - 0.5).normalize(), 6.0 * r.f()),
+            translation: (r.v() * 2.0 - 1.0) * 1.2,
+        };
+        let first = at(&mut r);
+        let keys = if i % 3 == 0 {
+            vec![first, at(&mut r)]
+        } else {
+            vec![first]
+        };
+        g.instances.push(Instance {
+            prototype: (i % 2) as u32,
+            keys,
+        });
+    }
+    compare(&g, &rays(30_000, Vec3::ZERO, 1.2, 56), 20);
 }
 
 /// Deforming meshes reached through moving instances (object-space motion BVH).

@@ -19,6 +19,7 @@ pub fn summary(scene: &Scene) -> String {
     let moving_meshes = g.meshes.iter().filter(|m| m.is_deforming()).count();
     let mut out = format!(
         "meshes: {} ({} triangles, {} deforming, {} rigidly moving)\n\
+         {}\
          lights: {} emissive triangles{}\n\
          materials: {}\n\
          image: {}x{}, {} spp, max depth {}, seed {}, {:?} integrator, {:?} sampler, roulette {:?} after {} segments\n",
@@ -26,6 +27,17 @@ pub fn summary(scene: &Scene) -> String {
         g.triangle_count(),
         moving_meshes,
         g.instances.iter().filter(|i| i.is_moving()).count(),
+        if g.instances.is_empty() {
+            String::new()
+        } else {
+            // Rigidly moving shapes are instances of one-mesh prototypes of their own.
+            format!(
+                "instancing: {} prototypes, {} instances, {} triangles placed\n",
+                g.prototypes.len(),
+                g.instances.len(),
+                g.instanced_triangle_count()
+            )
+        },
         scene.lights.triangle_count(),
         match scene.lights.environment().and_then(|e| e.constant_radiance()) {
             Some(e) => format!(", environment {:?}", e.to_array()),

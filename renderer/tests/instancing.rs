@@ -104,7 +104,9 @@ fn instances_render_as_the_shapes_placed_directly() {
         "#;
     let mut instanced = format!(
         "{head}\n[prototypes.thing]\nshapes = [\n{}\n]\n",
-        shapes.map(|s| format!("  {{ {} }},", s.join(", "))).join("\n")
+        shapes
+            .map(|s| format!("  {{ {} }},", s.join(", ")))
+            .join("\n")
     );
     let mut direct = head.to_string();
     for p in placements {
@@ -118,7 +120,10 @@ fn instances_render_as_the_shapes_placed_directly() {
     let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/test.toml");
     let si = load_scene_str(&instanced, &base).unwrap_or_else(|e| panic!("{e}\n{instanced}"));
     let sd = load_scene_str(&direct, &base).unwrap_or_else(|e| panic!("{e}\n{direct}"));
-    assert_eq!((si.geometry.prototypes.len(), si.geometry.instances.len()), (1, 3));
+    assert_eq!(
+        (si.geometry.prototypes.len(), si.geometry.instances.len()),
+        (1, 3)
+    );
     // Directly placed: two baked meshes per fixed placement, and the moving one's two
     // meshes each through their own instance.
     assert_eq!(sd.geometry.instances.len(), 2);
@@ -131,8 +136,8 @@ fn instances_render_as_the_shapes_placed_directly() {
                 (*x - *y).abs().max_element()
                     <= 1e-4 * x.max_element().max(y.max_element()).max(1e-3)
             };
-            let near = mi.iter().zip(&md).filter(|(x, y)| close(x, y)).count() as f64
-                / mi.len() as f64;
+            let near =
+                mi.iter().zip(&md).filter(|(x, y)| close(x, y)).count() as f64 / mi.len() as f64;
             let what = format!("{kind:?}, wavefront {wavefront}");
             assert!(near > 0.95, "{what}: only {:.1}% within 1e-4", 100.0 * near);
             let z = ImageStats::of(&fi).z_against(&ImageStats::of(&fd));
@@ -149,7 +154,9 @@ fn load_err(toml: &str, files: &[(&str, &str)]) -> String {
     let path = dir.path().join("scene.toml");
     match load_scene_str(toml, &path) {
         Ok(_) => panic!("loaded: {toml}"),
-        Err(e) => e.to_string().replace(&dir.path().display().to_string(), "DIR"),
+        Err(e) => e
+            .to_string()
+            .replace(&dir.path().display().to_string(), "DIR"),
     }
 }
 
@@ -209,24 +216,36 @@ prototype = "a"
         ),
         &[],
     );
-    assert!(e.contains("prototype `spin`: a shape of a prototype cannot move rigidly"), "{e}");
+    assert!(
+        e.contains("prototype `spin`: a shape of a prototype cannot move rigidly"),
+        "{e}"
+    );
     // A malformed transforms file: its own path, line and column.
     let e = load_err(
         &format!("{HEAD}[[shapes]]\ntype = \"instance\"\nprototype = \"ball\"\ntransforms_file = \"t.csv\"\n"),
         &[("t.csv", "# x\n0,0,0, 0,1,0,0, 1,1,1\n0,0,0, 0,1,0,0, 1,one,1\n")],
     );
-    assert!(e.contains("DIR/t.csv:3:19: expected a number, found `one`"), "{e}");
+    assert!(
+        e.contains("DIR/t.csv:3:19: expected a number, found `one`"),
+        "{e}"
+    );
     let e = load_err(
         &format!("{HEAD}[[shapes]]\ntype = \"instance\"\nprototype = \"ball\"\ntransforms_file = \"missing.csv\"\n"),
         &[],
     );
-    assert!(e.contains("scene.toml:10:19: transforms file `missing.csv` not found"), "{e}");
+    assert!(
+        e.contains("scene.toml:10:19: transforms file `missing.csv` not found"),
+        "{e}"
+    );
     // Keys that belong to the prototype's shapes.
     let e = load_err(
         &format!("{HEAD}[[shapes]]\ntype = \"instance\"\nprototype = \"ball\"\nmaterial = \"x\"\n"),
         &[],
     );
-    assert!(e.contains("key `material` does not apply to a shape of type `instance`"), "{e}");
+    assert!(
+        e.contains("key `material` does not apply to a shape of type `instance`"),
+        "{e}"
+    );
 }
 
 /// An unused prototype costs nothing (it is not built) and is reported.
@@ -236,7 +255,10 @@ fn unused_prototypes_are_not_built() {
     let s = load_scene_str(HEAD, &base).unwrap();
     assert!(s.geometry.meshes.is_empty() && s.geometry.prototypes.is_empty());
     assert!(
-        s.info.warnings.iter().any(|w| w.contains("prototype `ball` is never instanced")),
+        s.info
+            .warnings
+            .iter()
+            .any(|w| w.contains("prototype `ball` is never instanced")),
         "{:?}",
         s.info.warnings
     );

@@ -304,12 +304,10 @@ impl TopLevel {
                 !prototypes[p].is_empty()
             })
             .collect();
+        let all = geometry.instance_bounds();
         let bounds: Vec<PrimBounds> = placed
             .iter()
-            .map(|&i| {
-                let b = geometry.instance_bounds(&geometry.instances[i as usize]);
-                PrimBounds(to_obvhs(padded(b)))
-            })
+            .map(|&i| PrimBounds(to_obvhs(padded(all[i as usize]))))
             .collect();
         let bvh = if bounds.is_empty() {
             CwBvh::default()

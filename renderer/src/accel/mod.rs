@@ -95,8 +95,8 @@ impl SceneGeometry {
         for (mesh, _) in self.meshes.iter().zip(&instanced).filter(|(_, &i)| !i) {
             b = b.union(mesh.bounds());
         }
-        for inst in &self.instances {
-            b = b.union(self.instance_bounds(inst));
+        for ib in self.instance_bounds() {
+            b = b.union(ib);
         }
         b
     }
@@ -112,9 +112,19 @@ impl SceneGeometry {
         })
     }
 
-    /// World-space bounds of an instance over the whole shutter ([`transformed_bounds`]).
-    pub fn instance_bounds(&self, inst: &Instance) -> Aabb {
-        transformed_bounds(self.prototype_bounds(inst.prototype), inst, (0.0, 1.0))
+    /// World-space bounds of every instance over the whole shutter
+    /// ([`transformed_bounds`]; each prototype is bounded once, not once per instance).
+    pub fn instance_bounds(&self) -> Vec<Aabb> {
+        let protos: Vec<Aabb> = (0..self.prototypes.len() as u32)
+            .map(|p| self.prototype_bounds(p))
+            .collect();
+        self.instances
+            .iter()
+            .map(|inst| {
+                let ob = protos.get(inst.prototype as usize).copied();
+                transformed_bounds(ob.unwrap_or(Aabb::EMPTY), inst, (0.0, 1.0))
+            })
+            .collect()
     }
 
     /// The world-space corners of triangle `prim` of `mesh` at `time`, placed by

@@ -18,7 +18,7 @@ const INSTANCES: usize = 10_000;
 /// plus the allocator's overhead), Embree's instance geometry (its memory monitor counts
 /// about 130 bytes; the geometry object itself is allocated outside it) or the Rust BVH's
 /// top-level node share and inverse transform (about 120 bytes), and the parsed line.
-/// Measured: 170–640 bytes per instance (README, "Instancing").
+/// Measured: 190–650 bytes per instance (README, "Instancing").
 const RECORD_BYTES: u64 = 1024;
 
 fn write_scene(dir: &Path, name: &str, shape: &str, n: usize) -> PathBuf {

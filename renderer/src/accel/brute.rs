@@ -1,6 +1,6 @@
 //! The brute-force reference: every triangle of every world mesh and of every instance's
-//! prototype, tested with the
-//! same watertight test as the BVH backend. O(n) per ray; for differential tests only.
+//! prototype, tested with the same watertight test as the BVH backend. O(n) per ray; for
+//! differential tests only.
 
 use super::{Accel, SceneGeometry};
 use crate::geometry::{Hit, Ray};

@@ -309,7 +309,7 @@ impl Scene {
             bytes += steps * verts * 16 + tris * 12 + tris * steps * 80;
         }
         // A prototype's meshes are counted once above; each instance adds its record
-        // (measured 170–640 bytes across the scene and either backend; README,
+        // (measured 190–650 bytes across the scene and either backend; README,
         // "Instancing").
         bytes += self.geometry.instances.len() as u64 * 1024;
         bytes + self.settings.width as u64 * self.settings.height as u64 * 48

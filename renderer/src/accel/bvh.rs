@@ -58,6 +58,30 @@ fn traversal_ray(ray: &Ray, t_max: f32) -> (obvhs::ray::Ray, f32) {
     )
 }
 
+/// obvhs' traversal stack holds 32 entries and, when full, silently overwrites its top
+/// (`faststack::StackStack::push` clamps its index), losing a subtree and so possibly the
+/// closest hit. Traversal pushes at most one entry per level below the root, so a tree of
+/// depth `OBVHS_STACK` or less is safe; a deeper one (pathological inputs: geometric
+/// progressions of sizes and positions) is built as a motion BVH instead
+/// ([`Group::build`]), whose stack grows.
+const OBVHS_STACK: usize = 32;
+
+/// Levels of a CWBVH (a lone root: 1). Inner children of a node are the `imask`'s count
+/// of consecutive nodes from `child_base_idx`.
+fn cwbvh_depth(bvh: &CwBvh) -> usize {
+    if bvh.nodes.is_empty() {
+        return 0;
+    }
+    let (mut max, mut stack) = (0, vec![(0usize, 1usize)]);
+    while let Some((n, d)) = stack.pop() {
+        max = max.max(d);
+        let node = &bvh.nodes[n];
+        let first = node.child_base_idx as usize;
+        stack.extend((first..first + node.imask.count_ones() as usize).map(|c| (c, d + 1)));
+    }
+    max
+}
+
 /// One BVH over a set of triangles (of one or several meshes).
 struct Blas {
     bvh: CwBvh,
@@ -247,7 +271,21 @@ impl Group {
             || Blas::build(&geometry.meshes, static_prims, (0.0, 1.0)),
             || MotionBvh::build(&geometry.meshes, &moving_prims, opts),
         );
-        Group { blas, moving }
+        if cwbvh_depth(&blas.bvh) <= OBVHS_STACK {
+            return Group { blas, moving };
+        }
+        // Too deep for obvhs' traversal stack: every triangle into the motion BVH, which
+        // takes static triangles too (one key) and whose stack grows.
+        let all: Prims = meshes
+            .iter()
+            .flat_map(|&m| {
+                (0..geometry.meshes[m as usize].indices.len() as u32).map(move |p| (m, p))
+            })
+            .collect();
+        Group {
+            blas: Blas::build(&geometry.meshes, Vec::new(), (0.0, 1.0)),
+            moving: MotionBvh::build(&geometry.meshes, &all, opts),
+        }
     }
 
     fn is_empty(&self) -> bool {
@@ -289,6 +327,9 @@ impl Group {
 #[derive(Default)]
 struct TopLevel {
     bvh: CwBvh,
+    /// Set when `bvh` is deeper than obvhs' traversal stack ([`OBVHS_STACK`]): the
+    /// placed instances' boxes, tested one after the other instead.
+    linear: Option<Vec<(u32, Aabb)>>,
     /// Per BVH primitive (in BVH order): the instance index.
     instances: Vec<u32>,
     /// Per instance: its inverse transform when it does not change over the shutter.
@@ -318,7 +359,13 @@ impl TopLevel {
                 &mut Duration::default(),
             )
         };
+        let linear = (cwbvh_depth(&bvh) > OBVHS_STACK).then(|| {
+            (placed.iter())
+                .map(|&i| (i, padded(all[i as usize])))
+                .collect()
+        });
         TopLevel {
+            linear,
             instances: bvh
                 .primitive_indices
                 .iter()
@@ -330,6 +377,33 @@ impl TopLevel {
                 .iter()
                 .map(|inst| (!inst.is_moving()).then(|| inst.keys[0].matrix().inverse()))
                 .collect(),
+        }
+    }
+
+    /// Visits the instances whose boxes `ray` may enter before the current limit (the
+    /// traversal ray `traverse`'s `tmax` in the obvhs BVH, `limit()` in the linear
+    /// fallback); `visit(i)` returns the new traversal distance of a hit or infinity.
+    #[inline]
+    fn traverse(
+        &self,
+        ray: &Ray,
+        traverse: obvhs::ray::Ray,
+        limit: impl Fn() -> f32,
+        mut visit: impl FnMut(u32) -> f32,
+    ) {
+        match &self.linear {
+            None => {
+                let mut hit = obvhs::ray::RayHit::none();
+                self.bvh
+                    .ray_traverse(traverse, &mut hit, |_, k| visit(self.instances[k]));
+            }
+            Some(boxes) => {
+                for (i, b) in boxes {
+                    if hits_box(b, ray, limit()) && visit(*i) == 0.0 {
+                        return;
+                    }
+                }
+            }
         }
     }
 
@@ -437,7 +511,7 @@ impl Accel for BvhAccel {
             b2,
             instance,
         };
-        let mut best = self
+        let best = self
             .world
             .intersect(meshes, ray, time, t_max)
             .map(|h| to_hit(h, None));
@@ -446,21 +520,25 @@ impl Accel for BvhAccel {
         }
         let limit = best.map_or(t_max, |h| h.t);
         let (traverse, len) = traversal_ray(ray, limit);
-        let mut top_hit = obvhs::ray::RayHit::none();
-        self.top.bvh.ray_traverse(traverse, &mut top_hit, |_, k| {
-            let i = self.top.instances[k];
-            let limit = best.map_or(t_max, |h| h.t);
-            let local = self.top.to_object(&self.geometry, i, ray, time);
-            let p = self.geometry.instances[i as usize].prototype as usize;
-            match self.prototypes[p].intersect(meshes, &local, time, limit) {
-                Some(h) => {
-                    best = Some(to_hit(h, Some(i)));
-                    h.0 * len + ORIGIN_SHIFT
+        let best = std::cell::Cell::new(best);
+        self.top.traverse(
+            ray,
+            traverse,
+            || best.get().map_or(t_max, |h| h.t),
+            |i| {
+                let limit = best.get().map_or(t_max, |h| h.t);
+                let local = self.top.to_object(&self.geometry, i, ray, time);
+                let p = self.geometry.instances[i as usize].prototype as usize;
+                match self.prototypes[p].intersect(meshes, &local, time, limit) {
+                    Some(h) => {
+                        best.set(Some(to_hit(h, Some(i))));
+                        h.0 * len + ORIGIN_SHIFT
+                    }
+                    None => f32::INFINITY,
                 }
-                None => f32::INFINITY,
-            }
-        });
-        best
+            },
+        );
+        best.get()
     }
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
@@ -476,8 +554,8 @@ impl Accel for BvhAccel {
             return false;
         }
         let (traverse, _) = traversal_ray(ray, t_max);
-        !self.top.bvh.ray_traverse_miss(traverse, |_, k| {
-            let i = self.top.instances[k];
+        let mut hit = false;
+        let visit = |i: u32| {
             let local = self.top.to_object(&self.geometry, i, ray, time);
             let p = self.geometry.instances[i as usize].prototype as usize;
             if self.prototypes[p].occluded(meshes, &local, time, t_max) {
@@ -485,6 +563,139 @@ impl Accel for BvhAccel {
             } else {
                 f32::INFINITY
             }
-        })
+        };
+        if self.top.linear.is_some() {
+            self.top.traverse(
+                ray,
+                traverse,
+                || t_max,
+                |i| {
+                    let t = visit(i);
+                    hit |= t == 0.0;
+                    t
+                },
+            );
+            return hit;
+        }
+        !self
+            .top
+            .bvh
+            .ray_traverse_miss(traverse, |_, k| visit(self.top.instances[k]))
+    }
+}
+
+/// Whether `ray` may enter box `b` before `t_max` (slab test; conservative for NaN).
+fn hits_box(b: &Aabb, ray: &Ray, t_max: f32) -> bool {
+    let inv = Vec3::ONE / ray.d;
+    let t0 = (b.min - ray.o) * inv;
+    let t1 = (b.max - ray.o) * inv;
+    let near = t0.min(t1).max_element().max(0.0);
+    let far = t0.max(t1).min_element().min(t_max);
+    // NaN (0·inf on a slab boundary) counts as a hit: conservative.
+    !(near > far)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accel::brute::BruteForce;
+    use crate::motion::{Instance, Trs};
+
+    /// Triangles standing in the planes x = 0.8^k (k < n), each 0.8 times the size of the
+    /// previous one, all touching the x axis: a geometric progression that obvhs builds
+    /// into a tree far deeper than its traversal stack.
+    fn progression(n: usize) -> TriangleMesh {
+        let mut v = Vec::new();
+        for k in 0..n {
+            let s = 0.8f32.powi(k as i32);
+            v.extend([
+                Vec3::new(s, 0.0, 0.0),
+                Vec3::new(s, 0.2 * s, 0.0),
+                Vec3::new(s, 0.0, 0.2 * s),
+            ]);
+        }
+        TriangleMesh {
+            indices: (0..n as u32)
+                .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+                .collect(),
+            keys: vec![v],
+            time_range: (0.0, 1.0),
+        }
+    }
+
+    /// Rays through the progression at every scale: from both sides of it along the x
+    /// axis, and from random points, towards each triangle.
+    fn check_against_brute_force(g: &SceneGeometry, accel: &BvhAccel) {
+        let brute = BruteForce::new(g);
+        let mut rng =
+            crate::sampler::PixelSampler::new(crate::sampler::SamplerKind::Independent, 7, 0, 0, 0);
+        let mut rays = Vec::new();
+        for k in 0..300 {
+            let s = 0.8f32.powi(k);
+            // Why not along ±x: obvhs' node test treats a direction component below
+            // f32::EPSILON as EPSILON, which misses boxes the ray grazes (docs/robustness.md).
+            let target = Vec3::new(s, 0.05 * s, 0.05 * s);
+            for o in [Vec3::new(-1.0, -0.1, -0.1), Vec3::new(2.0, 0.1, 0.1)] {
+                rays.push(Ray::new(o, target - o, 0.5));
+            }
+            let o = Vec3::new(rng.next_1d(), rng.next_1d(), rng.next_1d()) * 2.0 * s;
+            rays.push(Ray::new(o, Vec3::new(s, 0.05 * s, 0.05 * s) - o, 0.5));
+        }
+        for ray in &rays {
+            let (a, b) = (
+                accel.intersect(ray, f32::INFINITY),
+                brute.intersect(ray, f32::INFINITY),
+            );
+            assert_eq!(a.map(|h| h.prim), b.map(|h| h.prim), "{ray:?}");
+            assert_eq!(accel.occluded(ray, f32::INFINITY), b.is_some(), "{ray:?}");
+        }
+    }
+
+    #[test]
+    fn trees_deeper_than_the_obvhs_stack_are_built_as_motion_bvhs() {
+        let g = SceneGeometry {
+            meshes: vec![progression(300)],
+            ..Default::default()
+        };
+        let prims = (0..300).map(|p| (0, p)).collect();
+        let deep = Blas::build(&g.meshes, prims, (0.0, 1.0));
+        assert!(
+            cwbvh_depth(&deep.bvh) > OBVHS_STACK,
+            "{}",
+            cwbvh_depth(&deep.bvh)
+        );
+        let accel = BvhAccel::build(&g);
+        assert!(accel.world.blas.refs.is_empty() && !accel.world.moving.is_empty());
+        check_against_brute_force(&g, &accel);
+        // A shallow tree stays with obvhs.
+        let shallow = SceneGeometry {
+            meshes: vec![progression(20)],
+            ..Default::default()
+        };
+        assert!(!BvhAccel::build(&shallow).world.blas.refs.is_empty());
+    }
+
+    /// The top level over instances falls back to testing each instance's box.
+    #[test]
+    fn a_top_level_deeper_than_the_obvhs_stack_is_searched_linearly() {
+        let tri = progression(1);
+        let mut g = SceneGeometry {
+            meshes: vec![tri],
+            prototypes: vec![crate::accel::Prototype { meshes: vec![0] }],
+            ..Default::default()
+        };
+        for k in 0..300 {
+            let s = 0.8f32.powi(k);
+            g.instances.push(Instance {
+                prototype: 0,
+                keys: vec![Trs {
+                    scale: Vec3::splat(s),
+                    ..Trs::IDENTITY
+                }],
+            });
+        }
+        let accel = BvhAccel::build(&g);
+        assert!(accel.top.linear.is_some());
+        check_against_brute_force(&g, &accel);
     }
 }

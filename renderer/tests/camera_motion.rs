@@ -45,17 +45,19 @@ fn binomial_p_value(k: u64, n: u64, p: f64) -> f64 {
 
 #[test]
 fn binomial_p_value_matches_known_tails() {
-    // Ten fair coins: P(no heads) = P(all heads) = 1/1024.
-    assert!((binomial_p_value(0, 10, 0.5) - 2.0 / 1024.0).abs() < 1e-12);
-    assert!((binomial_p_value(10, 10, 0.5) - 2.0 / 1024.0).abs() < 1e-12);
-    // P(X ≤ 1) for n = 10, p = 0.5 is 11/1024.
-    assert!((binomial_p_value(1, 10, 0.5) - 22.0 / 1024.0).abs() < 1e-12);
-    assert_eq!(binomial_p_value(5, 10, 0.5), 1.0);
-    // Many trials: close to the normal tail at 4.5 standard errors (within the skew).
-    let (n, p) = (1_000_000u64, 0.3);
-    let k = (n as f64 * p + Z_MAX * (n as f64 * p * (1.0 - p)).sqrt()).round() as u64;
-    let pv = binomial_p_value(k, n, p);
-    assert!(pv > 0.5 * ALPHA && pv < 2.0 * ALPHA, "{pv}");
+    common::on_each_backend(|| {
+        // Ten fair coins: P(no heads) = P(all heads) = 1/1024.
+        assert!((binomial_p_value(0, 10, 0.5) - 2.0 / 1024.0).abs() < 1e-12);
+        assert!((binomial_p_value(10, 10, 0.5) - 2.0 / 1024.0).abs() < 1e-12);
+        // P(X ≤ 1) for n = 10, p = 0.5 is 11/1024.
+        assert!((binomial_p_value(1, 10, 0.5) - 22.0 / 1024.0).abs() < 1e-12);
+        assert_eq!(binomial_p_value(5, 10, 0.5), 1.0);
+        // Many trials: close to the normal tail at 4.5 standard errors (within the skew).
+        let (n, p) = (1_000_000u64, 0.3);
+        let k = (n as f64 * p + Z_MAX * (n as f64 * p * (1.0 - p)).sqrt()).round() as u64;
+        let pv = binomial_p_value(k, n, p);
+        assert!(pv > 0.5 * ALPHA && pv < 2.0 * ALPHA, "{pv}");
+    });
 }
 
 /// Checks every pixel column of `film` against `expected(px)`, the expected fraction of the
@@ -181,37 +183,39 @@ fn piecewise_coverage(x: f64, strip: (f64, f64), times: &[f64], offsets: &[f64])
 
 #[test]
 fn panning_camera_blurs_a_static_strip_into_its_coverage() {
-    // The camera slides by `pan` along +x over the shutter; the strip [x0, x0 + width] stays.
-    // Seen from the camera, the strip moves by -pan: column px, which sees the plane interval
-    // [a, b] + pan·t at time t, is lit while the strip holds that point.
-    let (x0, width, pan) = (-0.6, 0.5, 1.3);
-    let spp = 256;
-    let s = scene(&format!(
-        r#"
-        {view}
-        [[shapes]]
-        type = "quad"
-        corners = [[{x0}, -3, 0], [{x1}, -3, 0], [{x1}, 3, 0], [{x0}, 3, 0]]
-        emission = [1, 1, 1]
-        "#,
-        view = top_view(
-            spp,
-            &format!(
-                "motion = [{{ look_from = [0, 0, 10], look_at = [0, 0, 0] }}, \
-                 {{ look_from = [{pan}, 0, 10], look_at = [{pan}, 0, 0] }}]"
-            )
-        ),
-        x1 = x0 + width,
-    ));
-    assert!(s.camera.is_moving());
-    let (film, stats) = render_scene(&s);
-    assert_eq!(stats.discarded, 0);
-    assert_columns(&film, spp, "panning camera", |px| {
-        let (a, b) = top_column(px);
-        // The strip relative to the camera moves from offset 0 to -pan.
-        average(a, b, 2000, |x| {
-            piecewise_coverage(x, (x0, x0 + width), &[0.0, 1.0], &[0.0, -pan])
-        })
+    common::on_each_backend(|| {
+        // The camera slides by `pan` along +x over the shutter; the strip [x0, x0 + width] stays.
+        // Seen from the camera, the strip moves by -pan: column px, which sees the plane interval
+        // [a, b] + pan·t at time t, is lit while the strip holds that point.
+        let (x0, width, pan) = (-0.6, 0.5, 1.3);
+        let spp = 256;
+        let s = scene(&format!(
+            r#"
+            {view}
+            [[shapes]]
+            type = "quad"
+            corners = [[{x0}, -3, 0], [{x1}, -3, 0], [{x1}, 3, 0], [{x0}, 3, 0]]
+            emission = [1, 1, 1]
+            "#,
+            view = top_view(
+                spp,
+                &format!(
+                    "motion = [{{ look_from = [0, 0, 10], look_at = [0, 0, 0] }}, \
+                     {{ look_from = [{pan}, 0, 10], look_at = [{pan}, 0, 0] }}]"
+                )
+            ),
+            x1 = x0 + width,
+        ));
+        assert!(s.camera.is_moving());
+        let (film, stats) = render_scene(&s);
+        assert_eq!(stats.discarded, 0);
+        assert_columns(&film, spp, "panning camera", |px| {
+            let (a, b) = top_column(px);
+            // The strip relative to the camera moves from offset 0 to -pan.
+            average(a, b, 2000, |x| {
+                piecewise_coverage(x, (x0, x0 + width), &[0.0, 1.0], &[0.0, -pan])
+            })
+        });
     });
 }
 
@@ -307,27 +311,29 @@ fn slerp_yaw(t: f64) -> f64 {
 
 #[test]
 fn yawing_camera_turns_at_constant_angular_velocity() {
-    // Still images at instants of the shutter. At t = 0.25 slerp looks at 30° (the marker
-    // in the middle of the image); interpolating the look-at points (or the forward
-    // vectors) would look at atan2(0.25 sin 120°, 0.75 + 0.25 cos 120°) = 19.1°, putting
-    // the marker about 9 columns right of the middle. (At t = 0.5 both look at 60°.)
-    let spp = 64;
-    for t in [0.0, 0.25, 0.5, 0.75] {
-        let (film, _) = render_scene(&yaw_scene(spp, (t, t)));
-        assert_columns(&film, spp, &format!("yaw at t = {t}"), |px| {
-            marker_coverage(px, slerp_yaw(t))
-        });
-        if t == 0.25 {
-            // The marker is in view (the test is not passing on an empty image).
-            assert!(film.mean().iter().any(|p| p.x > 0.5));
+    common::on_each_backend(|| {
+        // Still images at instants of the shutter. At t = 0.25 slerp looks at 30° (the marker
+        // in the middle of the image); interpolating the look-at points (or the forward
+        // vectors) would look at atan2(0.25 sin 120°, 0.75 + 0.25 cos 120°) = 19.1°, putting
+        // the marker about 9 columns right of the middle. (At t = 0.5 both look at 60°.)
+        let spp = 64;
+        for t in [0.0, 0.25, 0.5, 0.75] {
+            let (film, _) = render_scene(&yaw_scene(spp, (t, t)));
+            assert_columns(&film, spp, &format!("yaw at t = {t}"), |px| {
+                marker_coverage(px, slerp_yaw(t))
+            });
+            if t == 0.25 {
+                // The marker is in view (the test is not passing on an empty image).
+                assert!(film.mean().iter().any(|p| p.x > 0.5));
+            }
         }
-    }
 
-    // The whole shutter: the time average of the coverage at constant angular velocity.
-    let spp = 256;
-    let (film, _) = render_scene(&yaw_scene(spp, (0.0, 1.0)));
-    assert_columns(&film, spp, "yaw over the shutter", |px| {
-        average(0.0, 1.0, 4000, |t| marker_coverage(px, slerp_yaw(t)))
+        // The whole shutter: the time average of the coverage at constant angular velocity.
+        let spp = 256;
+        let (film, _) = render_scene(&yaw_scene(spp, (0.0, 1.0)));
+        assert_columns(&film, spp, "yaw over the shutter", |px| {
+            average(0.0, 1.0, 4000, |t| marker_coverage(px, slerp_yaw(t)))
+        });
     });
 }
 
@@ -341,43 +347,45 @@ fn strip_obj(x0: f64, width: f64, dx: f64) -> String {
 
 #[test]
 fn three_key_deformation_follows_the_piecewise_linear_path() {
-    let (x0, width) = (-1.0, 0.4);
-    // Non-linear offsets: slow, then fast.
-    let offsets = [0.0, 0.25, 1.3];
-    let dir = tempfile::tempdir().unwrap();
-    for (name, dx) in ["a.obj", "b.obj", "c.obj"].iter().zip(offsets) {
-        std::fs::write(dir.path().join(name), strip_obj(x0, width, dx)).unwrap();
-    }
-    let spp = 256;
-    // Without key_times the keys are at 0, 0.5 and 1; with [0, 0.25, 1] the loader resamples
-    // them onto equal steps (0, 0.25, ..., 1), on which the path is still exactly piecewise
-    // linear with its corner at 0.25.
-    for (key_times, times) in [
-        ("", [0.0, 0.5, 1.0]),
-        ("key_times = [0, 0.25, 1]", [0.0, 0.25, 1.0]),
-    ] {
-        let text = format!(
-            r#"
-            {view}
-            [[shapes]]
-            type = "mesh"
-            keys = ["a.obj", "b.obj", "c.obj"]
-            {key_times}
-            emission = [1, 1, 1]
-            two_sided = true
-            "#,
-            view = top_view(spp, "")
-        );
-        let s =
-            load_scene_str(&text, &dir.path().join("scene.toml")).unwrap_or_else(|e| panic!("{e}"));
-        assert!(s.geometry.meshes.iter().any(|m| m.is_deforming()));
-        let (film, stats) = render_scene(&s);
-        assert_eq!(stats.discarded, 0);
-        assert_columns(&film, spp, &format!("keys at {times:?}"), |px| {
-            let (a, b) = top_column(px);
-            average(a, b, 2000, |x| {
-                piecewise_coverage(x, (x0, x0 + width), &times, &offsets)
-            })
-        });
-    }
+    common::on_each_backend(|| {
+        let (x0, width) = (-1.0, 0.4);
+        // Non-linear offsets: slow, then fast.
+        let offsets = [0.0, 0.25, 1.3];
+        let dir = tempfile::tempdir().unwrap();
+        for (name, dx) in ["a.obj", "b.obj", "c.obj"].iter().zip(offsets) {
+            std::fs::write(dir.path().join(name), strip_obj(x0, width, dx)).unwrap();
+        }
+        let spp = 256;
+        // Without key_times the keys are at 0, 0.5 and 1; with [0, 0.25, 1] the loader resamples
+        // them onto equal steps (0, 0.25, ..., 1), on which the path is still exactly piecewise
+        // linear with its corner at 0.25.
+        for (key_times, times) in [
+            ("", [0.0, 0.5, 1.0]),
+            ("key_times = [0, 0.25, 1]", [0.0, 0.25, 1.0]),
+        ] {
+            let text = format!(
+                r#"
+                {view}
+                [[shapes]]
+                type = "mesh"
+                keys = ["a.obj", "b.obj", "c.obj"]
+                {key_times}
+                emission = [1, 1, 1]
+                two_sided = true
+                "#,
+                view = top_view(spp, "")
+            );
+            let s = load_scene_str(&text, &dir.path().join("scene.toml"))
+                .unwrap_or_else(|e| panic!("{e}"));
+            assert!(s.geometry.meshes.iter().any(|m| m.is_deforming()));
+            let (film, stats) = render_scene(&s);
+            assert_eq!(stats.discarded, 0);
+            assert_columns(&film, spp, &format!("keys at {times:?}"), |px| {
+                let (a, b) = top_column(px);
+                average(a, b, 2000, |x| {
+                    piecewise_coverage(x, (x0, x0 + width), &times, &offsets)
+                })
+            });
+        }
+    });
 }

@@ -3,9 +3,8 @@
 
 mod common;
 
-use common::{embree, render_scene, scene};
+use common::{render_scene, scene};
 use glam::Vec3;
-use renderer::accel::Accel;
 use renderer::geometry::Ray;
 use renderer::scene::IntegratorKind;
 use renderer::testing::ImageStats;
@@ -62,207 +61,219 @@ fn coverage(x: f64, x0: f64, width: f64, dx: f64) -> f64 {
 
 #[test]
 fn moving_quad_blurs_into_the_box_filtered_coverage() {
-    let (x0, width, dx) = (-1.0, 0.5, 1.2);
-    let s = scene(&top_view(&strip(x0, width, dx), 256));
-    let (film, _) = render_scene(&s);
-    let st = ImageStats::of(&film);
-    let (w, h) = film.resolution();
-    let half_w = half_height() * w as f64 / h as f64;
-    for px in 0..w {
-        // Pixel column px covers x ∈ [a, b] on the plane; box filter = average over it.
-        let a = -half_w + 2.0 * half_w * px as f64 / w as f64;
-        let b = a + 2.0 * half_w / w as f64;
-        let n = 2000;
-        let expected = (0..n)
-            .map(|i| coverage(a + (b - a) * (i as f64 + 0.5) / n as f64, x0, width, dx))
-            .sum::<f64>()
-            / n as f64;
-        let m = (0..h)
-            .map(|py| st.pixel_mean[(py * w + px) as usize])
-            .sum::<f64>()
-            / h as f64;
-        // Each sample is 1 (strip) or 0 (black): Bernoulli with the expected coverage, so
-        // the standard error of the column mean is known exactly.
-        let n = (h * s.settings.spp) as f64;
-        let se = (expected * (1.0 - expected) / n).sqrt();
-        if se == 0.0 {
-            assert_eq!(m, expected, "column {px}");
-        } else {
-            let z = (m - expected) / se;
-            assert!(
-                z.abs() < Z_MAX,
-                "column {px}: {m:.4} ± {se:.4}, expected {expected:.4}"
-            );
+    common::on_each_backend(|| {
+        let (x0, width, dx) = (-1.0, 0.5, 1.2);
+        let s = scene(&top_view(&strip(x0, width, dx), 256));
+        let (film, _) = render_scene(&s);
+        let st = ImageStats::of(&film);
+        let (w, h) = film.resolution();
+        let half_w = half_height() * w as f64 / h as f64;
+        for px in 0..w {
+            // Pixel column px covers x ∈ [a, b] on the plane; box filter = average over it.
+            let a = -half_w + 2.0 * half_w * px as f64 / w as f64;
+            let b = a + 2.0 * half_w / w as f64;
+            let n = 2000;
+            let expected = (0..n)
+                .map(|i| coverage(a + (b - a) * (i as f64 + 0.5) / n as f64, x0, width, dx))
+                .sum::<f64>()
+                / n as f64;
+            let m = (0..h)
+                .map(|py| st.pixel_mean[(py * w + px) as usize])
+                .sum::<f64>()
+                / h as f64;
+            // Each sample is 1 (strip) or 0 (black): Bernoulli with the expected coverage, so
+            // the standard error of the column mean is known exactly.
+            let n = (h * s.settings.spp) as f64;
+            let se = (expected * (1.0 - expected) / n).sqrt();
+            if se == 0.0 {
+                assert_eq!(m, expected, "column {px}");
+            } else {
+                let z = (m - expected) / se;
+                assert!(
+                    z.abs() < Z_MAX,
+                    "column {px}: {m:.4} ± {se:.4}, expected {expected:.4}"
+                );
+            }
         }
-    }
+    });
 }
 
 #[test]
 fn motion_whose_keys_are_all_equal_is_the_static_shape() {
-    let moving = scene(&top_view(
-        r#"
-        [[shapes]]
-        type = "quad"
-        corners = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
-        emission = [1, 1, 1]
-        motion = [{ translate = [0.3, 0, 0] }, { translate = [0.3, 0, 0] }, { translate = [0.3, 0, 0] }]
-        "#,
-        16,
-    ));
-    let fixed = scene(&top_view(
-        r#"
-        [[shapes]]
-        type = "quad"
-        corners = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
-        emission = [1, 1, 1]
-        transform = { translate = [0.3, 0, 0] }
-        "#,
-        16,
-    ));
-    assert!(!moving.has_motion());
-    assert_eq!(
-        render_scene(&moving).0.mean(),
-        render_scene(&fixed).0.mean()
-    );
+    common::on_each_backend(|| {
+        let moving = scene(&top_view(
+            r#"
+            [[shapes]]
+            type = "quad"
+            corners = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
+            emission = [1, 1, 1]
+            motion = [{ translate = [0.3, 0, 0] }, { translate = [0.3, 0, 0] }, { translate = [0.3, 0, 0] }]
+            "#,
+            16,
+        ));
+        let fixed = scene(&top_view(
+            r#"
+            [[shapes]]
+            type = "quad"
+            corners = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
+            emission = [1, 1, 1]
+            transform = { translate = [0.3, 0, 0] }
+            "#,
+            16,
+        ));
+        assert!(!moving.has_motion());
+        assert_eq!(
+            render_scene(&moving).0.mean(),
+            render_scene(&fixed).0.mean()
+        );
+    });
 }
 
 #[test]
 fn deforming_keys_that_are_equal_are_static() {
-    let toml = |keys: &str| {
-        format!(
-            r#"
-            version = 1
-            [camera]
-            look_from = [0, 1, 3.9]
-            look_at = [0, 1, 0]
-            [render]
-            resolution = [16, 16]
-            spp = 4
-            [[shapes]]
-            type = "mesh"
-            {keys}
-            "#
-        )
-    };
-    let a = scene(&toml(
-        r#"keys = ["cornell-box/CornellBox-Original.obj", "cornell-box/CornellBox-Original.obj"]"#,
-    ));
-    let b = scene(&toml(r#"file = "cornell-box/CornellBox-Original.obj""#));
-    assert!(a.geometry.meshes.iter().all(|m| m.keys.len() == 1));
-    assert_eq!(render_scene(&a).0.mean(), render_scene(&b).0.mean());
+    common::on_each_backend(|| {
+        let toml = |keys: &str| {
+            format!(
+                r#"
+                version = 1
+                [camera]
+                look_from = [0, 1, 3.9]
+                look_at = [0, 1, 0]
+                [render]
+                resolution = [16, 16]
+                spp = 4
+                [[shapes]]
+                type = "mesh"
+                {keys}
+                "#
+            )
+        };
+        let a = scene(&toml(
+            r#"keys = ["cornell-box/CornellBox-Original.obj", "cornell-box/CornellBox-Original.obj"]"#,
+        ));
+        let b = scene(&toml(r#"file = "cornell-box/CornellBox-Original.obj""#));
+        assert!(a.geometry.meshes.iter().all(|m| m.keys.len() == 1));
+        assert_eq!(render_scene(&a).0.mean(), render_scene(&b).0.mean());
+    });
 }
 
 #[test]
 fn spinning_bar_keeps_its_length_at_every_time() {
-    // A thin quad bar from x = 1 to x = 2, turning half a turn about z.
-    let s = scene(
-        r#"
-        version = 1
-        [camera]
-        look_from = [0, 0, 10]
-        look_at = [0, 0, 0]
-        [[shapes]]
-        type = "quad"
-        corners = [[1, -0.05, 0], [2, -0.05, 0], [2, 0.05, 0], [1, 0.05, 0]]
-        motion = [
-          { rotate = [0, 0, 1, 0] },
-          { rotate = [0, 0, 1, 60] },
-          { rotate = [0, 0, 1, 120] },
-          { rotate = [0, 0, 1, 180] },
-        ]
-        "#,
-    );
-    let accel = embree(&s);
-    let mut hits = 0;
-    for i in 0..2000 {
-        let time = (i as f32 + 0.5) / 2000.0;
-        let angle = std::f32::consts::PI * time;
-        // A point along the rotated bar, at a radius that varies with i.
-        let r = 0.9 + 1.2 * ((i * 7919) % 1000) as f32 / 1000.0;
-        let p = Vec3::new(angle.cos(), angle.sin(), 0.0) * r;
-        let ray = Ray::new(p + Vec3::Z * 5.0, -Vec3::Z, time);
-        let hit = accel.intersect(&ray, f32::INFINITY);
-        if (r - 1.0).abs() > 1e-3 && (r - 2.0).abs() > 1e-3 {
-            assert_eq!(hit.is_some(), (1.0..=2.0).contains(&r), "r {r} t {time}");
+    common::on_each_backend(|| {
+        // A thin quad bar from x = 1 to x = 2, turning half a turn about z.
+        let s = scene(
+            r#"
+            version = 1
+            [camera]
+            look_from = [0, 0, 10]
+            look_at = [0, 0, 0]
+            [[shapes]]
+            type = "quad"
+            corners = [[1, -0.05, 0], [2, -0.05, 0], [2, 0.05, 0], [1, 0.05, 0]]
+            motion = [
+              { rotate = [0, 0, 1, 0] },
+              { rotate = [0, 0, 1, 60] },
+              { rotate = [0, 0, 1, 120] },
+              { rotate = [0, 0, 1, 180] },
+            ]
+            "#,
+        );
+        let accel = common::accel(&s);
+        let mut hits = 0;
+        for i in 0..2000 {
+            let time = (i as f32 + 0.5) / 2000.0;
+            let angle = std::f32::consts::PI * time;
+            // A point along the rotated bar, at a radius that varies with i.
+            let r = 0.9 + 1.2 * ((i * 7919) % 1000) as f32 / 1000.0;
+            let p = Vec3::new(angle.cos(), angle.sin(), 0.0) * r;
+            let ray = Ray::new(p + Vec3::Z * 5.0, -Vec3::Z, time);
+            let hit = accel.intersect(&ray, f32::INFINITY);
+            if (r - 1.0).abs() > 1e-3 && (r - 2.0).abs() > 1e-3 {
+                assert_eq!(hit.is_some(), (1.0..=2.0).contains(&r), "r {r} t {time}");
+            }
+            if let Some(h) = hit {
+                hits += 1;
+                // The shading point (reconstructed from barycentrics at the ray's time) lies on
+                // the analytically rotated bar.
+                let it = s.interaction(&ray, &h);
+                let q = it.sp.p;
+                assert!(q.z.abs() < 1e-4, "{q}");
+                let along = q.truncate().dot(glam::Vec2::new(angle.cos(), angle.sin()));
+                let across = q
+                    .truncate()
+                    .perp_dot(glam::Vec2::new(angle.cos(), angle.sin()));
+                assert!(
+                    (along - r).abs() < 2e-3 && across.abs() < 2e-3,
+                    "t {time}: {q} vs r {r}"
+                );
+                assert!(it.sp.n.z.abs() > 0.999);
+            }
         }
-        if let Some(h) = hit {
-            hits += 1;
-            // The shading point (reconstructed from barycentrics at the ray's time) lies on
-            // the analytically rotated bar.
-            let it = s.interaction(&ray, &h);
-            let q = it.sp.p;
-            assert!(q.z.abs() < 1e-4, "{q}");
-            let along = q.truncate().dot(glam::Vec2::new(angle.cos(), angle.sin()));
-            let across = q
-                .truncate()
-                .perp_dot(glam::Vec2::new(angle.cos(), angle.sin()));
-            assert!(
-                (along - r).abs() < 2e-3 && across.abs() < 2e-3,
-                "t {time}: {q} vs r {r}"
-            );
-            assert!(it.sp.n.z.abs() > 0.999);
-        }
-    }
-    assert!(hits > 1000);
+        assert!(hits > 1000);
+    });
 }
 
 #[test]
 fn zero_length_shutter_is_a_still_image_at_that_time() {
-    let (x0, width, dx) = (-1.0, 0.5, 1.2);
-    for t in [0.0, 0.3, 1.0] {
-        let moving = scene(
-            &top_view(&strip(x0, width, dx), 8)
-                .replace("fov = 5", &format!("fov = 5\nshutter = [{t}, {t}]")),
-        );
-        let still = scene(&top_view(
-            &strip(x0 + dx * t, width, 0.0)
-                .replace("translate = [0, 0, 0] }}", "translate = [0, 0, 0] }"),
-            8,
-        ));
-        let (a, b) = (
-            render_scene(&moving).0.mean(),
-            render_scene(&still).0.mean(),
-        );
-        // Equal up to sub-pixel rounding of the interpolated edge.
-        let differing = a
-            .iter()
-            .zip(&b)
-            .filter(|(p, q)| (**p - **q).abs().max_element() > 1e-6)
-            .count();
-        assert!(
-            differing <= a.len() / 50,
-            "t = {t}: {differing} pixels differ"
-        );
-        // And the moving strip at t is not where it is at other times.
-        let blur: f32 = a.iter().map(|p| p.x).sum::<f32>() / a.len() as f32;
-        let expected = (width / (2.0 * half_height() * 8.0)) as f32;
-        assert!(
-            (blur - expected).abs() < 0.2 * expected,
-            "t = {t}: mean {blur} vs {expected}"
-        );
-    }
+    common::on_each_backend(|| {
+        let (x0, width, dx) = (-1.0, 0.5, 1.2);
+        for t in [0.0, 0.3, 1.0] {
+            let moving = scene(
+                &top_view(&strip(x0, width, dx), 8)
+                    .replace("fov = 5", &format!("fov = 5\nshutter = [{t}, {t}]")),
+            );
+            let still = scene(&top_view(
+                &strip(x0 + dx * t, width, 0.0)
+                    .replace("translate = [0, 0, 0] }}", "translate = [0, 0, 0] }"),
+                8,
+            ));
+            let (a, b) = (
+                render_scene(&moving).0.mean(),
+                render_scene(&still).0.mean(),
+            );
+            // Equal up to sub-pixel rounding of the interpolated edge.
+            let differing = a
+                .iter()
+                .zip(&b)
+                .filter(|(p, q)| (**p - **q).abs().max_element() > 1e-6)
+                .count();
+            assert!(
+                differing <= a.len() / 50,
+                "t = {t}: {differing} pixels differ"
+            );
+            // And the moving strip at t is not where it is at other times.
+            let blur: f32 = a.iter().map(|p| p.x).sum::<f32>() / a.len() as f32;
+            let expected = (width / (2.0 * half_height() * 8.0)) as f32;
+            assert!(
+                (blur - expected).abs() < 0.2 * expected,
+                "t = {t}: mean {blur} vs {expected}"
+            );
+        }
+    });
 }
 
 #[test]
 fn shape_existing_for_half_the_shutter_has_half_the_coverage() {
-    let s = scene(&top_view(
-        r#"
-        [[shapes]]
-        type = "quad"
-        corners = [[-10, -10, 0], [10, -10, 0], [10, 10, 0], [-10, 10, 0]]
-        emission = [1, 1, 1]
-        time_range = [0.25, 0.75]
-        "#,
-        64,
-    ));
-    let st = ImageStats::of(&render_scene(&s).0);
-    let z = (st.mean() - 0.5) / st.standard_error();
-    assert!(
-        z.abs() < Z_MAX,
-        "mean {} ± {}",
-        st.mean(),
-        st.standard_error()
-    );
+    common::on_each_backend(|| {
+        let s = scene(&top_view(
+            r#"
+            [[shapes]]
+            type = "quad"
+            corners = [[-10, -10, 0], [10, -10, 0], [10, 10, 0], [-10, 10, 0]]
+            emission = [1, 1, 1]
+            time_range = [0.25, 0.75]
+            "#,
+            64,
+        ));
+        let st = ImageStats::of(&render_scene(&s).0);
+        let z = (st.mean() - 0.5) / st.standard_error();
+        assert!(
+            z.abs() < Z_MAX,
+            "mean {} ± {}",
+            st.mean(),
+            st.standard_error()
+        );
+    });
 }
 
 /// A diffuse floor (y = 0) lit only by a one-sided square emitter of half-size `half` at
@@ -333,26 +344,30 @@ fn nee_matches_bsdf(base: &str) -> (ImageStats, ImageStats) {
 
 #[test]
 fn moving_area_light_is_sampled_where_it_is() {
-    let (sn, sb) = nee_matches_bsdf(&floor_under_light(
-        24,
-        0.5,
-        "motion = [{ translate = [-2, 0, 0] }, { translate = [2, 0, 0] }]",
-    ));
-    // Left and right halves agree too (a light sampled at the wrong time would shift
-    // light from one side to the other).
-    let half = |s: &ImageStats, left: bool| s.region(24, |x, _| (x < 12) == left);
-    for left in [true, false] {
-        let ((a, va), (b, vb)) = (half(&sn, left), half(&sb, left));
-        assert!(
-            ((a - b) / (va + vb).sqrt()).abs() < Z_MAX,
-            "half {left}: {a} vs {b}"
-        );
-    }
+    common::on_each_backend(|| {
+        let (sn, sb) = nee_matches_bsdf(&floor_under_light(
+            24,
+            0.5,
+            "motion = [{ translate = [-2, 0, 0] }, { translate = [2, 0, 0] }]",
+        ));
+        // Left and right halves agree too (a light sampled at the wrong time would shift
+        // light from one side to the other).
+        let half = |s: &ImageStats, left: bool| s.region(24, |x, _| (x < 12) == left);
+        for left in [true, false] {
+            let ((a, va), (b, vb)) = (half(&sn, left), half(&sb, left));
+            assert!(
+                ((a - b) / (va + vb).sqrt()).abs() < Z_MAX,
+                "half {left}: {a} vs {b}"
+            );
+        }
+    });
 }
 
 #[test]
 fn light_existing_for_half_the_shutter_lights_half_the_time() {
-    // Light sampling must not pick the emitter at times it does not exist: NEE would then
-    // light the floor for the whole shutter while BSDF sampling sees the light half of it.
-    nee_matches_bsdf(&floor_under_light(16, 1.0, "time_range = [0.0, 0.5]"));
+    common::on_each_backend(|| {
+        // Light sampling must not pick the emitter at times it does not exist: NEE would then
+        // light the floor for the whole shutter while BSDF sampling sees the light half of it.
+        nee_matches_bsdf(&floor_under_light(16, 1.0, "time_range = [0.0, 0.5]"));
+    });
 }

@@ -2,7 +2,7 @@
 //! Embree.
 #![allow(dead_code)]
 
-use renderer::accel::backend::AccelTask;
+use renderer::accel::backend::{AccelKind, AccelTask};
 use renderer::accel::embree::{Device, EmbreeAccel};
 use renderer::accel::Accel;
 use renderer::accel::BuildOptions;
@@ -25,10 +25,41 @@ pub fn embree(scene: &Scene) -> EmbreeAccel {
     EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()).expect("Embree build")
 }
 
-/// Renders on the current rayon pool.
+thread_local! {
+    /// The backend [`render_scene`] and [`accel`] use on this thread (Embree unless inside
+    /// [`on_each_backend`]).
+    static BACKEND: std::cell::Cell<AccelKind> = const { std::cell::Cell::new(AccelKind::Embree) };
+}
+
+/// Runs `test` once per backend, [`render_scene`] and [`accel`] rendering and tracing on
+/// it.
+pub fn on_each_backend(test: impl Fn()) {
+    for kind in AccelKind::ALL {
+        BACKEND.set(*kind);
+        eprintln!("on {kind:?}");
+        test();
+    }
+    BACKEND.set(AccelKind::Embree);
+}
+
+/// The current backend ([`on_each_backend`]) built for `scene`.
+pub fn accel(scene: &Scene) -> Box<dyn Accel> {
+    match BACKEND.get() {
+        AccelKind::Embree => Box::new(embree(scene)),
+        AccelKind::Bvh => Box::new(renderer::accel::bvh::BvhAccel::build(&scene.geometry)),
+    }
+}
+
+/// Renders on the current rayon pool, on the current backend ([`on_each_backend`]).
 pub fn render_scene(scene: &Scene) -> (Film, RenderStats) {
-    let accel = embree(scene);
-    render(scene, &accel, &RenderControl::default())
+    match BACKEND.get() {
+        AccelKind::Embree => render(scene, &embree(scene), &RenderControl::default()),
+        AccelKind::Bvh => render(
+            scene,
+            &renderer::accel::bvh::BvhAccel::build(&scene.geometry),
+            &RenderControl::default(),
+        ),
+    }
 }
 
 /// Renders on Embree and on the Rust BVH; asserts that no sample was discarded.

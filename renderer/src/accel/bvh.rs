@@ -382,7 +382,9 @@ impl TopLevel {
 
     /// Visits the instances whose boxes `ray` may enter before the current limit (the
     /// traversal ray `traverse`'s `tmax` in the obvhs BVH, `limit()` in the linear
-    /// fallback); `visit(i)` returns the new traversal distance of a hit or infinity.
+    /// fallback); `visit(i)` returns the traversal distance of a closer hit (which becomes
+    /// the limit), infinity for none, or 0 to end the search (an any-hit query: obvhs then
+    /// culls every remaining node, whose entry distances are at least 1e-4).
     #[inline]
     fn traverse(
         &self,
@@ -555,32 +557,26 @@ impl Accel for BvhAccel {
         }
         let (traverse, _) = traversal_ray(ray, t_max);
         let mut hit = false;
-        let visit = |i: u32| {
-            let local = self.top.to_object(&self.geometry, i, ray, time);
-            let p = self.geometry.instances[i as usize].prototype as usize;
-            if self.prototypes[p].occluded(meshes, &local, time, t_max) {
-                0.0
-            } else {
-                f32::INFINITY
-            }
-        };
-        if self.top.linear.is_some() {
-            self.top.traverse(
-                ray,
-                traverse,
-                || t_max,
-                |i| {
-                    let t = visit(i);
-                    hit |= t == 0.0;
-                    t
-                },
-            );
-            return hit;
-        }
-        !self
-            .top
-            .bvh
-            .ray_traverse_miss(traverse, |_, k| visit(self.top.instances[k]))
+        self.top.traverse(
+            ray,
+            traverse,
+            || t_max,
+            |i| {
+                // obvhs still visits the rest of a leaf after a hit.
+                if !hit {
+                    let local = self.top.to_object(&self.geometry, i, ray, time);
+                    let p = self.geometry.instances[i as usize].prototype as usize;
+                    hit = self.prototypes[p].occluded(meshes, &local, time, t_max);
+                }
+                // Any hit ends the search.
+                if hit {
+                    0.0
+                } else {
+                    f32::INFINITY
+                }
+            },
+        );
+        hit
     }
 }
 

@@ -8,7 +8,7 @@ use glam::{Quat, Vec3};
 use renderer::accel::brute::BruteForce;
 use renderer::accel::bvh::BvhAccel;
 use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::{Accel, BuildOptions, SceneGeometry};
+use renderer::accel::{Accel, BuildOptions, Prototype, SceneGeometry};
 use renderer::geometry::{Hit, Ray, TriangleMesh};
 use renderer::motion::{Instance, Trs};
 use renderer::sampler::{PixelSampler, SamplerKind};
@@ -225,7 +225,7 @@ fn random_triangle_soups() {
             soup(3000, 1.0, Vec3::ZERO, 0.3, 1),
             soup(500, 1.0, Vec3::ZERO, 0.05, 2),
         ],
-        instances: vec![],
+        ..Default::default()
     };
     compare(&g, &rays(100_000, Vec3::ZERO, 1.0, 3), 50);
 }
@@ -280,8 +280,9 @@ fn alpha_cut_outs_agree_between_backends() {
             with_alpha(soup(200, 0.5, Vec3::ZERO, 0.1, 32), 2, tex),
             moving,
         ],
+        prototypes: vec![Prototype { meshes: vec![2] }],
         instances: vec![Instance {
-            mesh: 2,
+            prototype: 0,
             keys: vec![Trs {
                 translation: Vec3::new(0.2, 0.1, 0.0),
                 ..Trs::IDENTITY
@@ -332,7 +333,7 @@ fn huge_and_tiny_coordinates() {
     ] {
         let g = SceneGeometry {
             meshes: vec![soup(1000, scale, offset, 0.3 * scale, 4)],
-            instances: vec![],
+            ..Default::default()
         };
         compare(&g, &rays(20_000, offset, scale, 5), 20);
     }
@@ -354,7 +355,7 @@ fn axis_aligned_rays_and_triangles() {
     }
     let g = SceneGeometry {
         meshes: vec![m],
-        instances: vec![],
+        ..Default::default()
     };
     let axes = [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z];
     let rays: Vec<(Ray, f32)> = (0..30_000)
@@ -379,7 +380,7 @@ fn degenerate_triangles_are_never_hit() {
     }
     let g = SceneGeometry {
         meshes: vec![m],
-        instances: vec![],
+        ..Default::default()
     };
     let bvh = BvhAccel::build(&g);
     for (ray, t_max) in rays(20_000, Vec3::ZERO, 1.0, 7) {
@@ -412,8 +413,9 @@ fn moving_meshes_and_instances() {
         .collect();
     let g = SceneGeometry {
         meshes: vec![deforming, partial, object],
+        prototypes: vec![Prototype { meshes: vec![2] }],
         instances: vec![Instance {
-            mesh: 2,
+            prototype: 0,
             keys: spin,
         }],
     };
@@ -447,7 +449,7 @@ fn shared_scenes_when_present() {
             .collect();
         let g = SceneGeometry {
             meshes,
-            instances: vec![],
+            ..Default::default()
         };
         let b = g.bounds();
         let c = (b.min + b.max) * 0.5;
@@ -467,6 +469,7 @@ fn renders_agree_between_backends() {
         "cornell-box/cornell-box-sphere.toml",
         "motion-rigid.toml",
         "killeroo-moving/killeroo-moving.toml",
+        "instancing.toml",
     ] {
         let mut s = renderer::scene::load_scene(&dir.join(file)).unwrap();
         s.set_resolution(32, 32);
@@ -541,7 +544,7 @@ fn motion_bvh_matches_brute_force_hit_for_hit() {
                     s
                 },
             ],
-            instances: vec![],
+            ..Default::default()
         };
         let bvh = BvhAccel::build(&g);
         let (_, _, depth, temporal) = bvh.motion_bvh().stats();
@@ -576,6 +579,51 @@ fn motion_bvh_matches_brute_force_hit_for_hit() {
     }
 }
 
+/// Prototypes of several meshes (static, deforming and time-limited) shared by many
+/// instances, fixed and moving, next to world-space triangles: the top level over
+/// instances and the per-prototype BVHs answer as Embree and brute force, hit for hit
+/// (mesh, triangle and instance).
+#[test]
+fn prototypes_shared_by_many_instances() {
+    let mut r = Rng::new(51);
+    let mut limited = soup(60, 0.3, Vec3::ZERO, 0.2, 52);
+    limited.time_range = (0.2, 0.8);
+    let mut g = SceneGeometry {
+        meshes: vec![
+            soup(200, 1.0, Vec3::ZERO, 0.3, 50),
+            soup(80, 0.3, Vec3::ZERO, 0.15, 53),
+            deforming_soup(50, 3, 0.1, (0.0, 1.0), 54),
+            limited,
+            soup(40, 0.2, Vec3::ZERO, 0.1, 55),
+        ],
+        prototypes: vec![
+            Prototype {
+                meshes: vec![1, 2, 3],
+            },
+            Prototype { meshes: vec![4] },
+        ],
+        ..Default::default()
+    };
+    for i in 0..300 {
+        let at = |r: &mut Rng| Trs {
+            scale: Vec3::splat(0.2 + 0.3 * r.f()),
+            rotation: Quat::from_axis_angle((r.v() - 0.5).normalize(), 6.0 * r.f()),
+            translation: (r.v() * 2.0 - 1.0) * 1.2,
+        };
+        let first = at(&mut r);
+        let keys = if i % 3 == 0 {
+            vec![first, at(&mut r)]
+        } else {
+            vec![first]
+        };
+        g.instances.push(Instance {
+            prototype: (i % 2) as u32,
+            keys,
+        });
+    }
+    compare(&g, &rays(30_000, Vec3::ZERO, 1.2, 56), 20);
+}
+
 /// Deforming meshes reached through moving instances (object-space motion BVH).
 #[test]
 fn deforming_instanced_meshes_match_brute_force() {
@@ -588,8 +636,9 @@ fn deforming_instanced_meshes_match_brute_force() {
         .collect();
     let g = SceneGeometry {
         meshes: vec![deforming_soup(600, 3, 0.4, (0.1, 0.9), 41)],
+        prototypes: vec![Prototype { meshes: vec![0] }],
         instances: vec![Instance {
-            mesh: 0,
+            prototype: 0,
             keys: spin,
         }],
     };

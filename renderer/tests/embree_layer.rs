@@ -3,7 +3,7 @@
 
 use glam::{Quat, Vec3};
 use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::{Accel, BuildOptions, PacketWidth, SceneGeometry};
+use renderer::accel::{Accel, BuildOptions, PacketWidth, Prototype, SceneGeometry};
 use renderer::geometry::{Ray, TriangleMesh};
 use renderer::motion::{Instance, Trs};
 use renderer::sampler::{PixelSampler, SamplerKind};
@@ -33,7 +33,7 @@ fn unit_triangle() -> Vec<Vec3> {
 fn single_triangle_hit_matches_hand_computation() {
     let g = SceneGeometry {
         meshes: vec![mesh(vec![unit_triangle()], vec![[0, 1, 2]])],
-        instances: vec![],
+        ..Default::default()
     };
     let a = build(&g);
     // From (0.25, 0.5, 2) straight down: t = 2 (|d| = 1), b1 = x = 0.25, b2 = y = 0.5.
@@ -77,7 +77,7 @@ fn soup(n: usize, seed: u64) -> SceneGeometry {
         .collect();
     SceneGeometry {
         meshes: vec![mesh(vec![v], indices)],
-        instances: vec![],
+        ..Default::default()
     }
 }
 
@@ -116,7 +116,7 @@ fn moving_triangle_follows_its_time_steps() {
     let t1: Vec<Vec3> = t0.iter().map(|p| *p + Vec3::new(2.0, 0.0, 0.0)).collect();
     let a = build(&SceneGeometry {
         meshes: vec![mesh(vec![t0, t1], vec![[0, 1, 2]])],
-        instances: vec![],
+        ..Default::default()
     });
     let ray = Ray::new(Vec3::new(0.25, 0.25, 1.0), -Vec3::Z, 0.0);
     assert!(a.intersect(&ray, f32::INFINITY).is_some());
@@ -166,7 +166,8 @@ fn rotating_instance_rotates_as_a_rotation() {
         .collect();
     let g = SceneGeometry {
         meshes: vec![mesh(vec![bar], vec![[0, 1, 2], [0, 2, 3]])],
-        instances: vec![Instance { mesh: 0, keys }],
+        prototypes: vec![Prototype { meshes: vec![0] }],
+        instances: vec![Instance { prototype: 0, keys }],
     };
     let a = build(&g);
     for i in 0..=16 {
@@ -194,7 +195,7 @@ fn bad_input_gives_errors_or_misses() {
     // Out-of-range index: refused before Embree sees it.
     let bad = SceneGeometry {
         meshes: vec![mesh(vec![unit_triangle()], vec![[0, 1, 7]])],
-        instances: vec![],
+        ..Default::default()
     };
     let e = EmbreeAccel::build(&device, &bad, &BuildOptions::default())
         .err()
@@ -206,14 +207,14 @@ fn bad_input_gives_errors_or_misses() {
             vec![unit_triangle(), vec![Vec3::ZERO]],
             vec![[0, 1, 2]],
         )],
-        instances: vec![],
+        ..Default::default()
     };
     assert!(EmbreeAccel::build(&device, &bad, &BuildOptions::default()).is_err());
     // NaN vertices: Embree skips the triangle.
     let nan = vec![Vec3::new(f32::NAN, 0.0, 0.0), Vec3::X, Vec3::Y];
     let a = build(&SceneGeometry {
         meshes: vec![mesh(vec![nan], vec![[0, 1, 2]])],
-        instances: vec![],
+        ..Default::default()
     });
     assert!(a
         .intersect(
@@ -224,7 +225,7 @@ fn bad_input_gives_errors_or_misses() {
     // Zero triangles, and an empty scene.
     let a = build(&SceneGeometry {
         meshes: vec![mesh(vec![vec![]], vec![])],
-        instances: vec![],
+        ..Default::default()
     });
     assert!(a
         .intersect(&Ray::new(Vec3::ZERO, Vec3::Z, 0.0), f32::INFINITY)
@@ -276,7 +277,7 @@ fn geometry_exists_only_in_its_time_range() {
         m.time_range = (0.25, 0.5);
         let a = build(&SceneGeometry {
             meshes: vec![m],
-            instances: vec![],
+            ..Default::default()
         });
         for (t, expect) in [
             (0.0f32, false),
@@ -307,7 +308,7 @@ fn embree_errors_surface_as_errors() {
         &Device::new("").unwrap(),
         &SceneGeometry {
             meshes: vec![m],
-            instances: vec![],
+            ..Default::default()
         },
         &BuildOptions::default(),
     );
@@ -360,9 +361,9 @@ fn packet_queries_of_width_answer_as_single_queries(packets: PacketWidth) {
     // the packet width, and rays Embree must not see (NaN, zero direction, t_max <= 0).
     let mut g = soup(3000, 5);
     g.meshes.push(mesh(vec![unit_triangle()], vec![[0, 1, 2]]));
-    g.instances.push(Instance {
-        mesh: 1,
-        keys: vec![
+    g.instance_mesh(
+        1,
+        vec![
             Trs::IDENTITY,
             Trs {
                 rotation: Quat::from_rotation_y(1.0),
@@ -370,7 +371,7 @@ fn packet_queries_of_width_answer_as_single_queries(packets: PacketWidth) {
                 ..Trs::IDENTITY
             },
         ],
-    });
+    );
     let options = BuildOptions {
         packets,
         ..BuildOptions::default()

@@ -205,8 +205,10 @@ fn closed_unlit_mesh_with_shading_normals_leaks_nothing(
 /// normals tilt up to nearly 90° in random directions, texel by texel: a map's normal
 /// behind the geometric normal is refused and directions are still checked against the
 /// geometric side, so nothing leaks in either: the image is exactly black.
-#[test]
-fn closed_unlit_mesh_with_normal_and_bump_maps_leaks_nothing() {
+#[rstest]
+fn closed_unlit_mesh_with_normal_and_bump_maps_leaks_nothing(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+) {
     let dir = tempfile::tempdir().unwrap();
     let mut state = 12345u32;
     let mut next = move || {
@@ -260,7 +262,7 @@ fn closed_unlit_mesh_with_normal_and_bump_maps_leaks_nothing() {
             )
             .unwrap();
             let s = renderer::scene::load_scene(&file).unwrap_or_else(|e| panic!("{e}"));
-            for (i, f) in both(&s).iter().enumerate() {
+            for (i, f) in both(&s, engine).iter().enumerate() {
                 let lit = f.mean().iter().filter(|p| **p != glam::Vec3::ZERO).count();
                 assert_eq!(
                     lit, 0,

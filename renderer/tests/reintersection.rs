@@ -39,7 +39,7 @@ fn check<A: Accel>(name: &str, build: impl Fn(&SceneGeometry) -> A) {
                 time_range: (0.0, 1.0),
                 alpha: None,
             }],
-            instances: vec![],
+            ..Default::default()
         };
         let accel = build(&g);
         let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();

@@ -1,5 +1,6 @@
-//! The brute-force reference: every triangle of every mesh and instance, tested with the
-//! same watertight test and the same alpha cut-outs as the BVH backend. O(n) per ray; for
+//! The brute-force reference: every triangle of every world mesh and of every instance's
+//! prototype, tested with the same watertight test and the same alpha cut-outs as the BVH
+//! backend. O(n) per ray; for
 //! differential tests only.
 
 use super::{Accel, SceneGeometry};
@@ -64,7 +65,9 @@ impl BruteForce {
                 inv.transform_vector3(ray.d),
                 time,
             );
-            test(inst.mesh, &local, Some(i as u32));
+            for &m in &g.prototypes[inst.prototype as usize].meshes {
+                test(m, &local, Some(i as u32));
+            }
         }
         best
     }

@@ -8,15 +8,15 @@
 //! linear bounds over each motion-BVH node's time interval), time ranges outside which a
 //! mesh does not exist, and instances with a TRS transform per time
 //! step (scale and translation lerped, rotation slerped). Instances are a second level:
-//! each instanced mesh has its own BVH in object space, and the ray is transformed into it
-//! at its time.
+//! each prototype has one BVH in object space, shared by its instances; a top-level BVH
+//! over the instances' bounds finds them, and the ray is transformed into the prototype's
+//! space at its time.
 //!
 //! Why obvhs: it is the fastest well-kept pure-Rust BVH we measured (README, "Rust BVH").
 
 use super::mbvh::{MotionBuildOptions, MotionBvh};
 use super::{Accel, SceneGeometry};
 use crate::geometry::{Aabb, Hit, Ray, TriangleMesh};
-use crate::motion::Instance;
 use crate::triangle::WatertightRay;
 use glam::{Affine3A, Vec3, Vec3A};
 use obvhs::cwbvh::CwBvh;
@@ -60,6 +60,30 @@ fn traversal_ray(ray: &Ray, t_max: f32) -> (obvhs::ray::Ray, f32) {
         ),
         len,
     )
+}
+
+/// obvhs' traversal stack holds 32 entries and, when full, silently overwrites its top
+/// (`faststack::StackStack::push` clamps its index), losing a subtree and so possibly the
+/// closest hit. Traversal pushes at most one entry per level below the root, so a tree of
+/// depth `OBVHS_STACK` or less is safe; a deeper one (pathological inputs: geometric
+/// progressions of sizes and positions) is built as a motion BVH instead
+/// ([`Group::build`]), whose stack grows.
+const OBVHS_STACK: usize = 32;
+
+/// Levels of a CWBVH (a lone root: 1). Inner children of a node are the `imask`'s count
+/// of consecutive nodes from `child_base_idx`.
+fn cwbvh_depth(bvh: &CwBvh) -> usize {
+    if bvh.nodes.is_empty() {
+        return 0;
+    }
+    let (mut max, mut stack) = (0, vec![(0usize, 1usize)]);
+    while let Some((n, d)) = stack.pop() {
+        max = max.max(d);
+        let node = &bvh.nodes[n];
+        let first = node.child_base_idx as usize;
+        stack.extend((first..first + node.imask.count_ones() as usize).map(|c| (c, d + 1)));
+    }
+    max
 }
 
 /// One BVH over a set of triangles (of one or several meshes).
@@ -156,6 +180,13 @@ impl Blas {
         Blas { bvh, refs, tris }
     }
 
+    fn memory_bytes(&self) -> usize {
+        self.bvh.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>()
+            + self.bvh.primitive_indices.len() * 4
+            + self.refs.len() * 8
+            + self.tris.len() * 36
+    }
+
     /// Closest hit of `ray` (world or object space) with `t < t_max`; `seed` is the world
     /// ray's [`crate::alpha::ray_seed`] (for alpha cut-outs).
     fn intersect(
@@ -241,15 +272,190 @@ impl Blas {
     }
 }
 
-/// An instance: its mesh's object-space BVH and its world bounds over the shutter.
-struct InstanceAccel {
+/// A group of meshes as one unit of traversal (the world-space meshes, or one prototype's
+/// meshes in object space): its static triangles in an obvhs BVH, its moving or
+/// time-limited ones in a motion BVH.
+struct Group {
     blas: Blas,
-    /// The motion BVH instead, when the instanced mesh deforms or is time-limited.
-    moving: Option<MotionBvh>,
-    bounds: obvhs::aabb::Aabb,
-    instance: Instance,
-    /// The inverse transform, when it does not change over the shutter.
-    fixed_inverse: Option<Affine3A>,
+    moving: MotionBvh,
+}
+
+impl Group {
+    fn build(geometry: &SceneGeometry, meshes: &[u32], opts: MotionBuildOptions) -> Group {
+        type Prims = Vec<(u32, u32)>;
+        let (moving_prims, static_prims): (Prims, Prims) = meshes
+            .iter()
+            .flat_map(|&m| {
+                (0..geometry.meshes[m as usize].indices.len() as u32).map(move |p| (m, p))
+            })
+            .partition(|&(m, _)| timed(&geometry.meshes[m as usize]));
+        let (blas, moving) = rayon::join(
+            || Blas::build(&geometry.meshes, static_prims, (0.0, 1.0)),
+            || MotionBvh::build(&geometry.meshes, &moving_prims, opts),
+        );
+        if cwbvh_depth(&blas.bvh) <= OBVHS_STACK {
+            return Group { blas, moving };
+        }
+        // Too deep for obvhs' traversal stack: every triangle into the motion BVH, which
+        // takes static triangles too (one key) and whose stack grows.
+        let all: Prims = meshes
+            .iter()
+            .flat_map(|&m| {
+                (0..geometry.meshes[m as usize].indices.len() as u32).map(move |p| (m, p))
+            })
+            .collect();
+        Group {
+            blas: Blas::build(&geometry.meshes, Vec::new(), (0.0, 1.0)),
+            moving: MotionBvh::build(&geometry.meshes, &all, opts),
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.blas.refs.is_empty() && self.moving.is_empty()
+    }
+
+    fn memory_bytes(&self) -> usize {
+        self.blas.memory_bytes() + self.moving.memory_bytes()
+    }
+
+    /// Closest hit in the group; `seed` is the world ray's alpha seed.
+    #[inline]
+    fn intersect(
+        &self,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+        seed: u32,
+    ) -> Option<(f32, u32, u32, f32, f32)> {
+        let mut best = self.blas.intersect(meshes, ray, time, t_max, seed);
+        if !self.moving.is_empty() {
+            let limit = best.map_or(t_max, |h| h.0);
+            if let Some(h) = self.moving.intersect(meshes, ray, time, limit, seed) {
+                best = Some(h);
+            }
+        }
+        best
+    }
+
+    /// Whether anything in the group blocks the ray; `seed` as for `intersect`.
+    #[inline]
+    fn occluded(
+        &self,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+        seed: u32,
+    ) -> bool {
+        self.blas.occluded(meshes, ray, time, t_max, seed)
+            || (!self.moving.is_empty() && self.moving.occluded(meshes, ray, time, t_max, seed))
+    }
+}
+
+/// The top level: an obvhs BVH over the instances' world bounds over the whole shutter,
+/// each leaf an instance of a prototype's [`Group`] (shared by all its instances, so memory
+/// grows with the instances, not with their triangles).
+#[derive(Default)]
+struct TopLevel {
+    bvh: CwBvh,
+    /// Set when `bvh` is deeper than obvhs' traversal stack ([`OBVHS_STACK`]): the
+    /// placed instances' boxes, tested one after the other instead.
+    linear: Option<Vec<(u32, Aabb)>>,
+    /// Per BVH primitive (in BVH order): the instance index.
+    instances: Vec<u32>,
+    /// Per instance: its inverse transform when it does not change over the shutter.
+    fixed_inverse: Vec<Option<Affine3A>>,
+}
+
+impl TopLevel {
+    fn build(geometry: &SceneGeometry, prototypes: &[Group]) -> TopLevel {
+        // Instances of empty prototypes are left out.
+        let placed: Vec<u32> = (0..geometry.instances.len() as u32)
+            .filter(|&i| {
+                let p = geometry.instances[i as usize].prototype as usize;
+                !prototypes[p].is_empty()
+            })
+            .collect();
+        let all = geometry.instance_bounds();
+        let bounds: Vec<PrimBounds> = placed
+            .iter()
+            .map(|&i| PrimBounds(to_obvhs(padded(all[i as usize]))))
+            .collect();
+        let bvh = if bounds.is_empty() {
+            CwBvh::default()
+        } else {
+            obvhs::cwbvh::builder::build_cwbvh(
+                &bounds,
+                BvhBuildParams::medium_build(),
+                &mut Duration::default(),
+            )
+        };
+        let linear = (cwbvh_depth(&bvh) > OBVHS_STACK).then(|| {
+            (placed.iter())
+                .map(|&i| (i, padded(all[i as usize])))
+                .collect()
+        });
+        TopLevel {
+            linear,
+            instances: bvh
+                .primitive_indices
+                .iter()
+                .map(|&k| placed[k as usize])
+                .collect(),
+            bvh,
+            fixed_inverse: geometry
+                .instances
+                .iter()
+                .map(|inst| (!inst.is_moving()).then(|| inst.keys[0].matrix().inverse()))
+                .collect(),
+        }
+    }
+
+    /// Visits the instances whose boxes `ray` may enter before the current limit (the
+    /// traversal ray `traverse`'s `tmax` in the obvhs BVH, `limit()` in the linear
+    /// fallback); `visit(i)` returns the traversal distance of a closer hit (which becomes
+    /// the limit), infinity for none, or 0 to end the search (an any-hit query: obvhs then
+    /// culls every remaining node, whose entry distances are at least 1e-4).
+    #[inline]
+    fn traverse(
+        &self,
+        ray: &Ray,
+        traverse: obvhs::ray::Ray,
+        limit: impl Fn() -> f32,
+        mut visit: impl FnMut(u32) -> f32,
+    ) {
+        match &self.linear {
+            None => {
+                let mut hit = obvhs::ray::RayHit::none();
+                self.bvh
+                    .ray_traverse(traverse, &mut hit, |_, k| visit(self.instances[k]));
+            }
+            Some(boxes) => {
+                for (i, b) in boxes {
+                    if hits_box(b, ray, limit()) && visit(*i) == 0.0 {
+                        return;
+                    }
+                }
+            }
+        }
+    }
+
+    /// `ray` in the object space of instance `i` at `time`.
+    #[inline]
+    fn to_object(&self, geometry: &SceneGeometry, i: u32, ray: &Ray, time: f32) -> Ray {
+        let inv = self.fixed_inverse[i as usize].unwrap_or_else(|| {
+            geometry.instances[i as usize]
+                .transform_at(time)
+                .matrix()
+                .inverse()
+        });
+        Ray::new(
+            inv.transform_point3(ray.o),
+            inv.transform_vector3(ray.d),
+            time,
+        )
+    }
 }
 
 /// The pure-Rust accelerator.
@@ -258,14 +464,16 @@ struct InstanceAccel {
 /// time-limited) ones in one motion BVH ([`MotionBvh`]: linear bounds lerped at the ray's
 /// time, temporal splits). Bounds over the whole shutter in one static BVH made a
 /// fast-moving triangle's box cover its whole path and the BVH degrade to a near-linear
-/// search (the killeroo pair traced 45× slower than Embree that way).
+/// search (the killeroo pair traced 45× slower than Embree that way). Each prototype is
+/// built the same way once, in object space, and a top level over the instances
+/// ([`TopLevel`]) reaches it.
 pub struct BvhAccel {
     geometry: SceneGeometry,
     /// Whether any mesh has an alpha cut-out (else rays need no seed).
     has_alpha: bool,
-    world: Blas,
-    moving: MotionBvh,
-    instances: Vec<InstanceAccel>,
+    world: Group,
+    prototypes: Vec<Group>,
+    top: TopLevel,
 }
 
 /// Whether a mesh's triangles must be fetched and bounded at the ray's time.
@@ -282,84 +490,46 @@ impl BvhAccel {
     /// Builds with the given motion-BVH options (for ablations).
     pub fn build_with(geometry: &SceneGeometry, opts: MotionBuildOptions) -> BvhAccel {
         let instanced = geometry.instanced_mask();
-        type Prims = Vec<(u32, u32)>;
-        let (moving_prims, static_prims): (Prims, Prims) = geometry
-            .meshes
-            .iter()
-            .enumerate()
-            .filter(|(m, _)| !instanced[*m])
-            .flat_map(|(m, mesh)| (0..mesh.indices.len() as u32).map(move |p| (m as u32, p)))
-            .partition(|&(m, _)| timed(&geometry.meshes[m as usize]));
-        let (world, moving) = rayon::join(
-            || Blas::build(&geometry.meshes, static_prims, (0.0, 1.0)),
-            || MotionBvh::build(&geometry.meshes, &moving_prims, opts),
-        );
-        let instances = geometry
-            .instances
-            .iter()
-            .map(|inst| {
-                let mesh = &geometry.meshes[inst.mesh as usize];
-                let prims: Vec<(u32, u32)> = (0..mesh.indices.len() as u32)
-                    .map(|p| (inst.mesh, p))
-                    .collect();
-                let fixed = !inst.is_moving();
-                let (blas, moving) = if timed(mesh) {
-                    (
-                        Blas::build(&geometry.meshes, Vec::new(), (0.0, 1.0)),
-                        Some(MotionBvh::build(&geometry.meshes, &prims, opts)),
-                    )
-                } else {
-                    (Blas::build(&geometry.meshes, prims, (0.0, 1.0)), None)
-                };
-                InstanceAccel {
-                    blas,
-                    moving,
-                    bounds: to_obvhs(geometry.instance_bounds(inst)),
-                    fixed_inverse: fixed.then(|| inst.keys[0].matrix().inverse()),
-                    instance: inst.clone(),
-                }
-            })
+        let world_meshes: Vec<u32> = (0..geometry.meshes.len() as u32)
+            .filter(|&m| !instanced[m as usize])
             .collect();
+        let (world, prototypes) = rayon::join(
+            || Group::build(geometry, &world_meshes, opts),
+            || {
+                use rayon::prelude::*;
+                geometry
+                    .prototypes
+                    .par_iter()
+                    .map(|p| Group::build(geometry, &p.meshes, opts))
+                    .collect::<Vec<_>>()
+            },
+        );
+        let top = TopLevel::build(geometry, &prototypes);
         BvhAccel {
             has_alpha: geometry.meshes.iter().any(|m| m.alpha.is_some()),
             geometry: geometry.clone(),
             world,
-            moving,
-            instances,
+            prototypes,
+            top,
         }
     }
 
-    /// Bytes used by the BVH nodes and primitive data (not the meshes).
+    /// Bytes used by the BVH nodes, primitive data and instance records (not the meshes).
     pub fn memory_bytes(&self) -> usize {
-        let blas = |b: &Blas| {
-            b.bvh.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>()
-                + b.bvh.primitive_indices.len() * 4
-                + b.refs.len() * 8
-                + b.tris.len() * 36
-        };
-        blas(&self.world)
-            + self.moving.memory_bytes()
+        self.world.memory_bytes()
             + self
-                .instances
+                .prototypes
                 .iter()
-                .map(|i| blas(&i.blas) + i.moving.as_ref().map_or(0, MotionBvh::memory_bytes))
+                .map(Group::memory_bytes)
                 .sum::<usize>()
+            + self.top.bvh.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>()
+            + self.top.bvh.primitive_indices.len() * 8
+            + self.top.fixed_inverse.len() * std::mem::size_of::<Option<Affine3A>>()
     }
 
     /// The motion BVH of the world's moving triangles.
     pub fn motion_bvh(&self) -> &MotionBvh {
-        &self.moving
-    }
-
-    fn to_object(inst: &InstanceAccel, ray: &Ray, time: f32) -> Ray {
-        let inv = inst
-            .fixed_inverse
-            .unwrap_or_else(|| inst.instance.transform_at(time).matrix().inverse());
-        Ray::new(
-            inv.transform_point3(ray.o),
-            inv.transform_vector3(ray.d),
-            time,
-        )
+        &self.world.moving
     }
 
     /// The ray's alpha seed, computed only when some mesh has a cut-out.
@@ -371,17 +541,6 @@ impl BvhAccel {
             0
         }
     }
-
-    fn hits_box(b: &obvhs::aabb::Aabb, ray: &Ray, t_max: f32) -> bool {
-        let inv = Vec3A::ONE / Vec3A::from(ray.d);
-        let o = Vec3A::from(ray.o);
-        let t0 = (b.min - o) * inv;
-        let t1 = (b.max - o) * inv;
-        let near = t0.min(t1).max_element().max(0.0);
-        let far = t0.max(t1).min_element().min(t_max);
-        // NaN (0·inf on a slab boundary) counts as a hit: conservative.
-        !(near > far)
-    }
 }
 
 impl Accel for BvhAccel {
@@ -392,46 +551,42 @@ impl Accel for BvhAccel {
         let time = ray.clamped_time();
         let meshes = &self.geometry.meshes;
         let seed = self.seed(ray);
-        let to_hit = |(t, m, p, b1, b2): (f32, u32, u32, f32, f32)| Hit {
+        let to_hit = |(t, m, p, b1, b2): (f32, u32, u32, f32, f32), instance| Hit {
             t,
             mesh: m,
             prim: p,
             b1,
             b2,
-            instance: None,
+            instance,
         };
-        let mut best = self
+        let best = self
             .world
             .intersect(meshes, ray, time, t_max, seed)
-            .map(to_hit);
-        if !self.moving.is_empty() {
-            let limit = best.map_or(t_max, |h| h.t);
-            if let Some(h) = self.moving.intersect(meshes, ray, time, limit, seed) {
-                best = Some(to_hit(h));
-            }
+            .map(|h| to_hit(h, None));
+        if self.top.instances.is_empty() {
+            return best;
         }
-        for (i, inst) in self.instances.iter().enumerate() {
-            let limit = best.map_or(t_max, |h| h.t);
-            if !Self::hits_box(&inst.bounds, ray, limit) {
-                continue;
-            }
-            let local = Self::to_object(inst, ray, time);
-            let h = match &inst.moving {
-                Some(bvh) => bvh.intersect(meshes, &local, time, limit, seed),
-                None => inst.blas.intersect(meshes, &local, time, limit, seed),
-            };
-            if let Some((t, m, p, b1, b2)) = h {
-                best = Some(Hit {
-                    t,
-                    mesh: m,
-                    prim: p,
-                    b1,
-                    b2,
-                    instance: Some(i as u32),
-                });
-            }
-        }
-        best
+        let limit = best.map_or(t_max, |h| h.t);
+        let (traverse, len) = traversal_ray(ray, limit);
+        let best = std::cell::Cell::new(best);
+        self.top.traverse(
+            ray,
+            traverse,
+            || best.get().map_or(t_max, |h| h.t),
+            |i| {
+                let limit = best.get().map_or(t_max, |h| h.t);
+                let local = self.top.to_object(&self.geometry, i, ray, time);
+                let p = self.geometry.instances[i as usize].prototype as usize;
+                match self.prototypes[p].intersect(meshes, &local, time, limit, seed) {
+                    Some(h) => {
+                        best.set(Some(to_hit(h, Some(i))));
+                        h.0 * len + ORIGIN_SHIFT
+                    }
+                    None => f32::INFINITY,
+                }
+            },
+        );
+        best.get()
     }
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
@@ -441,20 +596,150 @@ impl Accel for BvhAccel {
         let time = ray.clamped_time();
         let meshes = &self.geometry.meshes;
         let seed = self.seed(ray);
-        if self.world.occluded(meshes, ray, time, t_max, seed)
-            || (!self.moving.is_empty() && self.moving.occluded(meshes, ray, time, t_max, seed))
-        {
+        if self.world.occluded(meshes, ray, time, t_max, seed) {
             return true;
         }
-        self.instances.iter().any(|inst| {
-            if !Self::hits_box(&inst.bounds, ray, t_max) {
-                return false;
+        if self.top.instances.is_empty() {
+            return false;
+        }
+        let (traverse, _) = traversal_ray(ray, t_max);
+        let mut hit = false;
+        self.top.traverse(
+            ray,
+            traverse,
+            || t_max,
+            |i| {
+                // obvhs still visits the rest of a leaf after a hit.
+                if !hit {
+                    let local = self.top.to_object(&self.geometry, i, ray, time);
+                    let p = self.geometry.instances[i as usize].prototype as usize;
+                    hit = self.prototypes[p].occluded(meshes, &local, time, t_max, seed);
+                }
+                // Any hit ends the search.
+                if hit {
+                    0.0
+                } else {
+                    f32::INFINITY
+                }
+            },
+        );
+        hit
+    }
+}
+
+/// Whether `ray` may enter box `b` before `t_max` (slab test; conservative for NaN).
+fn hits_box(b: &Aabb, ray: &Ray, t_max: f32) -> bool {
+    let inv = Vec3::ONE / ray.d;
+    let t0 = (b.min - ray.o) * inv;
+    let t1 = (b.max - ray.o) * inv;
+    let near = t0.min(t1).max_element().max(0.0);
+    let far = t0.max(t1).min_element().min(t_max);
+    // NaN (0·inf on a slab boundary) counts as a hit: conservative.
+    !(near > far)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accel::brute::BruteForce;
+    use crate::motion::{Instance, Trs};
+
+    /// Triangles standing in the planes x = 0.8^k (k < n), each 0.8 times the size of the
+    /// previous one, all touching the x axis: a geometric progression that obvhs builds
+    /// into a tree far deeper than its traversal stack.
+    fn progression(n: usize) -> TriangleMesh {
+        let mut v = Vec::new();
+        for k in 0..n {
+            let s = 0.8f32.powi(k as i32);
+            v.extend([
+                Vec3::new(s, 0.0, 0.0),
+                Vec3::new(s, 0.2 * s, 0.0),
+                Vec3::new(s, 0.0, 0.2 * s),
+            ]);
+        }
+        TriangleMesh {
+            indices: (0..n as u32)
+                .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+                .collect(),
+            keys: vec![v],
+            time_range: (0.0, 1.0),
+            alpha: None,
+        }
+    }
+
+    /// Rays through the progression at every scale: from both sides of it along the x
+    /// axis, and from random points, towards each triangle.
+    fn check_against_brute_force(g: &SceneGeometry, accel: &BvhAccel) {
+        let brute = BruteForce::new(g);
+        let mut rng =
+            crate::sampler::PixelSampler::new(crate::sampler::SamplerKind::Independent, 7, 0, 0, 0);
+        let mut rays = Vec::new();
+        for k in 0..300 {
+            let s = 0.8f32.powi(k);
+            // Why not along ±x: obvhs' node test treats a direction component below
+            // f32::EPSILON as EPSILON, which misses boxes the ray grazes (docs/robustness.md).
+            let target = Vec3::new(s, 0.05 * s, 0.05 * s);
+            for o in [Vec3::new(-1.0, -0.1, -0.1), Vec3::new(2.0, 0.1, 0.1)] {
+                rays.push(Ray::new(o, target - o, 0.5));
             }
-            let local = Self::to_object(inst, ray, time);
-            match &inst.moving {
-                Some(bvh) => bvh.occluded(meshes, &local, time, t_max, seed),
-                None => inst.blas.occluded(meshes, &local, time, t_max, seed),
-            }
-        })
+            let o = Vec3::new(rng.next_1d(), rng.next_1d(), rng.next_1d()) * 2.0 * s;
+            rays.push(Ray::new(o, Vec3::new(s, 0.05 * s, 0.05 * s) - o, 0.5));
+        }
+        for ray in &rays {
+            let (a, b) = (
+                accel.intersect(ray, f32::INFINITY),
+                brute.intersect(ray, f32::INFINITY),
+            );
+            assert_eq!(a.map(|h| h.prim), b.map(|h| h.prim), "{ray:?}");
+            assert_eq!(accel.occluded(ray, f32::INFINITY), b.is_some(), "{ray:?}");
+        }
+    }
+
+    #[test]
+    fn trees_deeper_than_the_obvhs_stack_are_built_as_motion_bvhs() {
+        let g = SceneGeometry {
+            meshes: vec![progression(300)],
+            ..Default::default()
+        };
+        let prims = (0..300).map(|p| (0, p)).collect();
+        let deep = Blas::build(&g.meshes, prims, (0.0, 1.0));
+        assert!(
+            cwbvh_depth(&deep.bvh) > OBVHS_STACK,
+            "{}",
+            cwbvh_depth(&deep.bvh)
+        );
+        let accel = BvhAccel::build(&g);
+        assert!(accel.world.blas.refs.is_empty() && !accel.world.moving.is_empty());
+        check_against_brute_force(&g, &accel);
+        // A shallow tree stays with obvhs.
+        let shallow = SceneGeometry {
+            meshes: vec![progression(20)],
+            ..Default::default()
+        };
+        assert!(!BvhAccel::build(&shallow).world.blas.refs.is_empty());
+    }
+
+    /// The top level over instances falls back to testing each instance's box.
+    #[test]
+    fn a_top_level_deeper_than_the_obvhs_stack_is_searched_linearly() {
+        let tri = progression(1);
+        let mut g = SceneGeometry {
+            meshes: vec![tri],
+            prototypes: vec![crate::accel::Prototype { meshes: vec![0] }],
+            ..Default::default()
+        };
+        for k in 0..300 {
+            let s = 0.8f32.powi(k);
+            g.instances.push(Instance {
+                prototype: 0,
+                keys: vec![Trs {
+                    scale: Vec3::splat(s),
+                    ..Trs::IDENTITY
+                }],
+            });
+        }
+        let accel = BvhAccel::build(&g);
+        assert!(accel.top.linear.is_some());
+        check_against_brute_force(&g, &accel);
     }
 }

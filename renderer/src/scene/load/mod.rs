@@ -12,23 +12,23 @@
 //! `lights` (emitters and the environment).
 
 mod camera;
+mod instances;
 mod lights;
 mod materials;
 mod meshes;
 mod motion;
 mod parts;
+mod transforms;
 
-use super::desc::{SceneDesc, FORMAT_VERSION};
+use super::desc::{PrototypeDesc, SceneDesc, FORMAT_VERSION};
 use super::error::SceneError;
 use super::{MeshShading, Scene, SceneInfo};
 use crate::accel::SceneGeometry;
-use crate::geometry::TriangleMesh;
 use crate::material::{Material, SurfaceMaps};
 use crate::math::Rgb;
-use crate::motion::Instance;
 use crate::texture::TextureCache;
 use glam::{Vec2, Vec3};
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
@@ -78,14 +78,16 @@ pub fn load_scene_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
         textures: TextureCache::default(),
         material_names: Vec::new(),
         by_name: HashMap::new(),
-        meshes: Vec::new(),
+        geometry: SceneGeometry::default(),
         shading: Vec::new(),
-        instances: Vec::new(),
+        prototype_descs: &desc.prototypes,
+        prototype_ids: HashMap::new(),
+        in_prototype: None,
         warnings: Vec::new(),
         features: BTreeSet::new(),
         files: Vec::new(),
     };
-    b.build(desc)
+    b.build(&desc)
 }
 
 struct Builder<'a> {
@@ -98,9 +100,15 @@ struct Builder<'a> {
     textures: TextureCache,
     material_names: Vec<String>,
     by_name: HashMap<String, u32>,
-    meshes: Vec<TriangleMesh>,
+    /// Meshes, prototypes and instances as they are built.
+    geometry: SceneGeometry,
     shading: Vec<MeshShading>,
-    instances: Vec<Instance>,
+    /// The scene's `[prototypes]`, built when first instanced.
+    prototype_descs: &'a BTreeMap<String, PrototypeDesc>,
+    /// Prototypes built so far, by name.
+    prototype_ids: HashMap<String, u32>,
+    /// The prototype whose shapes are being built, if any.
+    in_prototype: Option<String>,
     warnings: Vec<String>,
     features: BTreeSet<String>,
     /// Files read besides the scene file (for [`Scene::content_hash`]).
@@ -128,7 +136,7 @@ impl Builder<'_> {
         SceneError::at(self.path, self.text, Some(span.start), msg)
     }
 
-    fn build(mut self, desc: SceneDesc) -> Result<Scene, SceneError> {
+    fn build(mut self, desc: &SceneDesc) -> Result<Scene, SceneError> {
         if *desc.version.get_ref() != FORMAT_VERSION {
             return Err(self.err(
                 desc.version.span(),
@@ -144,6 +152,12 @@ impl Builder<'_> {
         }
         for shape in &desc.shapes {
             self.shape(shape)?;
+        }
+        for name in desc.prototypes.keys() {
+            if !self.prototype_ids.contains_key(name) {
+                self.warnings
+                    .push(format!("prototype `{name}` is never instanced (not built)"));
+            }
         }
         if let Some(r) = &desc.render.resolution {
             let [w, h] = *r.get_ref();
@@ -174,10 +188,7 @@ impl Builder<'_> {
             Some(e) => Some(self.environment(e)?),
             None => None,
         };
-        let geometry = SceneGeometry {
-            meshes: self.meshes,
-            instances: self.instances,
-        };
+        let geometry = self.geometry;
         let mut shading = self.shading;
         let lights = lights::build(&geometry, &mut shading, environment);
         if lights.is_empty() {

@@ -55,7 +55,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = PacketWidth::Auto)]
     pub packets: PacketWidth,
     /// The engine of the full render (path or wavefront)
-    #[arg(long, default_value_t = EngineKind::Path)]
+    #[arg(long, default_value_t = EngineKind::default())]
     pub engine: EngineKind,
     /// Also measure the traversal ceiling: the mix traced in packets as recorded and
     /// sorted for coherence (as a wavefront renderer could order it, sorting not timed),

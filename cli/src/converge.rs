@@ -76,7 +76,7 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
     let none = || Config {
         label: "default".into(),
         accel: AccelKind::Embree,
-        engine: EngineKind::Path,
+        engine: EngineKind::default(),
         apply: |_, _| {},
         value: String::new(),
     };

@@ -55,7 +55,7 @@ pub struct SlurmArgs {
     #[arg(long, default_value_t = 60.0)]
     pub checkpoint: f64,
     /// Integrator engine of the tasks.
-    #[arg(long, default_value_t = EngineKind::Path)]
+    #[arg(long, default_value_t = EngineKind::default())]
     pub engine: EngineKind,
     /// Traversal backend of the tasks.
     #[arg(long, default_value_t = AccelKind::Embree)]

@@ -84,7 +84,7 @@ pub struct RenderArgs {
     pub packets: PacketWidth,
     /// Integrator engine: path (one path at a time) or wavefront (batches of paths, rays
     /// traced in packets); both give the same image
-    #[arg(long, default_value_t = EngineKind::Path)]
+    #[arg(long, default_value_t = EngineKind::default())]
     pub engine: EngineKind,
     /// Render only sample indices A..B (half-open) of every pixel, as a piece for
     /// `ember merge` (EXR with exact sums, sums of squares and counts)

@@ -233,9 +233,11 @@ pub fn render<A: Accel>(scene: &Scene, accel: &A, control: &RenderControl) -> (F
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum EngineKind {
     /// One path at a time ([`PathEngine`]).
-    #[default]
     Path,
-    /// Batches of paths, rays traced in packets ([`WavefrontEngine`], default batch).
+    /// Batches of paths, rays traced in packets ([`WavefrontEngine`], default batch): the
+    /// default, as it measured faster on four of the five benchmark scenes (README,
+    /// "The two engines"); both make the same image.
+    #[default]
     Wavefront,
 }
 

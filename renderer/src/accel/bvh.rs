@@ -66,6 +66,9 @@ fn traversal_ray(ray: &Ray, t_max: f32) -> (obvhs::ray::Ray, f32) {
 /// ([`Group::build`]), whose stack grows.
 const OBVHS_STACK: usize = 32;
 
+/// Up to this many instances, the top level tests their boxes one after the other.
+const LINEAR_INSTANCES: usize = 4;
+
 /// Levels of a CWBVH (a lone root: 1). Inner children of a node are the `imask`'s count
 /// of consecutive nodes from `child_base_idx`.
 fn cwbvh_depth(bvh: &CwBvh) -> usize {
@@ -327,8 +330,9 @@ impl Group {
 #[derive(Default)]
 struct TopLevel {
     bvh: CwBvh,
-    /// Set when `bvh` is deeper than obvhs' traversal stack ([`OBVHS_STACK`]): the
-    /// placed instances' boxes, tested one after the other instead.
+    /// Set when there are at most [`LINEAR_INSTANCES`] instances, or `bvh` is deeper than
+    /// obvhs' traversal stack ([`OBVHS_STACK`]): the placed instances' boxes, tested one
+    /// after the other instead.
     linear: Option<Vec<(u32, Aabb)>>,
     /// Per BVH primitive (in BVH order): the instance index.
     instances: Vec<u32>,
@@ -359,11 +363,15 @@ impl TopLevel {
                 &mut Duration::default(),
             )
         };
-        let linear = (cwbvh_depth(&bvh) > OBVHS_STACK).then(|| {
-            (placed.iter())
-                .map(|&i| (i, padded(all[i as usize])))
-                .collect()
-        });
+        // Why few instances are also tested linearly: a handful of boxes (rigidly moving
+        // shapes) cost less than setting up an obvhs traversal (callgrind on
+        // motion-rigid.toml's two instances: 9.6 % more instructions through the tree).
+        let linear =
+            (placed.len() <= LINEAR_INSTANCES || cwbvh_depth(&bvh) > OBVHS_STACK).then(|| {
+                (placed.iter())
+                    .map(|&i| (i, padded(all[i as usize])))
+                    .collect()
+            });
         TopLevel {
             linear,
             instances: bvh

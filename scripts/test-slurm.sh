@@ -147,9 +147,12 @@ log "cluster up: munged ${DAEMONS[0]##*:}, slurmctld $CTLD_PID, slurmd $SLURMD_P
 
 # ---------------------------------------------------------------- the farm
 SCENE=$ROOT/scenes/cornell-box.toml
-# Each piece takes a few seconds (debug build, one thread), long enough to requeue one
-# after its first checkpoint (0.5 s) and before it finishes.
-RES=128x128 SPP=64 PIECES=4
+# Each piece must run for several passes (the renderer aims for passes of 0.5 s) so that
+# it writes a checkpoint (every 0.5 s, after a pass) well before it ends: 256 spp of
+# 128x128 per piece, about 8 s on one thread here and still over 2 s on a CPU three times
+# faster. (At 16 spp per piece a quiet machine finished each piece in two passes, without
+# a checkpoint to requeue from.)
+RES=128x128 SPP=1024 PIECES=4
 cd "$W"
 "$EMBER" farm slurm "$SCENE" --pieces $PIECES --spp $SPP --res $RES --checkpoint 0.5 \
     --cpus-per-task 1 --time 10 -o "$W/farm" --submit | tee submit.out

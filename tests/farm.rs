@@ -93,8 +93,9 @@ fn merge_gives_the_one_process_image_and_refuses_bad_pieces() {
 
 /// Starts a long checkpointed render and waits for its first checkpoint.
 fn start_checkpointed(d: &Path, extra: &[&str]) -> (std::process::Child, std::path::PathBuf) {
-    // One thread at 64x64: a few seconds here, so the render is still running for a while
-    // after its first checkpoint (0.3 s, after a whole pass) even on a much faster machine.
+    // One thread, 64x64 at 400 spp: about 3 s here, several passes of about 0.5 s, so the
+    // render is still running well after its first checkpoint (0.3 s, after a whole pass)
+    // even on a CPU three times faster.
     let mut args = vec![
         "render",
         "--threads",
@@ -102,7 +103,7 @@ fn start_checkpointed(d: &Path, extra: &[&str]) -> (std::process::Child, std::pa
         "--res",
         "64x64",
         "--spp",
-        "150",
+        "400",
         "--checkpoint",
         "0.3",
         "-q",
@@ -171,7 +172,7 @@ fn kill_9_after_a_checkpoint_then_resume_gives_the_uninterrupted_image() {
                 "--res",
                 "64x64",
                 "--spp",
-                "150",
+                "400",
                 "--checkpoint",
                 "0.3",
                 "--resume",
@@ -200,7 +201,7 @@ fn kill_9_after_a_checkpoint_then_resume_gives_the_uninterrupted_image() {
                 "--res",
                 "64x64",
                 "--spp",
-                "150",
+                "400",
                 "--engine",
                 engine,
                 "-q",
@@ -231,7 +232,7 @@ fn a_checkpoint_of_other_settings_is_refused() {
             "--res",
             "64x64",
             "--spp",
-            "150",
+            "400",
             "--max-depth",
             "3",
             "--resume",

@@ -205,10 +205,23 @@ fn version_string(found: &Found) -> String {
         .unwrap_or_else(|| format!("{}.unknown", found.major))
 }
 
+/// With `EMBREE_ALLOW_SHLIB_UNDEFINED=1`, links this crate's tests with
+/// `--allow-shlib-undefined`: an Embree built against a newer C library than the build
+/// machine's (Debian 13's Embree 4 on Debian 12, `scripts/test-embree4.sh`) then links,
+/// and its newer symbols are resolved by the loader it runs under. The packages that link
+/// binaries above this one (`renderer`, `ember-cli`, `ember`) read the same variable.
+/// A build-script setting rather than `RUSTFLAGS`, which would rebuild every dependency.
+fn allow_shlib_undefined() {
+    if env_var("EMBREE_ALLOW_SHLIB_UNDEFINED").as_deref() == Some("1") {
+        println!("cargo:rustc-link-arg=-Wl,--allow-shlib-undefined");
+    }
+}
+
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo::rustc-check-cfg=cfg(embree4)");
     println!("cargo::rustc-check-cfg=cfg(embree3)");
+    allow_shlib_undefined();
 
     let mut tried = Vec::new();
     let found = from_env(&mut tried)

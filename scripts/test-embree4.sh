@@ -5,9 +5,12 @@
 # scripts/fetch-embree4.sh downloads Debian 13's Embree 4 and the newer glibc/libstdc++ it
 # needs into a private folder. We then build with bindings generated from those headers
 # (EMBREE_INCLUDE_DIR / EMBREE_LIB_DIR), link with --allow-shlib-undefined (libembree4's
-# newer glibc/libstdc++ symbols resolve at run time), and run every test binary, and the
+# newer glibc/libstdc++ symbols resolve at run time; EMBREE_ALLOW_SHLIB_UNDEFINED=1, read by
+# the build scripts, so that no dependency is rebuilt), and run every test binary, and the
 # `ember` binary the CLI tests start, through that folder's dynamic loader (a cargo target
-# runner). A separate target directory keeps the Embree 3 build intact.
+# runner). The build goes to EMBREE4_TARGET_DIR (default target/embree4, which keeps the
+# Embree 3 build intact; CI passes `target`, so that only embree-sys and the crates above it
+# are rebuilt).
 #
 # The loaded Embree must report version 4.x: EMBER_EXPECT_EMBREE_MAJOR=4 makes the test
 # `embree_version` fail otherwise (a build that silently fell back to the system's Embree 3
@@ -32,8 +35,8 @@ fi
 export EMBREE_INCLUDE_DIR EMBREE_LIB_DIR
 export EMBER_EXPECT_EMBREE_MAJOR=4
 unset EMBREE_DIR
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-target}/embree4"
-export RUSTFLAGS="${RUSTFLAGS:-} -C link-arg=-Wl,--allow-shlib-undefined"
+export CARGO_TARGET_DIR="${EMBREE4_TARGET_DIR:-${CARGO_TARGET_DIR:-target}/embree4}"
+export EMBREE_ALLOW_SHLIB_UNDEFINED=1
 export CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUNNER="$EMBREE4_LD_SO --library-path $EMBREE4_LIBRARY_PATH"
 
 echo "test-embree4: Embree $EMBREE4_VERSION from $EMBREE4_ROOT" >&2

@@ -1,13 +1,12 @@
 #!/usr/bin/env bash
-# Runs the Embree-dependent test suites against Embree 4 (Debian 13's 4.3.3), on a Debian
-# 12 machine whose system Embree is 3.13: embree-sys's and renderer's tests, and the
-# end-to-end `cli` tests.
+# Runs the whole test suite against Embree 4 (Debian 13's 4.3.3), on a Debian 12 machine
+# whose system Embree is 3.13.
 #
 # scripts/fetch-embree4.sh downloads Debian 13's Embree 4 and the newer glibc/libstdc++ it
 # needs into a private folder. We then build with bindings generated from those headers
 # (EMBREE_INCLUDE_DIR / EMBREE_LIB_DIR), link with --allow-shlib-undefined (libembree4's
 # newer glibc/libstdc++ symbols resolve at run time; EMBREE_ALLOW_SHLIB_UNDEFINED=1, read by
-# the build scripts, so that no dependency is rebuilt), and run those test binaries, and the
+# the build scripts, so that no dependency is rebuilt), and run every test binary, and the
 # `ember` binary the CLI tests start, through that folder's dynamic loader (a cargo target
 # runner). The build goes to EMBREE4_TARGET_DIR (default target/embree4, which keeps the
 # Embree 3 build intact; CI passes `target`, so that only embree-sys and the crates above it
@@ -41,11 +40,7 @@ export EMBREE_ALLOW_SHLIB_UNDEFINED=1
 export CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUNNER="$EMBREE4_LD_SO --library-path $EMBREE4_LIBRARY_PATH"
 
 echo "test-embree4: Embree $EMBREE4_VERSION from $EMBREE4_ROOT" >&2
-# The crates whose code depends on the Embree version (cfg(embree3/embree4) in the safe
-# layer, the bindings' layout tests), and the one end-to-end test binary that runs the
-# `ember` binary itself (its rpath to a non-system Embree is made only in this setup).
-# The other end-to-end tests drive command-line logic that is the same on either Embree;
-# they run in the Embree 3 suite.
-cargo clippy -p embree-sys -p renderer --all-targets -- -D warnings
-cargo test -p embree-sys -p renderer "$@"
-cargo test -p ember --test cli "$@"
+# The whole workspace, so that features unify as in the Embree 3 build and no dependency
+# is rebuilt (selecting packages with -p changes the unified features).
+cargo clippy --workspace --all-targets -- -D warnings
+cargo test --workspace "$@"

@@ -100,6 +100,12 @@ impl Camera {
         self.height = height;
     }
 
+    /// The spread angle of a pixel's ray cone in radians: the angle one pixel subtends at
+    /// the image centre, `atan(2 tan(fov/2) / height)` (Ray Tracing Gems ch. 20, eq. 30).
+    pub fn pixel_spread(&self) -> f32 {
+        (2.0 * self.tan_half_fov / self.height as f32).atan()
+    }
+
     /// The shutter `[open, close]` in normalised scene time.
     pub fn shutter(&self) -> (f32, f32) {
         self.shutter

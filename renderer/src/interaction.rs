@@ -24,6 +24,10 @@ pub struct Interaction {
     pub dpdu: Vec3,
     /// See `dpdu`.
     pub dpdv: Vec3,
+    /// Width of the ray cone's footprint on the surface in texture coordinates, for
+    /// MIP-mapping (0: none, the bilinear lookup); set by the integrator from the path's
+    /// cone ([`crate::integrator::PathState`]).
+    pub uv_footprint: f32,
     /// Mesh index.
     pub mesh: u32,
     /// Triangle index.

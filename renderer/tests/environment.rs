@@ -299,3 +299,243 @@ fn escaped_rays_see_the_map_directly_and_after_a_mirror() {
         }
     }
 }
+
+/// An icosphere of radius 1 at the origin: the icosahedron subdivided `levels` times,
+/// vertices on the sphere, flat facets (no normals), outward windings.
+fn icosphere(levels: u32) -> Vec<[[f64; 3]; 3]> {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let v = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ];
+    let f = [
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    let unit = |p: [f64; 3]| {
+        let l = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+        [p[0] / l, p[1] / l, p[2] / l]
+    };
+    let mid = |a: [f64; 3], b: [f64; 3]| unit([a[0] + b[0], a[1] + b[1], a[2] + b[2]]);
+    let mut tris: Vec<[[f64; 3]; 3]> = f
+        .iter()
+        .map(|&[a, b, c]| [unit(v[a]), unit(v[b]), unit(v[c])])
+        .collect();
+    for _ in 0..levels {
+        tris = tris
+            .iter()
+            .flat_map(|&[a, b, c]| {
+                let (ab, bc, ca) = (mid(a, b), mid(b, c), mid(c, a));
+                [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]
+            })
+            .collect();
+    }
+    tris
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// `(1/π) ∫_{H(n)} L (n·ω) dω` of the channel average for any unit `n` in the map's
+/// frame, by the midpoint rule on `s × s` cells per map pixel in (θ, φ) (the hemisphere's
+/// edge cuts pixels anywhere here; [`cosine_integral`] is exact only for the axes).
+fn cosine_integral_quadrature(n: [f64; 3], sun: f32, s: usize) -> f64 {
+    let (dt, dp) = (PI / (H * s) as f64, 2.0 * PI / (W * s) as f64);
+    let mut sum = 0.0;
+    for y in 0..H * s {
+        let t = (y as f64 + 0.5) * dt;
+        let (st, ct) = t.sin_cos();
+        let mut row = 0.0;
+        for x in 0..W * s {
+            let p = (x as f64 + 0.5) * dp;
+            let (sp, cp) = p.sin_cos();
+            let cos = n[0] * st * sp + n[1] * ct - n[2] * st * cp;
+            if cos > 0.0 {
+                let [r, g, b] = pixel(x / s, y / s, sun);
+                row += (r + g + b) as f64 / 3.0 * cos;
+            }
+        }
+        sum += row * st * dt * dp;
+    }
+    sum / PI
+}
+
+/// The furnace inside an environment map: a white (albedo 1) diffuse icosphere, flat
+/// facets, under the synthetic map turned by 60°. A convex surface never sees itself, so
+/// with every bounce allowed a point of normal `n` reflects exactly `E(n)/π`, the map's
+/// cosine-weighted integral over `n`'s hemisphere (`cosine_integral_quadrature` at `n`
+/// turned into the map's frame). The expected value of a pixel is the mean of that over the
+/// pixel's area (the box filter: film positions are uniform in the pixel), computed here
+/// by tracing 12 × 12 stratified camera rays per pixel against the same triangles (the
+/// camera's own ray generation, a Möller–Trumbore test of our own); only pixels whose rays
+/// all hit the sphere are tested (the silhouette's pixels also see the map directly).
+/// The image mean over those pixels is z-tested on every estimator, engine and backend,
+/// and every such pixel on MIS.
+#[test]
+fn white_sphere_under_a_map_reflects_the_cosine_integral_at_each_normal() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = write_map(dir.path(), 30.0);
+    let tris = icosphere(2);
+    let mut obj = String::new();
+    for (i, t) in tris.iter().enumerate() {
+        for p in t {
+            obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+        }
+        obj += &format!("f {} {} {}\n", 3 * i + 1, 3 * i + 2, 3 * i + 3);
+    }
+    let obj_path = dir.path().join("icosphere.obj");
+    std::fs::write(&obj_path, obj).unwrap();
+    let rotate = 60.0f64;
+    let mut s = scene(&format!(
+        r#"
+        version = 1
+        [render]
+        resolution = [16, 16]
+        spp = 32
+        max_depth = 4
+        sampler = "independent"
+        [camera]
+        look_from = [0.6, 1.2, 2.6]
+        look_at = [0, 0, 0]
+        fov = 44
+        [environment]
+        map = "{}"
+        rotate = {rotate}
+        [materials.white]
+        type = "diffuse"
+        reflectance = 1.0
+        [[shapes]]
+        type = "mesh"
+        file = "{}"
+        material = "white"
+        "#,
+        map.display(),
+        obj_path.display()
+    ));
+    // Each facet's reflected radiance: its normal turned into the map's frame,
+    // d_map = R_y(−α) d_world.
+    let (sa, ca) = rotate.to_radians().sin_cos();
+    let facet_value: Vec<f64> = tris
+        .iter()
+        .map(|&[a, b, c]| {
+            let n = cross(sub(b, a), sub(c, a));
+            let l = dot(n, n).sqrt();
+            let n = [n[0] / l, n[1] / l, n[2] / l];
+            let n_map = [n[0] * ca - n[2] * sa, n[1], n[0] * sa + n[2] * ca];
+            cosine_integral_quadrature(n_map, 30.0, 8)
+        })
+        .collect();
+    // The quadrature against the exact integral at the axes.
+    for axis in [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]] {
+        let (q, e) = (cosine_integral_quadrature(axis, 30.0, 8), cosine_integral(axis, 30.0));
+        assert!((q - e).abs() < 1e-3 * e, "quadrature {q} vs exact {e} at {axis:?}");
+    }
+    // Expected pixel values (None: the pixel sees the map too).
+    let (w, h) = s.camera.resolution();
+    let k = 12;
+    let expected: Vec<Option<f64>> = (0..w * h)
+        .map(|i| {
+            let (px, py) = (i % w, i / w);
+            let mut sum = 0.0;
+            for j in 0..k * k {
+                let p = glam::Vec2::new(
+                    px as f32 + ((j % k) as f32 + 0.5) / k as f32,
+                    py as f32 + ((j / k) as f32 + 0.5) / k as f32,
+                );
+                let ray = s.camera.generate_ray(p, || glam::Vec2::ZERO, 0.5);
+                let o = [ray.o.x as f64, ray.o.y as f64, ray.o.z as f64];
+                let d = [ray.d.x as f64, ray.d.y as f64, ray.d.z as f64];
+                let mut best: Option<(f64, usize)> = None;
+                for (f, &[a, b, c]) in tris.iter().enumerate() {
+                    let (e1, e2) = (sub(b, a), sub(c, a));
+                    let pv = cross(d, e2);
+                    let det = dot(e1, pv);
+                    if det.abs() < 1e-14 {
+                        continue;
+                    }
+                    let tv = sub(o, a);
+                    let u = dot(tv, pv) / det;
+                    let qv = cross(tv, e1);
+                    let v = dot(d, qv) / det;
+                    let t = dot(e2, qv) / det;
+                    if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0 && best.is_none_or(|b| t < b.0) {
+                        best = Some((t, f));
+                    }
+                }
+                sum += facet_value[best?.1];
+            }
+            Some(sum / (k * k) as f64)
+        })
+        .collect();
+    let inside: Vec<usize> = (0..expected.len()).filter(|&i| expected[i].is_some()).collect();
+    assert!(inside.len() > 100, "{} pixels fully on the sphere", inside.len());
+    let want = inside.iter().map(|&i| expected[i].unwrap()).sum::<f64>() / inside.len() as f64;
+    for integrator in [IntegratorKind::Bsdf, IntegratorKind::Nee, IntegratorKind::Mis] {
+        s.settings.integrator = integrator;
+        for accel in AccelKind::ALL {
+            for engine in EngineKind::ALL {
+                let what = format!("white sphere, {integrator:?}, {accel}, {engine}");
+                let st = render(&s, *accel, *engine);
+                let n = inside.len() as f64;
+                let mean = inside.iter().map(|&i| st.pixel_mean[i]).sum::<f64>() / n;
+                let se = inside.iter().map(|&i| st.pixel_var[i]).sum::<f64>().sqrt() / n;
+                let z = (mean - want) / se;
+                assert!(
+                    z.abs() < Z_MAX,
+                    "{what}: mean {mean:.5} ± {se:.5} over {} pixels, expected {want:.5} (z = {z:.2})",
+                    inside.len()
+                );
+                if integrator == IntegratorKind::Mis {
+                    for &i in &inside {
+                        let (m, v, e) = (st.pixel_mean[i], st.pixel_var[i], expected[i].unwrap());
+                        let z = (m - e) / v.sqrt();
+                        assert!(
+                            z.abs() < Z_MAX + 1.0,
+                            "{what}: pixel {i}: {m:.4} ± {:.4}, expected {e:.4} (z = {z:.2})",
+                            v.sqrt()
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

@@ -326,3 +326,91 @@ fn merge_refuses_mixed_and_overlapping_pieces_and_finds_gaps() {
     );
     assert!(merge(&[("l".into(), l), ("r".into(), r)]).is_ok());
 }
+
+/// A piece's identity covers the scene's textures and its environment map: rewriting a
+/// file with the same bytes keeps the identity, changing one texel of a texture (or one
+/// pixel of the map) changes the scene content hash, so pieces of the two renders are
+/// never merged; and the texture filter is part of the settings.
+#[test]
+fn job_identity_covers_textures_and_the_environment_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let tex = dir.path().join("wood.png");
+    let map = dir.path().join("sky.exr");
+    let write_tex = |v: u8| {
+        image::RgbImage::from_fn(4, 3, |x, y| {
+            image::Rgb(if (x, y) == (2, 1) { [v, 10, 20] } else { [90, 80, 70] })
+        })
+        .save(&tex)
+        .unwrap()
+    };
+    let write_map = |v: f32| {
+        exr::prelude::write_rgb_file(&map, 8, 4, |x, y| {
+            if (x, y) == (5, 2) {
+                (v, 1.0, 1.0)
+            } else {
+                (0.5, 0.6, 0.7)
+            }
+        })
+        .unwrap()
+    };
+    let file = dir.path().join("scene.toml");
+    let write_scene = |filter: &str| {
+        std::fs::write(
+            &file,
+            format!(
+                r#"
+                version = 1
+                [render]
+                resolution = [8, 8]
+                texture_filter = "{filter}"
+                [camera]
+                look_from = [0, 0, 3]
+                look_at = [0, 0, 0]
+                [environment]
+                map = "sky.exr"
+                [materials.wood]
+                type = "diffuse"
+                reflectance = {{ texture = "wood.png" }}
+                [[shapes]]
+                type = "quad"
+                corners = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
+                material = "wood"
+                "#
+            ),
+        )
+        .unwrap()
+    };
+    let id = || identity(&renderer::scene::load_scene(&file).unwrap_or_else(|e| panic!("{e}")));
+    write_tex(200);
+    write_map(2.0);
+    write_scene("bilinear");
+    let base = id();
+    // The same bytes again: the same identity.
+    write_tex(200);
+    write_map(2.0);
+    assert_eq!(id().difference(&base), None);
+    // One texel of the texture.
+    write_tex(201);
+    let changed = id();
+    assert_eq!(
+        changed.difference(&base).map(|d| d.0),
+        Some("scene content hash"),
+        "a texture's bytes must change the identity"
+    );
+    write_tex(200);
+    assert_eq!(id().difference(&base), None);
+    // One pixel of the environment map.
+    write_map(2.5);
+    assert_eq!(
+        id().difference(&base).map(|d| d.0),
+        Some("scene content hash"),
+        "the environment map's bytes must change the identity"
+    );
+    write_map(2.0);
+    assert_eq!(id().difference(&base), None);
+    // The texture filter changes the samples: a setting (the scene text changes too).
+    write_scene("mip");
+    let mip = id();
+    assert_ne!(mip.settings, base.settings);
+    assert!(mip.settings.contains("texture_filter=mip"), "{}", mip.settings);
+}

@@ -11,8 +11,8 @@ use renderer::scene::{load_scene, IntegratorKind, Scene};
 use renderer::testing::ImageStats;
 use std::path::Path;
 
-/// |z| above this fails: 24 z-tests here, so a correct renderer fails one by chance with
-/// probability ≈ 24·6e-5 ≈ 1.5e-3 (two-sided normal tail at 4).
+/// |z| above this fails: 36 z-tests here, so a correct renderer fails one by chance with
+/// probability ≈ 36·6e-5 ≈ 2e-3 (two-sided normal tail at 4).
 const Z_MAX: f64 = 4.0;
 
 const INTEGRATORS: [IntegratorKind; 3] = [
@@ -67,11 +67,18 @@ fn assert_every_render(scene: &mut Scene, expected: f64, what: &str) {
 /// A square in the plane y = `y`, half-side `half`, facing +y, with texture coordinates
 /// equal to the world x and −z (so a texture of period 1 in uv repeats every unit).
 fn square_obj(path: &Path, y: f32, half: f32) {
+    square_obj_scaled(path, y, half, 1.0);
+}
+
+/// [`square_obj`] with texture coordinates `k` times the world x and −z (a texture of
+/// period 1 in uv repeats `k` times per unit).
+fn square_obj_scaled(path: &Path, y: f32, half: f32, k: f32) {
     let h = half;
+    let t = half * k;
     let text = format!(
         "v {} {y} {h}\nv {h} {y} {h}\nv {h} {y} {}\nv {} {y} {}\n\
-         vt {} {}\nvt {h} {}\nvt {h} {h}\nvt {} {h}\nf 1/1 2/2 3/3 4/4\n",
-        -h, -h, -h, -h, -h, -h, -h, -h
+         vt {} {}\nvt {t} {}\nvt {t} {t}\nvt {} {t}\nf 1/1 2/2 3/3 4/4\n",
+        -h, -h, -h, -h, -t, -t, -t, -t
     );
     std::fs::write(path, text).unwrap();
 }
@@ -146,6 +153,92 @@ fn checkerboard_albedo_under_a_uniform_sky_averages_to_the_mean_albedo() {
         .sum::<f64>()
         / 3.0;
     assert_every_render(&mut scene, mean_albedo * l, "checkerboard albedo");
+}
+
+/// MIP-mapping keeps the mean: a diffuse plane with an 8×8 texture of 2×2-texel checker
+/// cells (16-bit sRGB, so the levels hold the linear means unquantised) repeated 8 times
+/// across the view, 24 pixels wide: a pixel covers about 2.7 texels, so the ray cones read
+/// between level 1 (a checker of single texels) and level 2 (all texels the mean colour),
+/// at level ≈ 1.4. The image mean is the mean albedo × L as with bilinear lookups, on
+/// every engine, backend and estimator; and the levels are used: the per-pixel variance
+/// (BSDF sampling, where the sky adds none) falls well below the bilinear image's.
+#[test]
+fn mip_mapped_checkerboard_keeps_the_mean_albedo() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = ([60000u16, 30000, 9000], [7000u16, 50000, 20000]);
+    let img = image::ImageBuffer::<image::Rgb<u16>, Vec<u16>>::from_fn(8, 8, |x, y| {
+        image::Rgb(if (x / 2 + y / 2) % 2 == 0 { a } else { b })
+    });
+    img.save(dir.path().join("checker16.png")).unwrap();
+    square_obj_scaled(&dir.path().join("floor.obj"), 0.0, 4.0, 8.0);
+    let l = 0.8;
+    let file = |filter: &str| {
+        let f = dir.path().join(format!("{filter}.toml"));
+        std::fs::write(
+            &f,
+            format!(
+                r#"
+                version = 1
+                [render]
+                resolution = [24, 24]
+                spp = 16
+                max_depth = 4
+                sampler = "independent"
+                texture_filter = "{filter}"
+                {}
+                [environment]
+                radiance = [{l}, {l}, {l}]
+                [materials.checker]
+                type = "diffuse"
+                reflectance = {{ texture = "checker16.png" }}
+                [[shapes]]
+                type = "mesh"
+                file = "floor.obj"
+                material = "checker"
+                "#,
+                camera_over_a_period(2.0)
+            ),
+        )
+        .unwrap();
+        load_scene(&f).unwrap_or_else(|e| panic!("{e}"))
+    };
+    let lin16 = |c: u16| {
+        let c = c as f64 / 65535.0;
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    let mean_albedo: f64 = (0..3)
+        .map(|c| (lin16(a[c]) + lin16(b[c])) / 2.0)
+        .sum::<f64>()
+        / 3.0;
+    let mut mip = file("mip");
+    let mut bilinear = file("bilinear");
+    assert!(mip.info.texture_bytes > bilinear.info.texture_bytes);
+    assert_every_render(&mut mip, mean_albedo * l, "MIP-mapped checkerboard");
+    // The levels are read: the pixels' variance drops.
+    let pixel_variance = |scene: &mut Scene| {
+        scene.settings.integrator = IntegratorKind::Bsdf;
+        let backend = Backend::build(AccelKind::ALL[0], &scene.geometry, &BuildOptions::default(), 0)
+            .expect("backend");
+        let (film, _) = backend.run(Task {
+            scene,
+            engine: &PathEngine,
+        });
+        let v: f64 = film
+            .variance_of_mean()
+            .iter()
+            .map(|v| v.to_array().iter().map(|&x| x as f64).sum::<f64>())
+            .sum();
+        v
+    };
+    let (vm, vb) = (pixel_variance(&mut mip), pixel_variance(&mut bilinear));
+    assert!(
+        vm < 0.5 * vb,
+        "MIP-mapping should smooth the pixels: variance {vm:.3e} vs bilinear {vb:.3e}"
+    );
 }
 
 /// A floor (albedo ρ) under a uniform sky (radiance L), seen through nothing, lit through

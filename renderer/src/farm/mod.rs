@@ -133,8 +133,14 @@ impl JobIdentity {
 pub fn settings_key(scene: &Scene) -> String {
     let s = &scene.settings;
     format!(
-        "seed={} max_depth={} integrator={:?} sampler={:?} roulette={:?} roulette_depth={}",
-        s.seed, s.max_depth, s.integrator, s.sampler, s.roulette, s.roulette_depth
+        "seed={} max_depth={} integrator={:?} sampler={:?} roulette={:?} roulette_depth={} texture_filter={}",
+        s.seed,
+        s.max_depth,
+        s.integrator,
+        s.sampler,
+        s.roulette,
+        s.roulette_depth,
+        s.texture_filter
     )
     .to_lowercase()
 }

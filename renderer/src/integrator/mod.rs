@@ -11,6 +11,19 @@
 //! segments, the camera ray included (Mitsuba's convention): light sampling at a vertex
 //! is only done if its shadow segment is within the limit.
 //!
+//! # Ray cones
+//! For MIP-mapped textures every path carries a ray cone (Akenine-Möller et al., "Texture
+//! Level of Detail Strategies for Real-Time Ray Tracing", Ray Tracing Gems, 2019, ch. 20):
+//! it starts at the camera with width 0 and the pixel's spread angle
+//! ([`Camera::pixel_spread`](crate::camera::Camera::pixel_spread)), widens linearly with
+//! distance, and keeps its spread through bounces (surface curvature and roughness are
+//! ignored, which under-estimates the footprint after rough bounces: closer to bilinear).
+//! At a hit, its width over `|cos|` (the footprint's elongation) and over the surface's
+//! length per unit of texture coordinate (`sqrt|∂p/∂u × ∂p/∂v|`) is the footprint in
+//! texture coordinates that textures turn into a level. With `texture_filter =
+//! "bilinear"` the spread is 0 and every lookup is bilinear. The cone uses no random
+//! numbers.
+//!
 //! Random numbers come from fixed dimensions ([`crate::sample_dims`]). Directions are
 //! world space unless named `_local` (shading frame, `z` = shading normal); pdfs are
 //! solid-angle densities.
@@ -32,6 +45,7 @@ use crate::sample_dims;
 use crate::sampler::PixelSampler;
 use crate::scene::{IntegratorKind, RouletteKind, Scene};
 use crate::spawn::SurfacePoint;
+use crate::texture::TextureFilter;
 use glam::Vec3;
 
 /// Survival probability cap of throughput-driven roulette: below 1 so that paths between
@@ -57,11 +71,25 @@ pub struct PathState {
     pub prev_sp: Option<SurfacePoint>,
     /// Set when the path ended abnormally.
     pub fault: Option<PathFault>,
+    /// Width of the ray cone at the ray's origin (world units; 0 at the camera).
+    pub cone_width: f32,
+    /// Spread angle of the ray cone in radians (0: no MIP-mapping).
+    pub cone_spread: f32,
+}
+
+/// The spread angle of camera ray cones in `scene`: the camera's pixel spread with
+/// MIP-mapping, 0 (bilinear lookups) without.
+pub fn cone_spread(scene: &Scene) -> f32 {
+    match scene.settings.texture_filter {
+        TextureFilter::Mip => scene.camera.pixel_spread(),
+        TextureFilter::Bilinear => 0.0,
+    }
 }
 
 impl PathState {
-    /// A path starting with camera ray `ray`.
-    pub fn new(ray: Ray) -> PathState {
+    /// A path starting with camera ray `ray` whose cone has spread angle `cone_spread`
+    /// (radians, see [`cone_spread`]).
+    pub fn new(ray: Ray, cone_spread: f32) -> PathState {
         PathState {
             ray,
             l: Rgb::ZERO,
@@ -71,6 +99,8 @@ impl PathState {
             prev_pdf: 0.0,
             prev_sp: None,
             fault: None,
+            cone_width: 0.0,
+            cone_spread,
         }
     }
 
@@ -98,14 +128,37 @@ pub struct Vertex {
     pub ng_side: Vec3,
     /// `wo · ng_side`.
     pub wo_ng: f32,
+    /// Width of the path's ray cone here (world units).
+    pub cone_width: f32,
+}
+
+/// The footprint in texture coordinates of a cone of width `width` arriving along unit
+/// `wo` at `it`: the width over `|cos|` and over the surface's length per unit of
+/// texture coordinate; 0 where the mesh has no texture derivatives.
+#[inline]
+fn uv_footprint(it: &Interaction, wo: Vec3, width: f32) -> f32 {
+    let area = it.dpdu.cross(it.dpdv).length();
+    if width <= 0.0 || !(area > 0.0) {
+        return 0.0;
+    }
+    // At grazing angles the footprint grows without bound; the top level caps it.
+    let cos = wo.dot(it.sp.n).abs().max(1e-4);
+    width / (cos * area.sqrt())
 }
 
 impl Vertex {
-    /// Prepares `hit` of `ray` for shading.
+    /// Prepares `hit` of the ray of `state` for shading, with the path's ray cone
+    /// carried to the hit.
     #[inline]
-    pub fn new(scene: &Scene, ray: &Ray, hit: &Hit) -> Vertex {
-        let it = scene.interaction(ray, hit);
+    pub fn new(scene: &Scene, state: &PathState, hit: &Hit) -> Vertex {
+        let ray = &state.ray;
+        let mut it = scene.interaction(ray, hit);
         let wo = -ray.d.normalize();
+        let mut cone_width = 0.0;
+        if state.cone_spread > 0.0 {
+            cone_width = state.cone_width + state.cone_spread * hit.t * ray.d.length();
+            it.uv_footprint = uv_footprint(&it, wo, cone_width);
+        }
         let bsdf = scene.bsdf(&it);
         let (ng_side, ns) = bsdf.facing(it.sp.n, it.ns, wo);
         let frame = Frame::from_normal(ns);
@@ -117,6 +170,7 @@ impl Vertex {
             wo_local: frame.to_local(wo),
             ng_side,
             wo_ng: wo.dot(ng_side),
+            cone_width,
         }
     }
 
@@ -272,6 +326,7 @@ pub fn scatter(
     state.prev_specular = bs.specular;
     state.prev_pdf = bs.pdf;
     state.prev_sp = Some(v.it.sp);
+    state.cone_width = v.cone_width;
     state.segment += 1;
     if !roulette(scene, state, u_rr) {
         return false;

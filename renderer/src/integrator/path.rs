@@ -34,14 +34,14 @@ pub fn radiance<A: Accel>(
     sampler: &mut PixelSampler,
     counts: &mut RayCounts,
 ) -> PathState {
-    let mut state = PathState::new(ray);
+    let mut state = PathState::new(ray, super::cone_spread(scene));
     loop {
         counts.intersect += 1;
         let Some(hit) = accel.intersect(&state.ray, f32::INFINITY) else {
             escaped(scene, &mut state);
             break;
         };
-        let v = Vertex::new(scene, &state.ray, &hit);
+        let v = Vertex::new(scene, &state, &hit);
         emission(scene, &mut state, &v);
         if !within_depth(scene, &state) {
             break;

@@ -90,6 +90,7 @@ impl Engine for WavefrontEngine {
         let batch = self.batch.max(1);
         let mut buf = Buffers::default();
         let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));
+        let spread = super::cone_spread(scene);
         for first in (0..jobs).step_by(batch) {
             let chunk = first..(first + batch).min(jobs);
             lanes.clear();
@@ -98,7 +99,7 @@ impl Engine for WavefrontEngine {
                 let mut sampler = PixelSampler::new(s.sampler, s.seed, x, y, index);
                 let ray = camera_ray(&scene.camera, x, y, &mut sampler);
                 Lane {
-                    state: PathState::new(ray),
+                    state: PathState::new(ray, spread),
                     sampler,
                 }
             }));
@@ -141,7 +142,7 @@ fn step<A: Accel>(
             escaped(scene, &mut lane.state);
             continue;
         };
-        let v = Vertex::new(scene, &lane.state.ray, hit);
+        let v = Vertex::new(scene, &lane.state, hit);
         emission(scene, &mut lane.state, &v);
         if !within_depth(scene, &lane.state) {
             continue;

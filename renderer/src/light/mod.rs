@@ -283,6 +283,7 @@ mod tests {
             uv: glam::Vec2::ZERO,
             dpdu: Vec3::ZERO,
             dpdv: Vec3::ZERO,
+            uv_footprint: 0.0,
             mesh: u32::MAX,
             prim: 0,
         };
@@ -435,6 +436,7 @@ mod tests {
                 uv: Vec2::ZERO,
                 dpdu: Vec3::ZERO,
                 dpdv: Vec3::ZERO,
+                uv_footprint: 0.0,
                 mesh: u32::MAX,
                 prim: 0,
             };

@@ -32,10 +32,10 @@ use crate::texture::Texel;
 
 /// Material parameters are evaluated at an interaction's texture coordinates.
 impl<T: Texel> Param<T> {
-    /// The value at `it`.
+    /// The value at `it`, filtered over its ray cone's footprint (`it.uv_footprint`).
     #[inline]
     pub fn eval(&self, it: &Interaction) -> T {
-        self.at(it.uv)
+        self.at_footprint(it.uv, it.uv_footprint)
     }
 }
 

@@ -49,6 +49,8 @@ pub struct RenderSettings {
     pub roulette_depth: u32,
     /// Exposure in stops, for display outputs.
     pub exposure: f32,
+    /// Material texture filtering (MIP levels are built only for `Mip`).
+    pub texture_filter: crate::texture::TextureFilter,
 }
 
 impl Default for RenderSettings {
@@ -64,6 +66,7 @@ impl Default for RenderSettings {
             roulette: RouletteKind::Throughput,
             roulette_depth: 3,
             exposure: 0.0,
+            texture_filter: crate::texture::TextureFilter::Bilinear,
         }
     }
 }
@@ -261,6 +264,7 @@ impl Scene {
             uv,
             dpdu,
             dpdv,
+            uv_footprint: 0.0,
             mesh: hit.mesh,
             prim: hit.prim,
         }

@@ -1,5 +1,6 @@
-//! The texture cache: each image file is decoded once per colour encoding, however many
-//! materials use it; its list of textures gives the memory report.
+//! The texture cache: each image file is decoded once per colour encoding (the encoding
+//! matters only to the MIP levels, which are averaged in linear), however many materials
+//! use it; its list of textures gives the memory report.
 
 use super::Texture;
 use image::{DynamicImage, ImageFormat};
@@ -70,16 +71,28 @@ fn case_insensitive_match(path: &Path) -> Option<PathBuf> {
 /// Decodes images once each; shares them between parameters.
 #[derive(Debug, Default)]
 pub struct TextureCache {
-    by_path: HashMap<PathBuf, Arc<Texture>>,
+    /// Whether textures get their MIP pyramid ([`Texture::with_mips`]).
+    mips: bool,
+    by_path: HashMap<(PathBuf, bool), Arc<Texture>>,
     textures: Vec<Arc<Texture>>,
     /// The files decoded, in decoding order (for a scene's content hash).
     paths: Vec<PathBuf>,
 }
 
 impl TextureCache {
+    /// A cache whose textures get MIP pyramids (`mips`) or only their image.
+    pub fn new(mips: bool) -> TextureCache {
+        TextureCache {
+            mips,
+            ..TextureCache::default()
+        }
+    }
+
     /// The texture of the image at `path` (8-bit images stay 8-bit; 16-bit and float
-    /// ones are held as f32; HDR and EXR are marked linear).
-    pub fn load(&mut self, path: &Path) -> Result<Arc<Texture>, TextureError> {
+    /// ones are held as f32; HDR and EXR are marked linear), for lookups whose colour
+    /// channels are sRGB-encoded (`srgb`) or linear: with MIP-mapping on, its levels are
+    /// averaged for that encoding.
+    pub fn load(&mut self, path: &Path, srgb: bool) -> Result<Arc<Texture>, TextureError> {
         if !path.is_file() {
             return Err(TextureError::NotFound {
                 path: path.to_path_buf(),
@@ -87,13 +100,21 @@ impl TextureCache {
             });
         }
         let canonical = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
-        if let Some(t) = self.by_path.get(&canonical) {
+        // Without levels, or for linear images, the encoding does not change the texture.
+        let key = (canonical, self.mips && srgb);
+        if let Some(t) = self.by_path.get(&key) {
             return Ok(t.clone());
         }
-        let tex = Arc::new(decode(path)?);
-        self.by_path.insert(canonical, tex.clone());
+        let mut tex = decode(path)?;
+        if self.mips {
+            tex = tex.with_mips(srgb);
+        }
+        let tex = Arc::new(tex);
+        self.by_path.insert(key, tex.clone());
         self.textures.push(tex.clone());
-        self.paths.push(path.to_path_buf());
+        if !self.paths.iter().any(|p| p == path) {
+            self.paths.push(path.to_path_buf());
+        }
         Ok(tex)
     }
 
@@ -165,14 +186,14 @@ mod tests {
             .save(&p)
             .unwrap();
         let mut cache = TextureCache::default();
-        let a = cache.load(&p).unwrap();
-        let b = cache.load(&p).unwrap();
+        let a = cache.load(&p, true).unwrap();
+        let b = cache.load(&p, true).unwrap();
         assert!(Arc::ptr_eq(&a, &b));
         assert_eq!(cache.len(), 1);
         // 8-bit stays 8-bit: 3 bytes per texel.
         assert_eq!(cache.bytes(), 3 * 5 * 3);
         assert_eq!(a.size(), (3, 5));
-        let e = cache.load(&dir.path().join("grid.png")).unwrap_err();
+        let e = cache.load(&dir.path().join("grid.png"), true).unwrap_err();
         let msg = e.to_string();
         assert!(
             msg.contains("not found") && msg.contains("Grid.png"),
@@ -180,7 +201,7 @@ mod tests {
         );
         let garbage = dir.path().join("bad.png");
         std::fs::write(&garbage, b"not an image").unwrap();
-        let msg = cache.load(&garbage).unwrap_err().to_string();
+        let msg = cache.load(&garbage, true).unwrap_err().to_string();
         assert!(msg.contains("cannot be decoded"), "{msg}");
     }
 }

@@ -46,10 +46,14 @@ pub struct TextureParam {
 }
 
 impl TextureParam {
-    /// The filtered RGBA value at `uv`, scaled and clamped.
+    /// The filtered RGBA value at `uv` for a footprint of `footprint` in texture
+    /// coordinates (0: the bilinear lookup), scaled and clamped.
     #[inline]
-    fn rgba(&self, uv: Vec2) -> Vec4 {
-        (self.texture.lookup(uv, self.wrap, self.srgb) * self.scale)
+    fn rgba(&self, uv: Vec2, footprint: f32) -> Vec4 {
+        (self
+            .texture
+            .lookup_footprint(uv, footprint, self.wrap, self.srgb)
+            * self.scale)
             .max(Vec4::ZERO)
             .min(Vec4::splat(self.max))
     }
@@ -85,12 +89,19 @@ pub enum Param<T> {
 }
 
 impl<T: Texel> Param<T> {
-    /// The value at texture coordinates `uv`.
+    /// The value at texture coordinates `uv`, bilinearly filtered.
     #[inline]
     pub fn at(&self, uv: Vec2) -> T {
+        self.at_footprint(uv, 0.0)
+    }
+
+    /// The value at texture coordinates `uv` for a ray cone's footprint of `footprint`
+    /// in texture coordinates (MIP-mapped where the texture has levels; 0: bilinear).
+    #[inline]
+    pub fn at_footprint(&self, uv: Vec2, footprint: f32) -> T {
         match self {
             Param::Constant(v) => *v,
-            Param::Texture(t) => T::from_rgba(t.rgba(uv), t.channel),
+            Param::Texture(t) => T::from_rgba(t.rgba(uv, footprint), t.channel),
         }
     }
 

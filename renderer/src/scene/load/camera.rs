@@ -88,6 +88,7 @@ pub(super) fn settings(r: &desc::RenderDesc) -> RenderSettings {
         roulette: r.roulette.unwrap_or(d.roulette),
         roulette_depth: r.roulette_depth.unwrap_or(d.roulette_depth),
         exposure: r.exposure.map_or(d.exposure, |e| e.0),
+        texture_filter: r.texture_filter.as_ref().map_or(d.texture_filter, |f| f.0),
     }
 }
 

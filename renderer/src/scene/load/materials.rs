@@ -77,9 +77,10 @@ impl Builder<'_> {
             ));
         }
         let path = self.dir.join(&t.texture);
+        let srgb = t.srgb.unwrap_or(using.colour);
         let texture = self
             .textures
-            .load(&path)
+            .load(&path, srgb)
             .map_err(|e| self.err(span.clone(), e))?;
         let channel = match &t.channel {
             Some(c) => c.0,
@@ -91,7 +92,7 @@ impl Builder<'_> {
             channel,
             scale: t.scale.map_or(1.0, |s| s.0),
             wrap: t.wrap.map_or(Wrap::Repeat, |w| w.0),
-            srgb: t.srgb.unwrap_or(using.colour),
+            srgb,
             max: using.max,
         })
     }
@@ -227,7 +228,7 @@ impl Builder<'_> {
             .parent()
             .map(std::path::Path::to_path_buf)
             .unwrap_or_default();
-        let texture = match self.textures.load(&dir.join(&map.file)) {
+        let texture = match self.textures.load(&dir.join(&map.file), using.colour) {
             Ok(t) => t,
             Err(e) if map.kind == MtlMapKind::Alpha => {
                 return Err(SceneError::at_line(

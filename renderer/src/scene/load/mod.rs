@@ -75,7 +75,10 @@ pub fn load_scene_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
         dir: path.parent().map(Path::to_path_buf).unwrap_or_default(),
         materials: Vec::new(),
         surface_maps: Vec::new(),
-        textures: TextureCache::default(),
+        // Levels only when a lookup may read them.
+        textures: TextureCache::new(
+            desc.render.texture_filter.as_ref().map(|f| f.0) == Some(crate::texture::TextureFilter::Mip),
+        ),
         material_names: Vec::new(),
         by_name: HashMap::new(),
         geometry: SceneGeometry::default(),

@@ -466,8 +466,14 @@ fn white_sphere_under_a_map_reflects_the_cosine_integral_at_each_normal() {
         .collect();
     // The quadrature against the exact integral at the axes.
     for axis in [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]] {
-        let (q, e) = (cosine_integral_quadrature(axis, 30.0, 8), cosine_integral(axis, 30.0));
-        assert!((q - e).abs() < 1e-3 * e, "quadrature {q} vs exact {e} at {axis:?}");
+        let (q, e) = (
+            cosine_integral_quadrature(axis, 30.0, 8),
+            cosine_integral(axis, 30.0),
+        );
+        assert!(
+            (q - e).abs() < 1e-3 * e,
+            "quadrature {q} vs exact {e} at {axis:?}"
+        );
     }
     // Expected pixel values (None: the pixel sees the map too).
     let (w, h) = s.camera.resolution();
@@ -497,7 +503,12 @@ fn white_sphere_under_a_map_reflects_the_cosine_integral_at_each_normal() {
                     let qv = cross(tv, e1);
                     let v = dot(d, qv) / det;
                     let t = dot(e2, qv) / det;
-                    if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0 && best.is_none_or(|b| t < b.0) {
+                    if u >= 0.0
+                        && v >= 0.0
+                        && u + v <= 1.0
+                        && t > 0.0
+                        && best.is_none_or(|b| t < b.0)
+                    {
                         best = Some((t, f));
                     }
                 }
@@ -506,10 +517,20 @@ fn white_sphere_under_a_map_reflects_the_cosine_integral_at_each_normal() {
             Some(sum / (k * k) as f64)
         })
         .collect();
-    let inside: Vec<usize> = (0..expected.len()).filter(|&i| expected[i].is_some()).collect();
-    assert!(inside.len() > 100, "{} pixels fully on the sphere", inside.len());
+    let inside: Vec<usize> = (0..expected.len())
+        .filter(|&i| expected[i].is_some())
+        .collect();
+    assert!(
+        inside.len() > 100,
+        "{} pixels fully on the sphere",
+        inside.len()
+    );
     let want = inside.iter().map(|&i| expected[i].unwrap()).sum::<f64>() / inside.len() as f64;
-    for integrator in [IntegratorKind::Bsdf, IntegratorKind::Nee, IntegratorKind::Mis] {
+    for integrator in [
+        IntegratorKind::Bsdf,
+        IntegratorKind::Nee,
+        IntegratorKind::Mis,
+    ] {
         s.settings.integrator = integrator;
         for accel in AccelKind::ALL {
             for engine in EngineKind::ALL {

@@ -338,7 +338,11 @@ fn job_identity_covers_textures_and_the_environment_map() {
     let map = dir.path().join("sky.exr");
     let write_tex = |v: u8| {
         image::RgbImage::from_fn(4, 3, |x, y| {
-            image::Rgb(if (x, y) == (2, 1) { [v, 10, 20] } else { [90, 80, 70] })
+            image::Rgb(if (x, y) == (2, 1) {
+                [v, 10, 20]
+            } else {
+                [90, 80, 70]
+            })
         })
         .save(&tex)
         .unwrap()
@@ -412,5 +416,9 @@ fn job_identity_covers_textures_and_the_environment_map() {
     write_scene("mip");
     let mip = id();
     assert_ne!(mip.settings, base.settings);
-    assert!(mip.settings.contains("texture_filter=mip"), "{}", mip.settings);
+    assert!(
+        mip.settings.contains("texture_filter=mip"),
+        "{}",
+        mip.settings
+    );
 }

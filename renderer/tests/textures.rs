@@ -218,27 +218,41 @@ fn mip_mapped_checkerboard_keeps_the_mean_albedo() {
     let mut bilinear = file("bilinear");
     assert!(mip.info.texture_bytes > bilinear.info.texture_bytes);
     assert_every_render(&mut mip, mean_albedo * l, "MIP-mapped checkerboard");
-    // The levels are read: the pixels' variance drops.
-    let pixel_variance = |scene: &mut Scene| {
+    // The levels are read, by both engines: the pixels' variance drops.
+    let pixel_variance = |scene: &mut Scene, wavefront: bool| {
         scene.settings.integrator = IntegratorKind::Bsdf;
-        let backend = Backend::build(AccelKind::ALL[0], &scene.geometry, &BuildOptions::default(), 0)
-            .expect("backend");
-        let (film, _) = backend.run(Task {
-            scene,
-            engine: &PathEngine,
-        });
-        let v: f64 = film
-            .variance_of_mean()
+        let backend = Backend::build(
+            AccelKind::ALL[0],
+            &scene.geometry,
+            &BuildOptions::default(),
+            0,
+        )
+        .expect("backend");
+        let (film, _) = if wavefront {
+            backend.run(Task {
+                scene,
+                engine: &WavefrontEngine { batch: 256 },
+            })
+        } else {
+            backend.run(Task {
+                scene,
+                engine: &PathEngine,
+            })
+        };
+        film.variance_of_mean()
             .iter()
             .map(|v| v.to_array().iter().map(|&x| x as f64).sum::<f64>())
-            .sum();
-        v
+            .sum::<f64>()
     };
-    let (vm, vb) = (pixel_variance(&mut mip), pixel_variance(&mut bilinear));
-    assert!(
-        vm < 0.5 * vb,
-        "MIP-mapping should smooth the pixels: variance {vm:.3e} vs bilinear {vb:.3e}"
-    );
+    for wavefront in [false, true] {
+        let vm = pixel_variance(&mut mip, wavefront);
+        let vb = pixel_variance(&mut bilinear, wavefront);
+        eprintln!("pixel variance (wavefront: {wavefront}): MIP {vm:.3e}, bilinear {vb:.3e}");
+        assert!(
+            vm < 0.5 * vb,
+            "MIP-mapping should smooth the pixels (wavefront: {wavefront}): variance {vm:.3e} vs bilinear {vb:.3e}"
+        );
+    }
 }
 
 /// A floor (albedo ρ) under a uniform sky (radiance L), seen through nothing, lit through

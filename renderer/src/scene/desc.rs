@@ -171,7 +171,7 @@ pub struct RenderDesc {
     pub roulette_depth: Option<u32>,
     /// Exposure in stops for PNG output (default 0).
     pub exposure: Option<Finite>,
-    /// Material texture filtering: `"bilinear"` (default) or `"mip"`.
+    /// Material texture filtering: `"mip"` (default) or `"bilinear"`.
     pub texture_filter: Option<Named<crate::texture::TextureFilter>>,
 }
 

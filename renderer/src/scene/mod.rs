@@ -66,7 +66,7 @@ impl Default for RenderSettings {
             roulette: RouletteKind::Throughput,
             roulette_depth: 3,
             exposure: 0.0,
-            texture_filter: crate::texture::TextureFilter::Bilinear,
+            texture_filter: crate::texture::TextureFilter::Mip,
         }
     }
 }

@@ -26,7 +26,6 @@ mod param;
 pub use cache::{TextureCache, TextureError};
 pub use param::{Channel, Param, Texel, TextureParam};
 
-
 use glam::{Vec2, Vec4};
 use std::sync::LazyLock;
 
@@ -49,11 +48,13 @@ crate::names::named_enum!(Wrap, "wrap mode", {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum TextureFilter {
     /// Bilinear in the image itself: the pixel filter alone averages texture detail
-    /// (converges to the exact pixel integral; noisier at low sample counts).
-    #[default]
+    /// (converges to the exact pixel integral; noisier at low sample counts, and slower
+    /// where lookups into large images miss the caches).
     Bilinear,
-    /// Trilinear MIP-mapping with ray cones (see the module header): smoother at low
-    /// sample counts, slightly blurred (biased) where a pixel covers many texels.
+    /// Trilinear MIP-mapping with ray cones (see the module header): smoother and faster
+    /// where a pixel covers many texels, slightly blurred (biased) there. The default: it
+    /// measured lower error at equal time on textured Sponza (README, Textures).
+    #[default]
     Mip,
 }
 
@@ -101,7 +102,12 @@ fn linear_to_srgb(c: f32) -> f32 {
 /// (each at most the source size): every target texel is the area-weighted mean of the
 /// source texels its rectangle covers, so the image's mean is kept exactly (up to
 /// rounding) whatever the sizes; with even sizes it is the 2×2 mean.
-fn box_downsample(src: &[f32], (w, h): (usize, usize), n: usize, (nw, nh): (usize, usize)) -> Vec<f32> {
+fn box_downsample(
+    src: &[f32],
+    (w, h): (usize, usize),
+    n: usize,
+    (nw, nh): (usize, usize),
+) -> Vec<f32> {
     // Separable: rows first, then columns, with the same 1D weights.
     fn weights(from: usize, to: usize) -> Vec<Vec<(usize, f32)>> {
         let r = from as f64 / to as f64;
@@ -123,8 +129,10 @@ fn box_downsample(src: &[f32], (w, h): (usize, usize), n: usize, (nw, nh): (usiz
     for y in 0..h {
         for (x, ws) in wx.iter().enumerate() {
             for c in 0..n {
-                rows[(y * nw + x) * n + c] =
-                    ws.iter().map(|&(j, wt)| wt * src[(y * w + j) * n + c]).sum();
+                rows[(y * nw + x) * n + c] = ws
+                    .iter()
+                    .map(|&(j, wt)| wt * src[(y * w + j) * n + c])
+                    .sum();
             }
         }
     }
@@ -132,8 +140,10 @@ fn box_downsample(src: &[f32], (w, h): (usize, usize), n: usize, (nw, nh): (usiz
     for (y, ws) in wy.iter().enumerate() {
         for x in 0..nw {
             for c in 0..n {
-                out[(y * nw + x) * n + c] =
-                    ws.iter().map(|&(j, wt)| wt * rows[(j * nw + x) * n + c]).sum();
+                out[(y * nw + x) * n + c] = ws
+                    .iter()
+                    .map(|&(j, wt)| wt * rows[(j * nw + x) * n + c])
+                    .sum();
             }
         }
     }
@@ -522,7 +532,9 @@ mod tests {
         assert_eq!(t.levels(), 2);
         assert!((t.fetch_level(1, 0, 0, false).x - 0.4).abs() < 1e-6);
         // 5×3, 4 channels (alpha included): 2×1, then 1×1; every level keeps the mean.
-        let data: Vec<f32> = (0..5 * 3 * 4).map(|i| ((i * 37) % 17) as f32 / 16.0).collect();
+        let data: Vec<f32> = (0..5 * 3 * 4)
+            .map(|i| ((i * 37) % 17) as f32 / 16.0)
+            .collect();
         let t = Texture::from_f32(5, 3, 4, data, true).with_mips(false);
         assert_eq!(t.level_size(1), (2, 1));
         assert_eq!(t.levels(), 3);
@@ -569,7 +581,11 @@ mod tests {
             for wrap in [Wrap::Repeat, Wrap::Clamp] {
                 let b = t.lookup(uv, wrap, true);
                 for f in [0.0, level0 * 0.25, level0, f32::NAN, -1.0] {
-                    assert_eq!(t.lookup_footprint(uv, f, wrap, true), b, "uv {uv} footprint {f}");
+                    assert_eq!(
+                        t.lookup_footprint(uv, f, wrap, true),
+                        b,
+                        "uv {uv} footprint {f}"
+                    );
                 }
             }
         }

@@ -77,7 +77,8 @@ pub fn load_scene_str(text: &str, path: &Path) -> Result<Scene, SceneError> {
         surface_maps: Vec::new(),
         // Levels only when a lookup may read them.
         textures: TextureCache::new(
-            desc.render.texture_filter.as_ref().map(|f| f.0) == Some(crate::texture::TextureFilter::Mip),
+            desc.render.texture_filter.as_ref().map(|f| f.0)
+                != Some(crate::texture::TextureFilter::Bilinear),
         ),
         material_names: Vec::new(),
         by_name: HashMap::new(),

@@ -45,7 +45,7 @@ use crate::sample_dims;
 use crate::sampler::PixelSampler;
 use crate::scene::{IntegratorKind, RouletteKind, Scene};
 use crate::spawn::SurfacePoint;
-use crate::texture::TextureFilter;
+use crate::texture::{footprint, TextureFilter};
 use glam::Vec3;
 
 /// Survival probability cap of throughput-driven roulette: below 1 so that paths between
@@ -132,20 +132,6 @@ pub struct Vertex {
     pub cone_width: f32,
 }
 
-/// The footprint in texture coordinates of a cone of width `width` arriving along unit
-/// `wo` at `it`: the width over `|cos|` and over the surface's length per unit of
-/// texture coordinate; 0 where the mesh has no texture derivatives.
-#[inline]
-fn uv_footprint(it: &Interaction, wo: Vec3, width: f32) -> f32 {
-    let area = it.dpdu.cross(it.dpdv).length();
-    if width <= 0.0 || !(area > 0.0) {
-        return 0.0;
-    }
-    // At grazing angles the footprint grows without bound; the top level caps it.
-    let cos = wo.dot(it.sp.n).abs().max(1e-4);
-    width / (cos * area.sqrt())
-}
-
 impl Vertex {
     /// Prepares `hit` of the ray of `state` for shading, with the path's ray cone
     /// carried to the hit.
@@ -157,7 +143,7 @@ impl Vertex {
         let mut cone_width = 0.0;
         if state.cone_spread > 0.0 {
             cone_width = state.cone_width + state.cone_spread * hit.t * ray.d.length();
-            it.uv_footprint = uv_footprint(&it, wo, cone_width);
+            it.uv_footprint = footprint(cone_width, wo.dot(it.sp.n), it.dpdu, it.dpdv);
         }
         let bsdf = scene.bsdf(&it);
         let (ng_side, ns) = bsdf.facing(it.sp.n, it.ns, wo);

@@ -63,6 +63,22 @@ crate::names::named_enum!(TextureFilter, "texture filter", {
     Mip => "mip",
 });
 
+/// The footprint in texture coordinates of a ray cone of width `width` (world units) at
+/// a surface point whose direction makes cosine `cos` with the normal, where ∂p/∂u and
+/// ∂p/∂v are `dpdu` and `dpdv`: the width over `|cos|` (the footprint's elongation) and
+/// over the surface's length per unit of texture coordinate, `sqrt|∂p/∂u × ∂p/∂v|`
+/// (Ray Tracing Gems ch. 20, eq. 34 without the texture's size). 0 where the derivatives
+/// are zero or degenerate (no texture coordinates): the bilinear lookup.
+#[inline]
+pub fn footprint(width: f32, cos: f32, dpdu: glam::Vec3, dpdv: glam::Vec3) -> f32 {
+    let area = dpdu.cross(dpdv).length();
+    if !(width > 0.0) || !(area > 0.0) {
+        return 0.0;
+    }
+    // At grazing angles the footprint grows without bound; the top level caps the lookup.
+    width / (cos.abs().max(1e-4) * area.sqrt())
+}
+
 impl Wrap {
     /// The texel index of `i` in a row or column of `n` texels.
     #[inline]

@@ -8,8 +8,8 @@
 
 use crate::accel::Accel;
 use crate::geometry::{Hit, Ray};
-use crate::integrator::sample_pixel;
 use crate::integrator::RayCounts;
+use crate::integrator::{sample_pixel, SceneFeatures};
 use crate::ray_order::coherence_order;
 use crate::scene::Scene;
 use rayon::prelude::*;
@@ -96,13 +96,14 @@ pub fn record_ray_mix<A: Accel>(scene: &Scene, accel: &A, camera_rays: usize) ->
     let passes = camera_rays.div_ceil(pixels.max(1)).max(1) as u32;
     let stride = (pixels / camera_rays.max(1)).max(1);
     let mut counts = RayCounts::default();
+    let features = SceneFeatures::of(scene);
     for index in 0..passes {
         for p in (0..pixels).step_by(stride) {
             if let Ok(mut log) = rec.log.lock() {
                 log.first = true;
             }
             let (x, y) = ((p % w as usize) as u32, (p / w as usize) as u32);
-            sample_pixel(scene, &rec, x, y, index, &mut counts);
+            sample_pixel(scene, &rec, &features, (x, y, index), &mut counts);
         }
     }
     rec.log.into_inner().map(|l| l.mix).unwrap_or_default()

@@ -25,7 +25,10 @@ fn render<E: Engine>(
 
 #[test]
 fn wavefront_engine_matches_the_path_engine_on_every_shipped_scene() {
-    let wavefront = WavefrontEngine { batch: 256 };
+    let wavefront = WavefrontEngine {
+        batch: 256,
+        ..Default::default()
+    };
     let scenes = shipped_scenes();
     assert!(scenes.len() >= 12, "only {} scenes loaded", scenes.len());
     for (file, mut scene) in scenes {
@@ -92,10 +95,57 @@ fn wavefront_engine_is_the_same_for_any_thread_count_and_batch_size() {
             .num_threads(threads)
             .build()
             .unwrap();
-        let film = pool.install(|| render(&scene, &backend, &WavefrontEngine { batch }).0);
+        let film = pool.install(|| {
+            render(
+                &scene,
+                &backend,
+                &WavefrontEngine {
+                    batch,
+                    ..Default::default()
+                },
+            )
+            .0
+        });
         assert!(
             film == reference,
             "{threads} threads, batch {batch}: the image differs"
         );
+    }
+}
+
+/// The wavefront engine's kernel specialised on a scene of diffuse materials only (no
+/// switch over material kinds) against its general kernel: the same arithmetic, so the
+/// same image bit for bit, on both backends.
+#[test]
+fn the_diffuse_only_kernel_makes_the_general_kernels_image() {
+    let mut scene = common::scene(
+        r#"
+        version = 1
+        [render]
+        resolution = [32, 24]
+        spp = 4
+        [camera]
+        look_from = [0, 1, 6.8]
+        look_at = [0, 1, 0]
+        fov = 19.5
+        [[shapes]]
+        type = "mesh"
+        file = "cornell-box/CornellBox-Original.obj"
+        "#,
+    );
+    scene.settings.roulette_depth = 2;
+    let features = renderer::integrator::SceneFeatures::of(&scene);
+    assert!(features.diffuse_only, "the scene must exercise the kernel");
+    for kind in AccelKind::ALL {
+        let backend =
+            Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0).expect("backend");
+        let general = WavefrontEngine {
+            specialise: false,
+            ..Default::default()
+        };
+        let (a, _) = render(&scene, &backend, &general);
+        let (b, _) = render(&scene, &backend, &WavefrontEngine::default());
+        assert!(a == b, "{kind:?}: the specialised kernel's image differs");
+        assert!(ImageStats::of(&b).mean() > 0.0, "{kind:?}: a black image");
     }
 }

@@ -18,7 +18,10 @@ fn render_on(scene: &Scene, kind: AccelKind, wavefront: bool) -> Film {
     let (film, stats) = if wavefront {
         backend.run(RenderTask {
             scene,
-            engine: &WavefrontEngine { batch: 128 },
+            engine: &WavefrontEngine {
+                batch: 128,
+                ..Default::default()
+            },
         })
     } else {
         backend.run(RenderTask {

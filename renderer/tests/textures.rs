@@ -47,7 +47,10 @@ fn assert_every_render(scene: &mut Scene, expected: f64, what: &str) {
             });
             let wavefront = backend.run(Task {
                 scene,
-                engine: &WavefrontEngine { batch: 256 },
+                engine: &WavefrontEngine {
+                    batch: 256,
+                    ..Default::default()
+                },
             });
             for (engine, (film, stats)) in [("path", path), ("wavefront", wavefront)] {
                 assert_eq!(stats.discarded, 0, "{what}: discarded samples");
@@ -231,7 +234,10 @@ fn mip_mapped_checkerboard_keeps_the_mean_albedo() {
         let (film, _) = if wavefront {
             backend.run(Task {
                 scene,
-                engine: &WavefrontEngine { batch: 256 },
+                engine: &WavefrontEngine {
+                    batch: 256,
+                    ..Default::default()
+                },
             })
         } else {
             backend.run(Task {

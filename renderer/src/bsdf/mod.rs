@@ -88,10 +88,7 @@ impl Bsdf {
     /// `f(wo, wi)` without the cosine.
     pub fn eval(&self, wo: Vec3, wi: Vec3) -> Rgb {
         match self {
-            Bsdf::Diffuse(d) => {
-                let (wo, wi) = upper(wo, wi);
-                d.eval(wo, wi)
-            }
+            Bsdf::Diffuse(d) => ScatteringModel::eval(d, wo, wi),
             Bsdf::Conductor(c) => {
                 let (wo, wi) = upper(wo, wi);
                 c.eval(wo, wi)
@@ -107,10 +104,7 @@ impl Bsdf {
     /// Solid-angle density of [`Bsdf::sample`] at `wi` (0 for delta lobes).
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         match self {
-            Bsdf::Diffuse(d) => {
-                let (wo, wi) = upper(wo, wi);
-                d.pdf(wo, wi)
-            }
+            Bsdf::Diffuse(d) => ScatteringModel::pdf(d, wo, wi),
             Bsdf::Conductor(c) => {
                 let (wo, wi) = upper(wo, wi);
                 c.pdf(wo, wi)
@@ -162,18 +156,96 @@ impl Bsdf {
     pub fn has_transmission(&self) -> bool {
         matches!(self, Bsdf::Dielectric(_))
     }
+}
+
+/// The BSDF interface the path-tracing steps are written against, so that an engine can
+/// run them on the [`Bsdf`] enum (any material) or, for a scene whose materials are all of
+/// one kind, on that kind alone, without the per-call switch over kinds (a specialisation
+/// chosen once per render; README, "The two engines"). Conventions as in the module
+/// documentation: local shading frame, directions away from the surface, `eval` without
+/// the cosine, solid-angle pdfs.
+pub trait ScatteringModel: Copy {
+    /// `f(wo, wi)` without the cosine.
+    fn eval(&self, wo: Vec3, wi: Vec3) -> Rgb;
+    /// Solid-angle density of [`ScatteringModel::sample`] at `wi` (0 for delta lobes).
+    fn pdf(&self, wo: Vec3, wi: Vec3) -> f32;
+    /// Samples `wi` from `uc` (lobe choice) and `u` (direction).
+    fn sample(&self, wo: Vec3, uc: f32, u: Vec2) -> Option<BsdfSample>;
+    /// Whether every lobe is a delta (no point in light sampling).
+    fn is_specular(&self) -> bool;
+    /// Whether the BSDF may transmit (it then scatters to both sides).
+    fn has_transmission(&self) -> bool;
 
     /// The geometric and shading normals to shade with, seen from `wo` (world space):
     /// a reflective (two-sided) BSDF is shaded from the side it is seen from, so both
     /// normals are flipped when `wo` is behind the geometric normal `ng`; a transmissive
     /// one keeps the winding's side, which tells inside from outside. Together with the
-    /// local-frame mirroring in [`Bsdf::eval`], this is all of two-sided shading.
-    pub fn facing(&self, ng: Vec3, ns: Vec3, wo: Vec3) -> (Vec3, Vec3) {
+    /// local-frame mirroring in `eval`, this is all of two-sided shading.
+    #[inline]
+    fn facing(&self, ng: Vec3, ns: Vec3, wo: Vec3) -> (Vec3, Vec3) {
         if !self.has_transmission() && wo.dot(ng) < 0.0 {
             (-ng, -ns)
         } else {
             (ng, ns)
         }
+    }
+}
+
+impl ScatteringModel for Bsdf {
+    #[inline]
+    fn eval(&self, wo: Vec3, wi: Vec3) -> Rgb {
+        Bsdf::eval(self, wo, wi)
+    }
+    #[inline]
+    fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        Bsdf::pdf(self, wo, wi)
+    }
+    #[inline]
+    fn sample(&self, wo: Vec3, uc: f32, u: Vec2) -> Option<BsdfSample> {
+        Bsdf::sample(self, wo, uc, u)
+    }
+    #[inline]
+    fn is_specular(&self) -> bool {
+        Bsdf::is_specular(self)
+    }
+    #[inline]
+    fn has_transmission(&self) -> bool {
+        Bsdf::has_transmission(self)
+    }
+}
+
+/// Lambertian reflection as the only kind: the same arithmetic as [`Bsdf::Diffuse`]
+/// (which calls these), two-sided by mirroring.
+impl ScatteringModel for Diffuse {
+    #[inline]
+    fn eval(&self, wo: Vec3, wi: Vec3) -> Rgb {
+        let (wo, wi) = upper(wo, wi);
+        Diffuse::eval(self, wo, wi)
+    }
+    #[inline]
+    fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        let (wo, wi) = upper(wo, wi);
+        Diffuse::pdf(self, wo, wi)
+    }
+    #[inline]
+    fn sample(&self, wo: Vec3, _uc: f32, u: Vec2) -> Option<BsdfSample> {
+        if wo.z == 0.0 {
+            return None;
+        }
+        let flip = wo.z < 0.0;
+        let s = Diffuse::sample(self, flip_z(wo, flip), u)?;
+        Some(BsdfSample {
+            wi: flip_z(s.wi, flip),
+            ..s
+        })
+    }
+    #[inline]
+    fn is_specular(&self) -> bool {
+        false
+    }
+    #[inline]
+    fn has_transmission(&self) -> bool {
+        false
     }
 }
 

@@ -28,24 +28,28 @@
 //! world space unless named `_local` (shading frame, `z` = shading normal); pdfs are
 //! solid-angle densities.
 
+mod features;
 mod path;
 mod wavefront;
+
+pub use features::SceneFeatures;
 
 pub use path::{camera_ray, radiance, sample_pixel, PathEngine};
 pub use wavefront::WavefrontEngine;
 
 use crate::accel::Accel;
-use crate::bsdf::Bsdf;
+use crate::bsdf::{Bsdf, ScatteringModel};
 pub use crate::engine::{PathFault, RayCounts};
 use crate::geometry::{Hit, Ray};
 use crate::interaction::Interaction;
 use crate::light::LightPoint;
+use crate::material::MaterialModel;
 use crate::math::{power_heuristic, Frame, Rgb};
 use crate::sample_dims;
 use crate::sampler::PixelSampler;
 use crate::scene::{IntegratorKind, RouletteKind, Scene};
 use crate::spawn::SurfacePoint;
-use crate::texture::{footprint, TextureFilter};
+use crate::texture::footprint;
 use glam::Vec3;
 
 /// Survival probability cap of throughput-driven roulette: below 1 so that paths between
@@ -77,18 +81,9 @@ pub struct PathState {
     pub cone_spread: f32,
 }
 
-/// The spread angle of camera ray cones in `scene`: the camera's pixel spread with
-/// MIP-mapping, 0 (bilinear lookups) without.
-pub fn cone_spread(scene: &Scene) -> f32 {
-    match scene.settings.texture_filter {
-        TextureFilter::Mip => scene.camera.pixel_spread(),
-        TextureFilter::Bilinear => 0.0,
-    }
-}
-
 impl PathState {
     /// A path starting with camera ray `ray` whose cone has spread angle `cone_spread`
-    /// (radians, see [`cone_spread`]).
+    /// (radians, see [`SceneFeatures::cone_spread`]).
     pub fn new(ray: Ray, cone_spread: f32) -> PathState {
         PathState {
             ray,
@@ -111,13 +106,14 @@ impl PathState {
     }
 }
 
-/// A surface point prepared for shading: the BSDF, its frame, and the side the path
+/// A surface point prepared for shading: the BSDF (the [`Bsdf`] enum, or one kind alone
+/// for a scene of that kind only: [`SceneFeatures`]), its frame, and the side the path
 /// arrives from.
-pub struct Vertex {
+pub struct Vertex<B = Bsdf> {
     /// The reconstructed hit.
     pub it: Interaction,
     /// The BSDF there.
-    pub bsdf: Bsdf,
+    pub bsdf: B,
     /// Shading frame (z = the shading normal on the side shaded).
     pub frame: Frame,
     /// Unit direction to the previous vertex.
@@ -132,11 +128,11 @@ pub struct Vertex {
     pub cone_width: f32,
 }
 
-impl Vertex {
+impl<B: MaterialModel> Vertex<B> {
     /// Prepares `hit` of the ray of `state` for shading, with the path's ray cone
     /// carried to the hit.
     #[inline]
-    pub fn new(scene: &Scene, state: &PathState, hit: &Hit) -> Vertex {
+    pub fn new(scene: &Scene, state: &PathState, hit: &Hit) -> Vertex<B> {
         let ray = &state.ray;
         let mut it = scene.interaction(ray, hit);
         let wo = -ray.d.normalize();
@@ -145,7 +141,7 @@ impl Vertex {
             cone_width = state.cone_width + state.cone_spread * hit.t * ray.d.length();
             it.uv_footprint = footprint(cone_width, wo.dot(it.sp.n), it.dpdu, it.dpdv);
         }
-        let bsdf = scene.bsdf(&it);
+        let bsdf: B = scene.bsdf_as(&it);
         let (ng_side, ns) = bsdf.facing(it.sp.n, it.ns, wo);
         let frame = Frame::from_normal(ns);
         Vertex {
@@ -159,7 +155,9 @@ impl Vertex {
             cone_width,
         }
     }
+}
 
+impl<B> Vertex<B> {
     /// Whether `wi` leaves on the geometric side its lobe (transmission or not) says:
     /// this keeps shading normals from leaking light through surfaces.
     #[inline]
@@ -216,7 +214,7 @@ pub fn escaped(scene: &Scene, state: &mut PathState) {
 
 /// Step: emission of the surface the path landed on, weighted against light sampling.
 #[inline]
-pub fn emission(scene: &Scene, state: &mut PathState, v: &Vertex) {
+pub fn emission<B>(scene: &Scene, state: &mut PathState, v: &Vertex<B>) {
     let le = scene.emitted(&v.it, v.wo);
     if le == Rgb::ZERO {
         return;
@@ -242,10 +240,10 @@ pub fn within_depth(scene: &Scene, state: &PathState) -> bool {
 /// Step: next-event estimation. Samples a light and returns the shadow ray that decides
 /// whether its contribution counts (None when there is nothing to test).
 #[inline]
-pub fn next_event(
+pub fn next_event<B: ScatteringModel>(
     scene: &Scene,
     state: &PathState,
-    v: &Vertex,
+    v: &Vertex<B>,
     sampler: &mut PixelSampler,
 ) -> Option<ShadowQuery> {
     let dims = sample_dims::vertex(state.vertex());
@@ -284,10 +282,10 @@ pub fn next_event(
 /// Step: BSDF sampling and Russian roulette. Extends the path by one segment (its next
 /// ray in `state.ray`) and returns true, or returns false when the path ends.
 #[inline]
-pub fn scatter(
+pub fn scatter<B: ScatteringModel>(
     scene: &Scene,
     state: &mut PathState,
-    v: &Vertex,
+    v: &Vertex<B>,
     sampler: &mut PixelSampler,
 ) -> bool {
     let dims = sample_dims::vertex(state.vertex());

@@ -2,9 +2,10 @@
 
 use super::{
     emission, escaped, next_event, resolve_shadow, scatter, within_depth, PathState, RayCounts,
-    Vertex,
+    SceneFeatures, Vertex,
 };
 use crate::accel::Accel;
+use crate::bsdf::Bsdf;
 use crate::camera::Camera;
 use crate::engine::{Engine, SampleResult, Tile, TileSamples};
 use crate::geometry::Ray;
@@ -25,23 +26,26 @@ pub fn camera_ray(camera: &Camera, x: u32, y: u32, sampler: &mut PixelSampler) -
     camera.generate_ray(p_film, || sampler.get_2d(sample_dims::LENS), time)
 }
 
-/// The path of camera ray `ray`: its radiance estimate and how it ended.
+/// The path of camera ray `ray`, whose cone spreads by `cone_spread`
+/// ([`SceneFeatures::cone_spread`]): its radiance estimate and how it ended.
 #[inline]
 pub fn radiance<A: Accel>(
     scene: &Scene,
     accel: &A,
     ray: Ray,
+    cone_spread: f32,
     sampler: &mut PixelSampler,
     counts: &mut RayCounts,
 ) -> PathState {
-    let mut state = PathState::new(ray, super::cone_spread(scene));
+    let mut state = PathState::new(ray, cone_spread);
     loop {
         counts.intersect += 1;
         let Some(hit) = accel.intersect(&state.ray, f32::INFINITY) else {
             escaped(scene, &mut state);
             break;
         };
-        let v = Vertex::new(scene, &state, &hit);
+        // The path engine is the reference: always the enum, any material.
+        let v = Vertex::<Bsdf>::new(scene, &state, &hit);
         emission(scene, &mut state, &v);
         if !within_depth(scene, &state) {
             break;
@@ -56,28 +60,35 @@ pub fn radiance<A: Accel>(
     state
 }
 
-/// Camera sample `index` of pixel `(x, y)`, traced to its end.
+/// Camera sample `index` of pixel `(x, y)` of a scene with `features`, traced to its end.
 #[inline]
 pub fn sample_pixel<A: Accel>(
     scene: &Scene,
     accel: &A,
-    x: u32,
-    y: u32,
-    index: u32,
+    features: &SceneFeatures,
+    (x, y, index): (u32, u32, u32),
     counts: &mut RayCounts,
 ) -> PathState {
     let s = &scene.settings;
     let mut sampler = PixelSampler::new(s.sampler, s.seed, x, y, index);
     let ray = camera_ray(&scene.camera, x, y, &mut sampler);
-    radiance(scene, accel, ray, &mut sampler, counts)
+    radiance(
+        scene,
+        accel,
+        ray,
+        features.cone_spread,
+        &mut sampler,
+        counts,
+    )
 }
 
 impl Engine for PathEngine {
     fn render_tile<A: Accel>(&self, scene: &Scene, accel: &A, tile: &Tile, out: &mut TileSamples) {
+        let features = SceneFeatures::of(scene);
         for y in tile.y0..tile.y1 {
             for x in tile.x0..tile.x1 {
                 for index in out.samples() {
-                    let path = sample_pixel(scene, accel, x, y, index, &mut out.rays);
+                    let path = sample_pixel(scene, accel, &features, (x, y, index), &mut out.rays);
                     out.add(x, y, SampleResult::of(&path));
                 }
             }

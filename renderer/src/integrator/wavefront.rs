@@ -10,11 +10,16 @@
 //! random number comes from its fixed dimension, so the image is the path engine's
 //! wherever the backend's batched queries answer exactly as its single ones.
 
-use super::{emission, escaped, next_event, scatter, within_depth, PathState, ShadowQuery, Vertex};
+use super::{
+    emission, escaped, next_event, scatter, within_depth, PathState, SceneFeatures, ShadowQuery,
+    Vertex,
+};
 use crate::accel::Accel;
+use crate::bsdf::{Bsdf, Diffuse};
 use crate::engine::{Engine, SampleResult, Tile, TileSamples};
 use crate::geometry::{Hit, Ray};
 use crate::integrator::camera_ray;
+use crate::material::MaterialModel;
 use crate::sampler::PixelSampler;
 use crate::scene::Scene;
 
@@ -23,12 +28,17 @@ use crate::scene::Scene;
 pub struct WavefrontEngine {
     /// Most paths in flight per thread.
     pub batch: usize,
+    /// Whether kernels are specialised on the scene's features ([`SceneFeatures`]); off,
+    /// every scene runs the general kernel (for tests and measurements: the image is the
+    /// same).
+    pub specialise: bool,
 }
 
 impl Default for WavefrontEngine {
     fn default() -> Self {
         WavefrontEngine {
             batch: Self::DEFAULT_BATCH,
+            specialise: true,
         }
     }
 }
@@ -84,13 +94,35 @@ struct Buffers {
 
 impl Engine for WavefrontEngine {
     fn render_tile<A: Accel>(&self, scene: &Scene, accel: &A, tile: &Tile, out: &mut TileSamples) {
+        let features = SceneFeatures::of(scene);
+        // Specialised once per tile: a scene of diffuse materials only is shaded without
+        // the switch over material kinds (README, "The two engines": 5.6 % fewer
+        // instructions on the Cornell box).
+        if self.specialise && features.diffuse_only {
+            self.render_tile_with::<A, Diffuse>(scene, accel, &features, tile, out);
+        } else {
+            self.render_tile_with::<A, Bsdf>(scene, accel, &features, tile, out);
+        }
+    }
+}
+
+impl WavefrontEngine {
+    /// [`Engine::render_tile`] with scattering model `B` at every vertex.
+    fn render_tile_with<A: Accel, B: MaterialModel>(
+        &self,
+        scene: &Scene,
+        accel: &A,
+        features: &SceneFeatures,
+        tile: &Tile,
+        out: &mut TileSamples,
+    ) {
         let s = &scene.settings;
         let samples = out.samples();
         let jobs = tile.pixels() * samples.len();
         let batch = self.batch.max(1);
         let mut buf = Buffers::default();
         let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));
-        let spread = super::cone_spread(scene);
+        let spread = features.cone_spread;
         for first in (0..jobs).step_by(batch) {
             let chunk = first..(first + batch).min(jobs);
             lanes.clear();
@@ -106,7 +138,7 @@ impl Engine for WavefrontEngine {
             buf.live.clear();
             buf.live.extend(0..lanes.len() as u32);
             while !buf.live.is_empty() {
-                step(scene, accel, &mut lanes, &mut buf, out);
+                step::<A, B>(scene, accel, &mut lanes, &mut buf, out);
             }
             for (j, lane) in chunk.zip(&lanes) {
                 let (x, y, _) = job(tile, &samples, j);
@@ -117,7 +149,7 @@ impl Engine for WavefrontEngine {
 }
 
 /// Advances every live path by one segment: trace, shade, trace the shadow rays.
-fn step<A: Accel>(
+fn step<A: Accel, B: MaterialModel>(
     scene: &Scene,
     accel: &A,
     lanes: &mut [Lane],
@@ -142,7 +174,7 @@ fn step<A: Accel>(
             escaped(scene, &mut lane.state);
             continue;
         };
-        let v = Vertex::new(scene, &lane.state, hit);
+        let v = Vertex::<B>::new(scene, &lane.state, hit);
         emission(scene, &mut lane.state, &v);
         if !within_depth(scene, &lane.state) {
             continue;

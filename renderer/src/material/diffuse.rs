@@ -25,9 +25,15 @@ impl DiffuseMaterial {
     /// The BSDF at `it`.
     #[inline]
     pub fn bsdf(&self, it: &Interaction) -> Bsdf {
-        Bsdf::Diffuse(Diffuse {
+        Bsdf::Diffuse(self.diffuse(it))
+    }
+
+    /// The Lambertian BSDF at `it`, without the enum.
+    #[inline]
+    pub fn diffuse(&self, it: &Interaction) -> Diffuse {
+        Diffuse {
             reflectance: self.reflectance.eval(it),
-        })
+        }
     }
 
     pub(super) fn constant_bsdf(&self) -> Option<Bsdf> {

@@ -26,7 +26,7 @@ pub use mirror::MirrorMaterial;
 
 pub use crate::texture::Param;
 
-use crate::bsdf::Bsdf;
+use crate::bsdf::{Bsdf, Diffuse, ScatteringModel};
 use crate::interaction::Interaction;
 use crate::texture::Texel;
 
@@ -75,6 +75,38 @@ impl Material {
             Material::Conductor(m) => m.constant_bsdf(),
             Material::Glossy(m) => m.constant_bsdf(),
             Material::Dielectric(m) => m.constant_bsdf(),
+        }
+    }
+}
+
+/// A [`ScatteringModel`] that a material makes at a hit: the [`Bsdf`] enum from any
+/// material, or one kind alone from the materials of that kind (engines use the latter only
+/// for scenes whose materials are all of it, [`crate::integrator::SceneFeatures`]).
+pub trait MaterialModel: ScatteringModel {
+    /// The model of material `m` at `it`.
+    fn from_material(m: &Material, it: &Interaction) -> Self;
+}
+
+impl MaterialModel for Bsdf {
+    #[inline]
+    fn from_material(m: &Material, it: &Interaction) -> Bsdf {
+        m.bsdf(it)
+    }
+}
+
+impl MaterialModel for Diffuse {
+    /// Lambertian materials only; any other kind reads as black, which an engine never
+    /// asks for (it picks this model only when every material is diffuse).
+    #[inline]
+    fn from_material(m: &Material, it: &Interaction) -> Diffuse {
+        match m {
+            Material::Diffuse(d) => d.diffuse(it),
+            _ => {
+                debug_assert!(false, "the diffuse model built from a {m:?}");
+                Diffuse {
+                    reflectance: crate::math::Rgb::ZERO,
+                }
+            }
         }
     }
 }

@@ -281,7 +281,16 @@ impl Scene {
 
     /// The BSDF at `it`: its mesh's material evaluated there.
     pub fn bsdf(&self, it: &Interaction) -> Bsdf {
-        self.materials[self.shading[it.mesh as usize].material as usize].bsdf(it)
+        self.bsdf_as(it)
+    }
+
+    /// The scattering model `B` of the material at `it` ([`Scene::bsdf`] for the enum).
+    #[inline]
+    pub fn bsdf_as<B: crate::material::MaterialModel>(&self, it: &Interaction) -> B {
+        B::from_material(
+            &self.materials[self.shading[it.mesh as usize].material as usize],
+            it,
+        )
     }
 
     /// Solid-angle density with which light sampling from `from` would have produced the

@@ -102,17 +102,17 @@ def read_exr(path):
     return rgb, var, meta
 
 
-def write_exr(path, rgb):
-    """Writes an RGB float image as EXR."""
+def write_exr(path, img, channels="RGB"):
+    """Writes a float image as EXR (channels `RGB`, or `Y` for one)."""
     import Imath
     import numpy as np
     import OpenEXR
 
-    h, w = rgb.shape[:2]
+    h, w = img.shape[:2]
     header = OpenEXR.Header(w, h)
-    header["channels"] = {c: Imath.Channel(Imath.PixelType(Imath.PixelType.FLOAT)) for c in "RGB"}
+    header["channels"] = {c: Imath.Channel(Imath.PixelType(Imath.PixelType.FLOAT)) for c in channels}
     f = OpenEXR.OutputFile(str(path), header)
-    f.writePixels({c: np.ascontiguousarray(rgb[..., i], dtype=np.float32).tobytes() for i, c in enumerate("RGB")})
+    f.writePixels({c: np.ascontiguousarray(img[..., i], dtype=np.float32).tobytes() for i, c in enumerate(channels)})
     f.close()
 
 
@@ -123,6 +123,10 @@ def export_scene(ember, scene_path, tmp):
     return json.loads((out / "manifest.json").read_text()), out
 
 
+def has_texture(m):
+    return any(isinstance(v, dict) for v in m.values())
+
+
 def material_of(m, notes):
     """The material both renderers use for an exported Ember material."""
     if m["type"] == "glossy":
@@ -131,6 +135,17 @@ def material_of(m, notes):
     if m["type"] == "conductor":
         sys.exit("rough conductors (Schlick GGX) have no exact Mitsuba equivalent; not comparing")
     return m
+
+
+def toml_value(v):
+    """A manifest parameter as TOML: a constant, or an inline texture table."""
+    if isinstance(v, dict):
+        keys = {"texture": v["file"], "srgb": v["srgb"], "scale": v["scale"], "wrap": v["wrap"]}
+        for k in ("channel", "convention"):
+            if k in v:
+                keys[k] = v[k]
+        return "{ " + ", ".join(f"{k} = {json.dumps(x)}" for k, x in keys.items()) + " }"
+    return json.dumps(v)
 
 
 def ember_toml(desc, manifest, folder, notes, width, height, max_depth):
@@ -151,7 +166,10 @@ def ember_toml(desc, manifest, folder, notes, width, height, max_depth):
     for i, mesh in enumerate(manifest["meshes"]):
         m = material_of(mesh["material"], notes)
         lines.append(f"[materials.m{i}]")
-        lines += [f"{k} = {json.dumps(v)}" for k, v in m.items()]
+        lines += [f"{k} = {toml_value(v)}" for k, v in m.items()]
+        for key in ("alpha", "normal_map", "bump_map"):
+            if key in mesh:
+                lines.append(f"{key} = {toml_value(mesh[key])}")
     for i, mesh in enumerate(manifest["meshes"]):
         lines += ["[[shapes]]", 'type = "mesh"', f'file = {json.dumps(str(folder / mesh["file"]))}', f'material = "m{i}"']
         if mesh["emission"]:
@@ -159,6 +177,90 @@ def ember_toml(desc, manifest, folder, notes, width, height, max_depth):
             if mesh["two_sided"]:
                 lines.append("two_sided = true")
     return "\n".join(lines) + "\n"
+
+
+# Ember's texture coordinates run up the image (OBJ's convention, (0, 0) at the bottom-left
+# corner); Mitsuba's bitmap puts (0, 0) at the top-left (its OBJ loader flips v on reading;
+# its PLY loader does not): the lookup is flipped, so that the meshes keep Ember's
+# coordinates and both derive the same dp/du and dp/dv from them.
+def uv_flip():
+    import mitsuba as mi
+    return mi.ScalarTransform4f().translate([0, 1, 0]).scale([1, -1, 1])
+
+
+def srgb_to_linear(c):
+    import numpy as np
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def texels(file):
+    """An image as Ember decodes it: float RGBA in [0, 1] as stored (not sRGB-decoded),
+    a grey image repeated in r, g and b, a missing alpha 1."""
+    import mitsuba as mi
+    import numpy as np
+
+    a = np.array(mi.Bitmap(file))
+    if a.dtype == np.uint8:
+        a = a.astype(np.float32) / 255.0
+    elif a.dtype == np.uint16:
+        a = a.astype(np.float32) / 65535.0
+    else:
+        a = a.astype(np.float32)
+    if a.ndim == 2:
+        a = a[..., None]
+    c = a.shape[-1]
+    if c in (1, 2):
+        rgb = np.repeat(a[..., :1], 3, -1)
+    else:
+        rgb = a[..., :3]
+    alpha = a[..., c - 1 : c] if c in (2, 4) else np.ones_like(a[..., :1])
+    return np.concatenate([rgb, alpha], -1)
+
+
+def mitsuba_texture(t, folder, notes, colour):
+    """A Mitsuba `bitmap` that reads what Ember reads for manifest texture `t`: bilinear,
+    the same wrap mode, raw (linear) unless sRGB, v flipped. A scalar reads one channel
+    (Mitsuba's eval_1 of a colour image would give its luminance), so a colour image read
+    as a scalar, or any scaled texture, is baked into a float EXR first (value · scale,
+    clamped to Ember's bound; Ember clamps after filtering, the bake before: the same
+    where nothing is clamped)."""
+    import mitsuba as mi
+
+    tex = {"type": "bitmap", "filter_type": "bilinear", "wrap_mode": t["wrap"], "to_uv": uv_flip()}
+    grey_source = mi.Bitmap(t["file"]).pixel_format() == mi.Bitmap.PixelFormat.Y
+    # A DirectX-convention normal map (green towards -v) is baked with green flipped: Mitsuba's
+    # normal maps have green towards +v.
+    directx = t.get("convention") == "directx"
+    direct = t["scale"] == 1.0 and not directx and (colour or (grey_source and t["channel"] in ("r", "g", "b")))
+    if direct:
+        tex.update(filename=t["file"], raw=not t["srgb"])
+        return tex
+    import numpy as np
+
+    out = folder / "mitsuba-textures"
+    out.mkdir(exist_ok=True)
+    key = (f"{pathlib.Path(t['file']).stem}-{t.get('channel', 'rgb')}-{int(t['srgb'])}-{t['scale']}-{t.get('max')}"
+           f"{'-directx' if directx else ''}")
+    path = out / (key + ".exr")
+    if not path.exists():
+        a = texels(t["file"])
+        if t["srgb"]:
+            a[..., :3] = srgb_to_linear(a[..., :3])
+        v = a[..., :3] if colour else a[..., "rgba".index(t["channel"])][..., None]
+        v = np.clip(v * t["scale"], 0.0, t.get("max", np.inf))
+        if directx:
+            v[..., 1] = 1.0 - v[..., 1]
+        write_exr(path, v, "RGB" if colour else "Y")
+    notes.add("textures read as one channel or scaled were baked into float EXR files for Mitsuba")
+    tex.update(filename=str(path), raw=True)
+    return tex
+
+
+def mitsuba_param(v, folder, notes, colour):
+    """A manifest parameter as a Mitsuba texture or value."""
+    if isinstance(v, dict):
+        return mitsuba_texture(v, folder, notes, colour)
+    return {"type": "rgb", "value": v} if colour else v
 
 
 def mitsuba_scene(desc, manifest, folder, spp, max_depth, rr_depth, width, height, notes):
@@ -198,10 +300,10 @@ def mitsuba_scene(desc, manifest, folder, spp, max_depth, rr_depth, width, heigh
     for i, mesh in enumerate(manifest["meshes"]):
         m = material_of(mesh["material"], notes)
         if m["type"] == "diffuse":
-            bsdf = {"type": "diffuse", "reflectance": {"type": "rgb", "value": m["reflectance"]}}
+            bsdf = {"type": "diffuse", "reflectance": mitsuba_param(m["reflectance"], folder, notes, True)}
         elif m["type"] == "mirror":
             bsdf = {"type": "conductor", "material": "none",
-                    "specular_reflectance": {"type": "rgb", "value": m["reflectance"]}}
+                    "specular_reflectance": mitsuba_param(m["reflectance"], folder, notes, True)}
         elif m["type"] == "dielectric":
             bsdf = {"type": "dielectric", "int_ior": m["eta"], "ext_ior": 1.0}
         else:
@@ -210,6 +312,27 @@ def mitsuba_scene(desc, manifest, folder, spp, max_depth, rr_depth, width, heigh
             # Ember shades reflective surfaces from whichever side they are seen from;
             # Mitsuba's BSDFs are black from the back unless wrapped.
             bsdf = {"type": "twosided", "bsdf": bsdf}
+        if (mesh.get("normal_map") or mesh.get("bump_map") or has_texture(m)) and not mesh.get("uvs"):
+            sys.exit(f"mesh {mesh['name']}: textured without texture coordinates (Ember's per-triangle "
+                     "barycentric coordinates are not converted)")
+        # The maps go outside `twosided`: from the back, Mitsuba then mirrors the direction
+        # about the map's tangent plane and shades it with the map's normal, which for these
+        # reflective BSDFs is Ember's shading with the flipped map normal (`Bsdf::facing`).
+        if mesh.get("normal_map"):
+            bsdf = {"type": "normalmap", "normalmap": mitsuba_texture(mesh["normal_map"], folder, notes, True),
+                    "bsdf": bsdf}
+            notes.add("normal maps: Mitsuba's bitangent is n x dp/du, Ember's follows dp/dv "
+                      "(they differ where texture coordinates are mirrored)")
+        elif mesh.get("bump_map"):
+            b = dict(mesh["bump_map"], scale=1.0)
+            bsdf = {"type": "bumpmap", "height": mitsuba_texture(b, folder, notes, False),
+                    "scale": mesh["bump_map"]["scale"], "bsdf": bsdf}
+            notes.add("bump maps: Mitsuba differentiates the bilinear height exactly, Ember by central "
+                      "differences one texel apart")
+        if "alpha" in mesh:
+            # Mitsuba's mask blends (a null event of probability 1 - alpha), Ember's cut-out is
+            # a stochastic test in traversal: the same in expectation.
+            bsdf = {"type": "mask", "opacity": mitsuba_param(mesh["alpha"], folder, notes, False), "bsdf": bsdf}
         shape = {"type": "ply", "filename": str(folder / mesh["file"]), "face_normals": True, "bsdf": bsdf}
         if mesh["emission"]:
             if mesh["two_sided"]:
@@ -233,6 +356,9 @@ def main():
                     help="independent Mitsuba renders for the agreement check")
     ap.add_argument("--allow-mismatch", action="store_true",
                     help="time renderers whose image mean differs from the reference (reported as such)")
+    ap.add_argument("--block", type=int, default=8, help="block size (pixels) of the block-RMSE check")
+    ap.add_argument("--check-only", action="store_true", help="only the agreement checks, no timing")
+    ap.add_argument("--save-images", help="folder to write the check images into (reference, ember, per variant)")
     ap.add_argument("--json")
     ap.add_argument("--child", nargs=4, metavar=("VARIANT", "THREADS", "SEED", "OUT"),
                     help=argparse.SUPPRESS)  # one Mitsuba render in this process (end-to-end timing)
@@ -311,10 +437,12 @@ def main():
     print(f"reference: Ember, {res}, {a.ref_spp} spp", file=sys.stderr)
     ref, ref_var, _ = run_ember(a.ref_spp, 2, 12345, tmp / "ref.exr", variance=True)
 
-    def render_mitsuba(variant, threads, seed):
+    def render_mitsuba(variant, threads, seed, scene=None):
+        """One render (and its time); `scene`: a scene already loaded in this variant."""
         mi.set_variant(variant)
         dr.set_thread_count(threads)
-        scene = mi.load_dict(mitsuba_dict())
+        if scene is None:
+            scene = mi.load_dict(mitsuba_dict())
         t = time.perf_counter()
         img = mi.render(scene, spp=a.spp, seed=seed)
         img = np.array(img)  # forces evaluation
@@ -331,30 +459,79 @@ def main():
         return float((img.mean() - ref.mean()) / se)
 
     # --- images must agree before any time is compared ---
+    # Two checks: the image mean (a z-test), and block by block (a block-RMSE check), which
+    # a flipped texture, a wrong normal-map convention or a misplaced shadow fails even
+    # when the image mean happens to agree. Blocks of BxB pixels: each block mean's
+    # difference from the reference over its standard error; without a structural
+    # difference the mean square of these is about 1 (a chi-square per degree of freedom;
+    # with Mitsuba's variance estimated from n renders each term is F(1, n - 1), mean
+    # (n - 1)/(n - 3)). It must stay below that mean plus 4 standard deviations of the
+    # mean over the blocks.
+    bs = a.block
+
+    def blocks(g):
+        h, w = (g.shape[0] // bs) * bs, (g.shape[1] // bs) * bs
+        return g[:h, :w].reshape(h // bs, bs, w // bs, bs).mean((1, 3))
+
+    ref_b = blocks(ref.mean(-1))
+    ref_b_var = blocks(ref_var.mean(-1)) / bs**2
+
+    def block_check(d, var, nu=None):
+        """d: block differences, var: their variances; nu: degrees of freedom of the
+        variance estimate (None: known)."""
+        chi = float((d**2 / var).mean())
+        mean, sd = (1.0, 2**0.5) if nu is None else (nu / (nu - 2), (2 * nu**2 * (nu - 1) / ((nu - 2) ** 2 * (nu - 4))) ** 0.5)
+        limit = mean + 4 * sd / d.size**0.5
+        scale = float(ref.mean())
+        return {"block_chi2": chi, "block_limit": limit, "blocks": int(d.size),
+                "block_rmse": float(np.sqrt((d**2).mean())) / scale,
+                "block_noise": float(np.sqrt(var.mean())) / scale,
+                "block_excess": float(np.sqrt(max(0.0, (d**2).mean() - var.mean()))) / scale}
+
     checks = {}
     e_img, e_var, _ = run_ember(a.spp, 2, 1, tmp / "e.exr", variance=True)
     checks["ember"] = {"mean": float(e_img.mean()), "z": z_mean(e_img, e_var), "relmse": relmse(e_img)}
+    checks["ember"].update(block_check(blocks(e_img.mean(-1)) - ref_b, blocks(e_var.mean(-1)) / bs**2 + ref_b_var))
     ref_se = np.sqrt(ref_var.mean(-1).sum()) / ref[..., 0].size
     for v in a.variants.split(","):
         # Mitsuba gives no per-pixel variance: the variance of its image mean comes from
         # the means of independent renders (per-pixel variances from a few renders would
         # underestimate it where fireflies are rare, and overstate the significance).
-        imgs = [render_mitsuba(v, 2, s)[0] for s in range(a.check_renders)]
+        mi.set_variant(v)
+        scene = mi.load_dict(mitsuba_dict())  # once: loading dominates on large scenes
+        imgs = [render_mitsuba(v, 2, s, scene)[0] for s in range(a.check_renders)]
         means = np.array([i.mean() for i in imgs])
         se = np.sqrt(means.var(ddof=1) / len(means) + ref_se**2)
         checks[v] = {"mean": float(means.mean()), "z": float((means.mean() - ref.mean()) / se),
                      "relmse": relmse(imgs[0]), "renders": len(imgs)}
+        b = np.stack([blocks(i.mean(-1)) for i in imgs])
+        checks[v].update(block_check(b.mean(0) - ref_b, b.var(0, ddof=1) / len(imgs) + ref_b_var, len(imgs) - 1))
+        if a.save_images:
+            write_exr(pathlib.Path(a.save_images) / f"{v}.exr", np.mean(imgs, 0))
+    if a.save_images:
+        write_exr(pathlib.Path(a.save_images) / "reference.exr", ref)
+        write_exr(pathlib.Path(a.save_images) / "ember.exr", e_img)
     print(f"{label}: agreement with the reference (mean {ref.mean():.5f}):", file=sys.stderr)
     for n in sorted(notes):
         print(f"  note: {n}", file=sys.stderr)
     for k, c in checks.items():
-        print(f"  {k}: mean {c['mean']:.5f} (z {c['z']:+.2f}), relMSE {c['relmse']:.4e}", file=sys.stderr)
-        c["agrees"] = abs(c["z"]) <= 4
+        print(f"  {k}: mean {c['mean']:.5f} (z {c['z']:+.2f}), relMSE {c['relmse']:.4e}; {bs}x{bs} blocks: "
+              f"chi2/block {c['block_chi2']:.2f} (limit {c['block_limit']:.2f}, {c['blocks']} blocks), "
+              f"block RMSE {c['block_rmse']:.2%} of the mean (noise {c['block_noise']:.2%}, excess "
+              f"{c['block_excess']:.2%})", file=sys.stderr)
+        c["agrees"] = abs(c["z"]) <= 4 and c["block_chi2"] <= c["block_limit"]
         if not c["agrees"]:
+            what = (f"image mean differs from the reference (z = {c['z']:.1f})" if abs(c["z"]) > 4 else
+                    f"blocks differ from the reference (chi2/block {c['block_chi2']:.2f} > {c['block_limit']:.2f})")
             if not a.allow_mismatch:
-                sys.exit(f"{k}: image mean differs from the reference (z = {c['z']:.1f}); not timing a different image")
-            print(f"  {k}: image mean differs from the reference (z = {c['z']:.1f}): timed anyway "
-                  "(--allow-mismatch), no speed claim on this scene", file=sys.stderr)
+                sys.exit(f"{k}: {what}; not timing a different image")
+            print(f"  {k}: {what}: timed anyway (--allow-mismatch), no speed claim on this scene", file=sys.stderr)
+
+    if a.check_only:
+        if a.json:
+            pathlib.Path(a.json).write_text(json.dumps({"scene": str(scene_path), "notes": sorted(notes),
+                                                        "checks": checks}, indent=1))
+        return
 
     # --- alternate the renderers ---
     samples = w * h * a.spp

@@ -504,3 +504,171 @@ fn an_environment_map_scene_exports_checks_and_converges() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+/// A binary little-endian PLY as written by `ember export`: the vertex property names and
+/// the vertices' values (every vertex property is a float).
+fn read_exported_ply(path: &Path) -> (Vec<String>, Vec<Vec<f32>>) {
+    let bytes = std::fs::read(path).unwrap();
+    let end = b"end_header\n";
+    let at = bytes
+        .windows(end.len())
+        .position(|w| w == end)
+        .expect("a PLY header");
+    let header = std::str::from_utf8(&bytes[..at]).unwrap();
+    assert!(
+        header.contains("format binary_little_endian 1.0"),
+        "{header}"
+    );
+    let (mut props, mut vertices, mut in_vertex) = (Vec::new(), 0, false);
+    for line in header.lines() {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        match w.as_slice() {
+            ["element", "vertex", n] => (vertices, in_vertex) = (n.parse().unwrap(), true),
+            ["element", ..] => in_vertex = false,
+            ["property", "float", name] if in_vertex => props.push(name.to_string()),
+            _ => {}
+        }
+    }
+    let body = &bytes[at + end.len()..];
+    let values = (0..vertices)
+        .map(|v| {
+            (0..props.len())
+                .map(|p| {
+                    let o = (v * props.len() + p) * 4;
+                    f32::from_le_bytes(body[o..o + 4].try_into().unwrap())
+                })
+                .collect()
+        })
+        .collect();
+    (props, values)
+}
+
+#[test]
+fn export_names_textures_and_writes_texture_coordinates() {
+    // The cut-outs scene has a colour texture (the floor), an alpha cut-out (the fence) and
+    // a normal map (the sphere): the manifest names each image with how Ember reads it,
+    // the PLY files carry `u v`, and a scene rebuilt from the export renders bit for bit
+    // as the original (same coordinates, textures, maps).
+    let dir = tempfile::tempdir().unwrap();
+    let scene = root().join("scenes/cut-outs/cut-outs.toml");
+    let export = dir.path().join("export");
+    let o = run(&[
+        "export",
+        scene.to_str().unwrap(),
+        "-o",
+        export.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(export.join("manifest.json")).unwrap())
+            .unwrap();
+    let meshes = manifest["meshes"].as_array().unwrap();
+    let textures = root().join("scenes/cut-outs").canonicalize().unwrap();
+    let file = |name: &str| serde_json::Value::from(textures.join(name).to_str().unwrap());
+    let floor = &meshes[0];
+    let tiles = &floor["material"]["reflectance"];
+    assert_eq!(tiles["file"], file("tiles.png"), "{floor}");
+    assert_eq!(
+        (&tiles["srgb"], &tiles["scale"], &tiles["wrap"]),
+        (&true.into(), &1.0.into(), &"repeat".into()),
+        "{tiles}"
+    );
+    assert!(tiles.get("channel").is_none(), "{tiles}");
+    let fence = meshes.iter().find(|m| m["name"] == "fence").unwrap();
+    let alpha = &fence["alpha"];
+    assert_eq!(alpha["file"], file("fence-mask.png"), "{fence}");
+    assert_eq!(alpha["srgb"], false, "{alpha}");
+    assert!(alpha["channel"].is_string(), "{alpha}");
+    let sphere = meshes
+        .iter()
+        .find(|m| m.get("normal_map").is_some())
+        .expect("the sphere's normal map");
+    assert_eq!(sphere["normal_map"]["file"], file("bumps-normal.png"));
+    assert_eq!(sphere["normal_map"]["srgb"], false);
+    assert!(meshes.iter().all(|m| m["uvs"] == true));
+    // The floor quad's corners carry (0,0), (1,0), (1,1), (0,1), in Ember's convention.
+    let (props, verts) = read_exported_ply(&export.join(floor["file"].as_str().unwrap()));
+    assert_eq!(props, ["x", "y", "z", "u", "v"]);
+    let uv_at = |p: [f32; 3]| {
+        let v = verts.iter().find(|v| v[..3] == p).expect("a corner");
+        [v[3], v[4]]
+    };
+    assert_eq!(uv_at([-3.0, 0.0, 3.0]), [0.0, 0.0]);
+    assert_eq!(uv_at([3.0, 0.0, 3.0]), [1.0, 0.0]);
+    assert_eq!(uv_at([3.0, 0.0, -3.0]), [1.0, 1.0]);
+    assert_eq!(uv_at([-3.0, 0.0, -3.0]), [0.0, 1.0]);
+    // Rebuilt from the manifest: texture tables become TOML inline tables.
+    let value = |v: &serde_json::Value| match v {
+        serde_json::Value::Object(t) => {
+            let mut s = format!("{{ texture = {}", t["file"]);
+            for k in ["srgb", "scale", "wrap", "channel"] {
+                if let Some(x) = t.get(k) {
+                    s += &format!(", {k} = {x}");
+                }
+            }
+            s + " }"
+        }
+        other => other.to_string(),
+    };
+    let mut toml = String::from(
+        "version = 1\n[camera]\nlook_from = [0, 1.6, 4.5]\nlook_at = [0, 0.6, 0]\nfov = 45\n\
+         [environment]\nradiance = [0.05, 0.06, 0.08]\n",
+    );
+    for (i, m) in meshes.iter().enumerate() {
+        toml += &format!("[materials.m{i}]\n");
+        let material = m["material"].as_object().unwrap();
+        for (k, v) in material {
+            // The manifest's names are the BSDF's (F0, GGX α), the scene file's differ.
+            let k = match (material["type"].as_str().unwrap(), k.as_str()) {
+                ("glossy", "f0") => "specular",
+                (_, "alpha") => "roughness",
+                (_, k) => k,
+            };
+            toml += &format!("{k} = {}\n", value(v));
+        }
+        for k in ["alpha", "normal_map", "bump_map"] {
+            if let Some(v) = m.get(k) {
+                toml += &format!("{k} = {}\n", value(v));
+            }
+        }
+    }
+    for (i, m) in meshes.iter().enumerate() {
+        toml += &format!(
+            "[[shapes]]\ntype = \"mesh\"\nfile = {}\nmaterial = \"m{i}\"\n",
+            serde_json::Value::from(export.join(m["file"].as_str().unwrap()).to_str().unwrap())
+        );
+        if !m["emission"].is_null() {
+            toml += &format!(
+                "emission = {}\ntwo_sided = {}\n",
+                m["emission"], m["two_sided"]
+            );
+        }
+    }
+    let reimported = dir.path().join("reimported.toml");
+    std::fs::write(&reimported, toml).unwrap();
+    let images: Vec<_> = [&scene, &reimported]
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let out = dir.path().join(format!("{i}.exr"));
+            let o = run(&[
+                "render",
+                s.to_str().unwrap(),
+                "--spp",
+                "4",
+                "--res",
+                "40x30",
+                "-q",
+                "-o",
+                out.to_str().unwrap(),
+            ]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            renderer::film::read_exr(&out).unwrap()
+        })
+        .collect();
+    assert!(images[0].pixels.iter().any(|p| p.max_element() > 0.0));
+    assert!(
+        images[0].pixels == images[1].pixels,
+        "the re-imported textured scene renders differently"
+    );
+}

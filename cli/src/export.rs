@@ -1,15 +1,19 @@
 //! `ember export`: the loaded scene as other renderers can read it, for side-by-side
 //! comparisons (`scripts/compare-mitsuba.py`): every mesh in world space exactly as Ember
-//! renders it (after MTL mapping, transforms, winding fixes and cleaning) as binary PLY,
-//! and a JSON manifest of its material (Ember's parameters), emission and the environment.
+//! renders it (after MTL mapping, transforms, winding fixes and cleaning) as binary PLY
+//! (with its shading normals and texture coordinates), and a JSON manifest of its material
+//! (Ember's parameters: constants, or image textures named by file, channel, sRGB, scale
+//! and wrap mode), its alpha cut-out and normal or bump map, emission and the environment.
 //! The camera is not exported: it stays in the scene file's own terms.
 
 use crate::UsageError;
 use anyhow::{Context, Result};
 use clap::Args;
 use renderer::bsdf::Bsdf;
-use renderer::material::Material;
+use renderer::material::{Material, NormalMap, SurfaceMaps};
+use renderer::math::Rgb;
 use renderer::scene::Scene;
+use renderer::texture::{Param, TextureParam};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -28,26 +32,61 @@ pub struct ExportArgs {
     pub face_normals: bool,
 }
 
+/// A material parameter: a constant (written as today: a number or an `[r, g, b]` array)
+/// or an image texture.
+#[derive(Serialize)]
+#[serde(untagged)]
+enum ParamOut<T> {
+    Constant(T),
+    Texture(TextureOut),
+}
+
+/// An image texture as Ember reads it (see `renderer::texture`): texture coordinates with
+/// `(0, 0)` at the image's bottom-left corner (v runs up the image), bilinear filtering
+/// between texel centres at half-integers, the value `clamp(lookup · scale, 0, max)`.
+#[derive(Serialize)]
+struct TextureOut {
+    /// The image file, absolute.
+    file: String,
+    /// The channel a scalar parameter reads (`r`, `g`, `b` or `a`; a grey image repeats
+    /// its value in r, g and b, and a missing alpha reads 1). Absent for colours.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    channel: Option<&'static str>,
+    /// Whether the colour channels are sRGB-decoded to linear (false: read as linear
+    /// data; always false for HDR and EXR images, which are linear).
+    srgb: bool,
+    /// Multiplies the filtered value (a bump map's height in scene units).
+    scale: f32,
+    /// `repeat` or `clamp`, outside `[0, 1]²`.
+    wrap: &'static str,
+    /// The value is clamped to `[0, max]` after scaling; absent: no upper bound.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    max: Option<f32>,
+    /// Normal maps only: which way green points, `opengl` (towards +v) or `directx` (−v).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    convention: Option<&'static str>,
+}
+
 /// A material in Ember's own parameters (see `renderer::bsdf`).
 #[derive(Serialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 enum MaterialOut {
     Diffuse {
-        reflectance: [f32; 3],
+        reflectance: ParamOut<[f32; 3]>,
     },
     Mirror {
-        reflectance: [f32; 3],
+        reflectance: ParamOut<[f32; 3]>,
     },
     /// GGX with Schlick's Fresnel.
     Conductor {
-        f0: [f32; 3],
-        alpha: f32,
+        f0: ParamOut<[f32; 3]>,
+        alpha: ParamOut<f32>,
     },
     /// Lambertian plus GGX (Schlick), lobes added.
     Glossy {
-        diffuse: [f32; 3],
-        f0: [f32; 3],
-        alpha: f32,
+        diffuse: ParamOut<[f32; 3]>,
+        f0: ParamOut<[f32; 3]>,
+        alpha: ParamOut<f32>,
     },
     Dielectric {
         eta: f32,
@@ -65,6 +104,22 @@ struct MeshOut {
     two_sided: bool,
     /// Whether the mesh carries shading normals (per-vertex `nx ny nz` in the PLY).
     normals: bool,
+    /// Whether the mesh carries texture coordinates (per-vertex `u v` in the PLY, Ember's
+    /// convention: v runs up the image). Without them Ember's texture coordinates are the
+    /// barycentrics (b1 + b2, b2) of each triangle.
+    uvs: bool,
+    /// The alpha cut-out (coverage in [0, 1], stochastic in Ember), if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    alpha: Option<ParamOut<f32>>,
+    /// A tangent-space normal map (rgb → `2·rgb − 1` in the frame tangent along ∂p/∂u,
+    /// bitangent towards ∂p/∂v, normal; green towards +v, or −v when its `convention` is
+    /// `directx`), if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    normal_map: Option<TextureOut>,
+    /// A bump (height) map: `channel · scale` is a displacement along the normal in scene
+    /// units, its gradient taken by central differences one texel apart; if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    bump_map: Option<TextureOut>,
 }
 
 #[derive(Serialize)]
@@ -85,38 +140,98 @@ struct EnvMapOut {
     scale: f32,
 }
 
-fn material(m: &Material) -> Result<MaterialOut> {
-    let b = m.constant_bsdf().ok_or_else(|| {
-        UsageError("export writes materials with constant parameters only".into())
+/// A texture parameter; `scalar`: it reads one channel.
+fn texture(t: &TextureParam, scalar: bool) -> Result<TextureOut> {
+    let file = t.texture.path().ok_or_else(|| {
+        UsageError("export: a texture was not read from a file (built in memory)".into())
     })?;
+    Ok(TextureOut {
+        file: file.display().to_string(),
+        channel: scalar.then_some(t.channel.name()),
+        srgb: t.srgb && !t.texture.is_linear(),
+        scale: t.scale,
+        wrap: t.wrap.name(),
+        max: t.max.is_finite().then_some(t.max),
+        convention: None,
+    })
+}
+
+fn colour(p: &Param<Rgb>) -> Result<ParamOut<[f32; 3]>> {
+    Ok(match p {
+        Param::Constant(c) => ParamOut::Constant((*c).into()),
+        Param::Texture(t) => ParamOut::Texture(texture(t, false)?),
+    })
+}
+
+fn scalar(p: &Param<f32>) -> Result<ParamOut<f32>> {
+    Ok(match p {
+        Param::Constant(c) => ParamOut::Constant(*c),
+        Param::Texture(t) => ParamOut::Texture(texture(t, true)?),
+    })
+}
+
+/// The material of mesh `name`: its constant BSDF when every parameter is constant (as
+/// Ember evaluates it, e.g. a conductor of α below 10⁻³ is a mirror), else its parameters
+/// with their textures.
+fn material(m: &Material, name: &str) -> Result<MaterialOut> {
+    let Some(b) = m.constant_bsdf() else {
+        return Ok(match m {
+            Material::Diffuse(d) => MaterialOut::Diffuse {
+                reflectance: colour(&d.reflectance)?,
+            },
+            Material::Mirror(r) => MaterialOut::Mirror {
+                reflectance: colour(&r.reflectance)?,
+            },
+            Material::Conductor(c) => MaterialOut::Conductor {
+                f0: colour(&c.f0)?,
+                alpha: scalar(&c.alpha)?,
+            },
+            Material::Glossy(g) => MaterialOut::Glossy {
+                diffuse: colour(&g.diffuse)?,
+                f0: colour(&g.specular)?,
+                alpha: scalar(&g.alpha)?,
+            },
+            // Neither Mitsuba's nor pbrt's smooth dielectric takes a varying index.
+            Material::Dielectric(_) => {
+                return Err(UsageError(format!(
+                    "export: mesh `{name}`: a textured `eta` (index of refraction) cannot be \
+                     exported; other renderers take a constant index"
+                ))
+                .into())
+            }
+        });
+    };
+    let c = ParamOut::Constant;
     Ok(match b {
         Bsdf::Diffuse(d) => MaterialOut::Diffuse {
-            reflectance: d.reflectance.into(),
+            reflectance: c(d.reflectance.into()),
         },
         Bsdf::Mirror(r) => MaterialOut::Mirror {
-            reflectance: r.into(),
+            reflectance: c(r.into()),
         },
-        Bsdf::Conductor(c) => MaterialOut::Conductor {
-            f0: c.f0.into(),
-            alpha: c.alpha,
+        Bsdf::Conductor(k) => MaterialOut::Conductor {
+            f0: c(k.f0.into()),
+            alpha: ParamOut::Constant(k.alpha),
         },
         Bsdf::Glossy(g) => MaterialOut::Glossy {
-            diffuse: g.diffuse.reflectance.into(),
-            f0: g.specular.f0.into(),
-            alpha: g.specular.alpha,
+            diffuse: c(g.diffuse.reflectance.into()),
+            f0: c(g.specular.f0.into()),
+            alpha: ParamOut::Constant(g.specular.alpha),
         },
         Bsdf::Dielectric(d) => MaterialOut::Dielectric { eta: d.eta },
     })
 }
 
-/// Writes one binary little-endian PLY.
+/// Writes one binary little-endian PLY: positions, then `nx ny nz` and `u v` per vertex
+/// when given.
 fn write_ply(
     path: &Path,
     positions: &[glam::Vec3],
     normals: Option<&[glam::Vec3]>,
+    uvs: Option<&[glam::Vec2]>,
     indices: &[[u32; 3]],
 ) -> Result<()> {
-    let mut out = Vec::with_capacity(positions.len() * 24 + indices.len() * 13 + 256);
+    let mut out = Vec::with_capacity(positions.len() * 32 + indices.len() * 13 + 256);
     write!(
         out,
         "ply\nformat binary_little_endian 1.0\ncomment written by ember export\n\
@@ -125,6 +240,9 @@ fn write_ply(
     )?;
     if normals.is_some() {
         out.extend_from_slice(b"property float nx\nproperty float ny\nproperty float nz\n");
+    }
+    if uvs.is_some() {
+        out.extend_from_slice(b"property float u\nproperty float v\n");
     }
     write!(
         out,
@@ -137,6 +255,11 @@ fn write_ply(
         }
         if let Some(n) = normals {
             for c in n[i].to_array() {
+                out.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        if let Some(t) = uvs {
+            for c in t[i].to_array() {
                 out.extend_from_slice(&c.to_le_bytes());
             }
         }
@@ -170,15 +293,32 @@ pub fn export(scene: &Scene, dir: &Path, face_normals: bool) -> Result<usize> {
             .then_some(shading.normals.as_ref())
             .flatten()
             .map(|n| n[0].as_slice());
-        write_ply(&dir.join(&file), &mesh.keys[0], normals, &mesh.indices)?;
+        let uvs = shading.uvs.as_deref();
+        write_ply(&dir.join(&file), &mesh.keys[0], normals, uvs, &mesh.indices)?;
+        let maps: &SurfaceMaps = &scene.surface_maps[shading.material as usize];
+        let (normal_map, bump_map) = match &maps.normal {
+            Some(NormalMap::Tangent(t, convention)) => (
+                Some(TextureOut {
+                    convention: Some(convention.name()),
+                    ..texture(t, false)?
+                }),
+                None,
+            ),
+            Some(NormalMap::Bump(t)) => (None, Some(texture(t, true)?)),
+            None => (None, None),
+        };
         meshes.push(MeshOut {
             file,
             name: shading.name.clone(),
             triangles: mesh.indices.len(),
-            material: material(&scene.materials[shading.material as usize])?,
+            material: material(&scene.materials[shading.material as usize], &shading.name)?,
             emission: shading.emission.map(Into::into),
             two_sided: shading.two_sided,
             normals: normals.is_some(),
+            uvs: uvs.is_some(),
+            alpha: maps.alpha.as_ref().map(scalar).transpose()?,
+            normal_map,
+            bump_map,
         });
     }
     let written = meshes.len();

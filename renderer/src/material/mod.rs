@@ -21,7 +21,7 @@ pub use conductor::ConductorMaterial;
 pub use dielectric::DielectricMaterial;
 pub use diffuse::DiffuseMaterial;
 pub use glossy::GlossyMaterial;
-pub use maps::{NormalMap, SurfaceMaps};
+pub use maps::{NormalMap, SurfaceMaps, TangentConvention};
 pub use mirror::MirrorMaterial;
 
 pub use crate::texture::Param;

@@ -322,6 +322,9 @@ pub struct TextureDesc {
     pub scale: Option<NonNegative>,
     /// `repeat` (default) or `clamp`.
     pub wrap: Option<Named<crate::texture::Wrap>>,
+    /// For `normal_map` only: which way green points, `opengl` (+v, default) or
+    /// `directx` (−v).
+    pub convention: Option<Named<crate::material::TangentConvention>>,
 }
 
 /// A value given by its name (an enum with `FromStr`, e.g. a wrap mode).
@@ -377,6 +380,9 @@ pub struct ShapeDesc {
     pub subdivisions: Option<Spanned<u32>>,
     /// Material name (for meshes: replaces the MTL materials).
     pub material: Option<Spanned<String>>,
+    /// Meshes: the convention of the MTL's `norm` normal maps, `opengl` (green towards
+    /// +v, default) or `directx` (−v).
+    pub normal_maps: Option<Spanned<Named<crate::material::TangentConvention>>>,
     /// Emitted radiance: makes the shape an area light.
     pub emission: Option<ColorDesc>,
     /// Emit from both faces (default: only the front face, by winding or normals).

@@ -90,7 +90,9 @@ impl TextureCache {
         if let Some(t) = self.by_path.get(&canonical) {
             return Ok(t.clone());
         }
-        let tex = Arc::new(decode(path)?);
+        let mut tex = decode(path)?;
+        tex.path = Some(canonical.clone());
+        let tex = Arc::new(tex);
         self.by_path.insert(canonical, tex.clone());
         self.textures.push(tex.clone());
         self.paths.push(path.to_path_buf());
@@ -172,6 +174,7 @@ mod tests {
         // 8-bit stays 8-bit: 3 bytes per texel.
         assert_eq!(cache.bytes(), 3 * 5 * 3);
         assert_eq!(a.size(), (3, 5));
+        assert_eq!(a.path(), Some(p.canonicalize().unwrap().as_path()));
         let e = cache.load(&dir.path().join("grid.png")).unwrap_err();
         let msg = e.to_string();
         assert!(

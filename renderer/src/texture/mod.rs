@@ -16,6 +16,7 @@ pub use cache::{TextureCache, TextureError};
 pub use param::{Channel, Param, Texel, TextureParam};
 
 use glam::{Vec2, Vec4};
+use std::path::{Path, PathBuf};
 use std::sync::LazyLock;
 
 /// What happens outside `[0, 1]²`.
@@ -74,6 +75,9 @@ pub struct Texture {
     texels: Texels,
     /// Whether the values are linear whatever a lookup asks (HDR and EXR images).
     linear: bool,
+    /// The file it was decoded from (canonical), when it came from one through the
+    /// [`TextureCache`] (for `ember export`).
+    path: Option<PathBuf>,
 }
 
 impl Texture {
@@ -91,6 +95,7 @@ impl Texture {
             channels,
             texels: Texels::U8(data.into_boxed_slice()),
             linear: false,
+            path: None,
         }
     }
 
@@ -114,6 +119,7 @@ impl Texture {
             channels,
             texels: Texels::F32(data.into_boxed_slice()),
             linear,
+            path: None,
         }
     }
 
@@ -125,6 +131,18 @@ impl Texture {
     /// Channels per texel (1 to 4).
     pub fn channels(&self) -> u8 {
         self.channels
+    }
+
+    /// The image file (canonical path) when the texture was decoded from one; `None` for
+    /// textures built in memory.
+    pub fn path(&self) -> Option<&Path> {
+        self.path.as_deref()
+    }
+
+    /// Whether the texels are linear whatever a lookup asks (HDR and EXR images): an
+    /// `srgb` parameter on such a texture is read as linear.
+    pub fn is_linear(&self) -> bool {
+        self.linear
     }
 
     /// Whether the image has an alpha channel.

@@ -5,7 +5,7 @@ use super::{rgb, Builder};
 use crate::bsdf::roughness_from_phong_exponent;
 use crate::material::{
     ConductorMaterial, DielectricMaterial, DiffuseMaterial, GlossyMaterial, Material,
-    MirrorMaterial, NormalMap, Param, SurfaceMaps,
+    MirrorMaterial, NormalMap, Param, SurfaceMaps, TangentConvention,
 };
 use crate::math::Rgb;
 use crate::scene::desc::{
@@ -25,27 +25,37 @@ struct Use {
     /// Alpha reads the image's alpha channel by default, when it has one.
     alpha: bool,
     max: f32,
+    /// A tangent-space normal map (it takes `convention`).
+    normal: bool,
 }
 
 const COLOUR: Use = Use {
     colour: true,
     alpha: false,
     max: 1.0,
+    normal: false,
 };
 const UNIT: Use = Use {
     colour: false,
     alpha: false,
     max: 1.0,
+    normal: false,
 };
 const ALPHA: Use = Use {
     colour: false,
     alpha: true,
     max: 1.0,
+    normal: false,
 };
 const DATA: Use = Use {
     colour: false,
     alpha: false,
     max: f32::INFINITY,
+    normal: false,
+};
+const NORMAL: Use = Use {
+    normal: true,
+    ..DATA
 };
 
 impl Builder<'_> {
@@ -70,6 +80,12 @@ impl Builder<'_> {
         t: &TextureDesc,
         using: Use,
     ) -> Result<TextureParam, SceneError> {
+        if t.convention.is_some() && !using.normal {
+            return Err(self.err(
+                span,
+                "`convention` applies to `normal_map` only (which way its green channel points)",
+            ));
+        }
         if using.colour && t.channel.is_some() {
             return Err(self.err(
                 span,
@@ -198,11 +214,12 @@ impl Builder<'_> {
                     format!("material `{name}`: give `normal_map` or `bump_map`, not both"),
                 ));
             }
-            (Some(n), None) => Some(NormalMap::Tangent(self.toml_texture(
-                n.span(),
-                n.get_ref(),
-                DATA,
-            )?)),
+            (Some(n), None) => Some(NormalMap::Tangent(
+                self.toml_texture(n.span(), n.get_ref(), NORMAL)?,
+                n.get_ref()
+                    .convention
+                    .map_or_else(Default::default, |c| c.0),
+            )),
             (None, Some(b)) => Some(NormalMap::Bump(self.toml_texture(
                 b.span(),
                 b.get_ref(),
@@ -272,16 +289,22 @@ impl Builder<'_> {
 
     /// An MTL material → material (see the README's mapping table), or the scene's
     /// material of the same name, which overrides it.
+    /// `convention`: that of its `norm` map (the shape's `normal_maps`).
     pub(super) fn mtl_material(
         &mut self,
         file: &str,
         m: &tobj::Material,
         maps: &[MtlMap],
+        convention: TangentConvention,
     ) -> Result<u32, SceneError> {
         if let Some(&id) = self.by_name.get(&m.name) {
             return Ok(id);
         }
-        let key = format!("{file}:{}", m.name);
+        // The same MTL material read with another normal-map convention is another material.
+        let key = match convention {
+            TangentConvention::OpenGl => format!("{file}:{}", m.name),
+            c => format!("{file}:{} ({} normal map)", m.name, c.name()),
+        };
         if let Some(&id) = self.by_name.get(&key) {
             return Ok(id);
         }
@@ -344,7 +367,7 @@ impl Builder<'_> {
         // A normal map is preferred to a bump map when both are given (Sponza's MTL has
         // both: the height maps were derived from the normal maps).
         let normal = match (norm_t, bump_t) {
-            (Some(n), _) => Some(NormalMap::Tangent(n)),
+            (Some(n), _) => Some(NormalMap::Tangent(n, convention)),
             (None, Some(b)) => Some(NormalMap::Bump(b)),
             (None, None) => None,
         };

@@ -88,6 +88,7 @@ impl Builder<'_> {
             ("file", s.file.as_ref().map(Spanned::span)),
             ("keys", s.keys.as_ref().map(Spanned::span)),
             ("key_times", s.key_times.as_ref().map(Spanned::span)),
+            ("normal_maps", s.normal_maps.as_ref().map(Spanned::span)),
         ];
         let quad_keys = [("corners", s.corners.as_ref().map(Spanned::span))];
         let sphere_keys = [
@@ -208,7 +209,11 @@ impl Builder<'_> {
                 (Some(m), _) => m,
                 (None, Some(m)) => {
                     let maps = first.maps.get(&m.name).map_or(&[][..], Vec::as_slice);
-                    self.mtl_material(&file_label, m, maps)?
+                    let convention = s
+                        .normal_maps
+                        .as_ref()
+                        .map_or_else(Default::default, |c| c.get_ref().0);
+                    self.mtl_material(&file_label, m, maps, convention)?
                 }
                 (None, None) => self.default_material(),
             };

@@ -12,12 +12,21 @@ Mitsuba's `twosided`, as Ember shades them from either side);
 Ember's glossy (Lambert + Schlick GGX) has no Mitsuba equivalent and is rendered as its
 diffuse part in both (said in the output); rough conductors are refused. Shading normals
 are left out (`--face-normals`): the two renderers reconcile them with geometric normals
-differently. Then:
+differently. Textures become Mitsuba `bitmap`s (bilinear, the same wrap mode, raw=False
+for sRGB colour maps and raw=True for data, the lookup's v flipped by `to_uv`: Ember's v
+runs up the image, Mitsuba's down; scalars read from a colour image, scaled textures and
+DirectX-convention normal maps are baked into float EXR files first), alpha cut-outs a
+`mask` (opacity: Ember's alpha; Mitsuba blends where Ember tests stochastically, the same
+in expectation), normal maps a `normalmap` and bump maps a `bumpmap`, wrapped outside
+`twosided`. Then:
 
 1. the images must agree before anything is timed: each renderer's image against a
    high-spp Ember reference, image means within the noise (a z-test: Ember's per-pixel
    variances; for Mitsuba, which reports none, the spread of the means of 16 independent
-   renders) and relMSE of the same size;
+   renders), block by block (a block-RMSE check over 8x8-pixel blocks: the mean square of
+   each block's difference over its standard error must stay within 4 standard deviations
+   of its expectation, which a flipped texture or a misread normal map fails even when the
+   image mean agrees), and relMSE of the same size (`--check-only` stops there);
 2. the renderers are alternated over several runs: median camera samples per second and
    their ratio per thread count and Mitsuba variant, and the efficiency 1/(relMSE x time)
    (relMSE against the reference at the timed spp), whose ratio is the inverse ratio of
@@ -37,6 +46,13 @@ DRJIT_LIBLLVM_PATH at the newest libLLVM it finds.
 Usage (from the repository root; creates target/mitsuba-venv with `pip install mitsuba`):
     scripts/compare-mitsuba.py [--scene scenes/cornell-box.toml] [--res 256x256] [--runs 5]
         [--threads 1,2] [--variants llvm_ad_rgb,scalar_rgb] [--spp 64] [--ref-spp 2048]
+        [--check-only] [--block 8] [--save-images DIR] [--json FILE]
+
+Scenes compared (README, Against Mitsuba 3): scenes/cornell-box.toml,
+scenes/shared/bunny-in-box.toml, scenes/shared/sponza-sky.toml,
+scenes/shared/conference-lights.toml, and scenes/shared/sponza-textured.toml (diffuse maps,
+DirectX normal maps, alpha cut-outs; agreement checked with
+`--res 160x90 --spp 32 --ref-spp 1024 --check-only`).
 """
 import argparse
 import json

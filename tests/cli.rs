@@ -672,3 +672,64 @@ fn export_names_textures_and_writes_texture_coordinates() {
         "the re-imported textured scene renders differently"
     );
 }
+
+#[test]
+fn normal_map_conventions_are_read_from_the_scene_and_exported() {
+    // `normal_maps` on a mesh shape sets the convention of its MTL's `norm` maps,
+    // `convention` in a `normal_map` table that of the map; the default is OpenGL's, and
+    // `convention` on any other texture is refused.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::copy(
+        root().join("scenes/cut-outs/bumps-normal.png"),
+        d.join("n.png"),
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("quad.obj"),
+        "mtllib quad.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n\
+         usemtl bumpy\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n",
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("quad.mtl"),
+        "newmtl bumpy\nKd 0.5 0.5 0.5\nnorm n.png\n",
+    )
+    .unwrap();
+    let export = |toml: &str| {
+        let scene = d.join("s.toml");
+        let camera = "[camera]\nlook_from = [0.5, 0.5, 2]\nlook_at = [0.5, 0.5, 0]\n";
+        std::fs::write(&scene, format!("version = 1\n{camera}{toml}")).unwrap();
+        let out = d.join("export");
+        let o = run(&[
+            "export",
+            scene.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        if !o.status.success() {
+            return Err(stderr(&o));
+        }
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap())
+                .unwrap();
+        Ok(m["meshes"][0]["normal_map"]["convention"].clone())
+    };
+    let mesh = "[[shapes]]\ntype = \"mesh\"\nfile = \"quad.obj\"\n";
+    assert_eq!(export(mesh).unwrap(), "opengl");
+    let directx = format!("{mesh}normal_maps = \"directx\"\n");
+    assert_eq!(export(&directx).unwrap(), "directx");
+    let table = "[materials.m]\ntype = \"diffuse\"\n\
+                 normal_map = { texture = \"n.png\", convention = \"directx\" }\n\
+                 [[shapes]]\ntype = \"quad\"\ncorners = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]\n\
+                 material = \"m\"\n";
+    assert_eq!(export(table).unwrap(), "directx");
+    let wrong = table.replace("normal_map", "reflectance");
+    let e = export(&wrong).unwrap_err();
+    assert!(
+        e.contains("`convention` applies to `normal_map` only") && e.contains("s.toml"),
+        "{e}"
+    );
+    let e = export(&format!("{mesh}normal_maps = \"sideways\"\n")).unwrap_err();
+    assert!(e.contains("sideways") && e.contains("opengl"), "{e}");
+}

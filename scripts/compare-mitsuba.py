@@ -55,6 +55,7 @@ DirectX normal maps, alpha cut-outs; agreement checked with
 `--res 160x90 --spp 32 --ref-spp 1024 --check-only`).
 """
 import argparse
+import functools
 import json
 import os
 import pathlib
@@ -233,6 +234,13 @@ def texels(file):
     return np.concatenate([rgb, alpha], -1)
 
 
+@functools.cache
+def is_grey(file):
+    """Whether the image has one channel (decoded once per file: scenes are rebuilt per run)."""
+    import mitsuba as mi
+    return mi.Bitmap(file).pixel_format() == mi.Bitmap.PixelFormat.Y
+
+
 def mitsuba_texture(t, folder, notes, colour):
     """A Mitsuba `bitmap` that reads what Ember reads for manifest texture `t`: bilinear,
     the same wrap mode, raw (linear) unless sRGB, v flipped. A scalar reads one channel
@@ -243,7 +251,7 @@ def mitsuba_texture(t, folder, notes, colour):
     import mitsuba as mi
 
     tex = {"type": "bitmap", "filter_type": "bilinear", "wrap_mode": t["wrap"], "to_uv": uv_flip()}
-    grey_source = mi.Bitmap(t["file"]).pixel_format() == mi.Bitmap.PixelFormat.Y
+    grey_source = is_grey(t["file"])
     # A DirectX-convention normal map (green towards -v) is baked with green flipped: Mitsuba's
     # normal maps have green towards +v.
     directx = t.get("convention") == "directx"

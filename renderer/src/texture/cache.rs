@@ -106,6 +106,7 @@ impl TextureCache {
             return Ok(t.clone());
         }
         let mut tex = decode(path)?;
+        tex.path = Some(key.0.clone());
         if self.mips {
             tex = tex.with_mips(srgb);
         }
@@ -193,6 +194,7 @@ mod tests {
         // 8-bit stays 8-bit: 3 bytes per texel.
         assert_eq!(cache.bytes(), 3 * 5 * 3);
         assert_eq!(a.size(), (3, 5));
+        assert_eq!(a.path(), Some(p.canonicalize().unwrap().as_path()));
         let e = cache.load(&dir.path().join("grid.png"), true).unwrap_err();
         let msg = e.to_string();
         assert!(

@@ -27,6 +27,7 @@ pub use cache::{TextureCache, TextureError};
 pub use param::{Channel, Param, Texel, TextureParam};
 
 use glam::{Vec2, Vec4};
+use std::path::{Path, PathBuf};
 use std::sync::LazyLock;
 
 /// What happens outside `[0, 1]²`.
@@ -190,6 +191,9 @@ pub struct Texture {
     linear: bool,
     /// The encoding the MIP levels were averaged for (`None`: no levels built).
     mip_srgb: Option<bool>,
+    /// The file it was decoded from (canonical), when it came from one through the
+    /// [`TextureCache`] (for `ember export`).
+    path: Option<PathBuf>,
 }
 
 impl Texture {
@@ -210,6 +214,7 @@ impl Texture {
             }],
             linear: false,
             mip_srgb: None,
+            path: None,
         }
     }
 
@@ -236,6 +241,7 @@ impl Texture {
             }],
             linear,
             mip_srgb: None,
+            path: None,
         }
     }
 
@@ -247,6 +253,18 @@ impl Texture {
     /// Channels per texel (1 to 4).
     pub fn channels(&self) -> u8 {
         self.channels
+    }
+
+    /// The image file (canonical path) when the texture was decoded from one; `None` for
+    /// textures built in memory.
+    pub fn path(&self) -> Option<&Path> {
+        self.path.as_deref()
+    }
+
+    /// Whether the texels are linear whatever a lookup asks (HDR and EXR images): an
+    /// `srgb` parameter on such a texture is read as linear.
+    pub fn is_linear(&self) -> bool {
+        self.linear
     }
 
     /// Whether the image has an alpha channel.

@@ -2,23 +2,25 @@
 //! motion and padded for rounding (see the conventions in [`super`]).
 
 use crate::geometry::TriangleMesh;
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 
 /// A box at the start and the end of a time interval.
 #[derive(Clone, Copy, Debug)]
+// Why `Vec3A`: unions and areas in the builder's binning loops run as SIMD lanes (with
+// `Vec3` they were scalar: a third of the build's instructions on killeroo-moving).
 pub(super) struct LinearBounds {
-    pub(super) lo0: Vec3,
-    pub(super) hi0: Vec3,
-    pub(super) lo1: Vec3,
-    pub(super) hi1: Vec3,
+    pub(super) lo0: Vec3A,
+    pub(super) hi0: Vec3A,
+    pub(super) lo1: Vec3A,
+    pub(super) hi1: Vec3A,
 }
 
 impl LinearBounds {
     pub(super) const EMPTY: LinearBounds = LinearBounds {
-        lo0: Vec3::splat(f32::INFINITY),
-        hi0: Vec3::splat(f32::NEG_INFINITY),
-        lo1: Vec3::splat(f32::INFINITY),
-        hi1: Vec3::splat(f32::NEG_INFINITY),
+        lo0: Vec3A::splat(f32::INFINITY),
+        hi0: Vec3A::splat(f32::NEG_INFINITY),
+        lo1: Vec3A::splat(f32::INFINITY),
+        hi1: Vec3A::splat(f32::NEG_INFINITY),
     };
 
     /// The union: componentwise min/max at both ends, which bounds the lerp of each operand
@@ -32,15 +34,15 @@ impl LinearBounds {
         }
     }
 
-    pub(super) fn centroid(&self) -> Vec3 {
+    pub(super) fn centroid(&self) -> Vec3A {
         (self.lo0 + self.hi0 + self.lo1 + self.hi1) * 0.25
     }
 
     /// The half area averaged over the interval (Simpson's rule, exact for the quadratic
     /// area of a linearly moving box).
     pub(super) fn expected_half_area(&self) -> f32 {
-        fn half_area(lo: Vec3, hi: Vec3) -> f32 {
-            let d = (hi - lo).max(Vec3::ZERO);
+        fn half_area(lo: Vec3A, hi: Vec3A) -> f32 {
+            let d = (hi - lo).max(Vec3A::ZERO);
             d.x * d.y + d.y * d.z + d.z * d.x
         }
         let a0 = half_area(self.lo0, self.hi0);
@@ -132,12 +134,7 @@ pub(super) fn prim_bounds(
                 }
             }
         }
-        LinearBounds {
-            lo0: lo,
-            hi0: hi,
-            lo1: lo,
-            hi1: hi,
-        }
+        (lo, hi, lo, hi)
     } else {
         let (mut lo0, mut hi0) = tri_box(&mesh.triangle_at(prim, ta));
         let (mut lo1, mut hi1) = tri_box(&mesh.triangle_at(prim, tb));
@@ -156,12 +153,12 @@ pub(super) fn prim_bounds(
         lo1 -= vlo;
         hi0 += vhi;
         hi1 += vhi;
-        LinearBounds { lo0, hi0, lo1, hi1 }
+        (lo0, hi0, lo1, hi1)
     };
     Some(LinearBounds {
-        lo0: lb.lo0 - p,
-        hi0: lb.hi0 + p,
-        lo1: lb.lo1 - p,
-        hi1: lb.hi1 + p,
+        lo0: Vec3A::from(lb.0 - p),
+        hi0: Vec3A::from(lb.1 + p),
+        lo1: Vec3A::from(lb.2 - p),
+        hi1: Vec3A::from(lb.3 + p),
     })
 }

@@ -203,11 +203,18 @@ pub struct MotionBvh {
 /// What the builder chose for a node.
 enum Split {
     Leaf,
-    /// The partition of references (left part first, this many).
-    Space(usize),
-    /// The split time, with the references of each half.
-    Time(f32, Vec<PrimRef>, Vec<PrimRef>),
+    /// The partition of references (left part first, this many), and each part's bounds.
+    Space(usize, LinearBounds, LinearBounds),
+    /// The split time, with the references of each half and their bounds.
+    Time(
+        f32,
+        (Vec<PrimRef>, LinearBounds),
+        (Vec<PrimRef>, LinearBounds),
+    ),
 }
+
+/// A subtree to build: its references, their bounds and its time interval.
+type Task<'a> = (&'a mut [PrimRef], LinearBounds, f32, f32);
 
 /// Builder settings (for ablations).
 #[derive(Clone, Copy, Debug)]
@@ -231,7 +238,7 @@ impl MotionBvh {
         prims: &[(u32, u32)],
         opts: MotionBuildOptions,
     ) -> MotionBvh {
-        let refs: Vec<PrimRef> = prims
+        let mut refs: Vec<PrimRef> = prims
             .iter()
             .filter_map(|&(m, p)| {
                 let mesh = &meshes[m as usize];
@@ -244,16 +251,28 @@ impl MotionBvh {
                 })
             })
             .collect();
-        let mut bvh = MotionBvh::default();
+        let mut bvh = MotionBvh::with_capacity(refs.len());
         if refs.is_empty() {
             return bvh;
         }
         bvh.nodes.push(Node {
             children: [Child::EMPTY; 2],
         });
-        let root = bvh.build_child(meshes, refs, 0.0, 1.0, 1, opts);
+        let bounds = split::union_of(&refs);
+        let root = bvh.build_child(meshes, (&mut refs, bounds, 0.0, 1.0), 1, opts);
         bvh.nodes[0].children[0] = root;
         bvh
+    }
+
+    /// Empty, with room for a tree over about `n` references (growing the arrays cost 6 %
+    /// of the build's instructions in copies).
+    fn with_capacity(n: usize) -> MotionBvh {
+        MotionBvh {
+            nodes: Vec::with_capacity(n / 2 + 1),
+            refs: Vec::with_capacity(n),
+            tris: Vec::with_capacity(n),
+            ..MotionBvh::default()
+        }
     }
 
     /// Bytes of nodes and references.
@@ -276,17 +295,12 @@ impl MotionBvh {
     fn build_child(
         &mut self,
         meshes: &[TriangleMesh],
-        mut refs: Vec<PrimRef>,
-        ta: f32,
-        tb: f32,
+        (refs, bounds, ta, tb): Task,
         depth: usize,
         opts: MotionBuildOptions,
     ) -> Child {
         self.depth = self.depth.max(depth);
-        let bounds = refs
-            .iter()
-            .fold(LinearBounds::EMPTY, |b, r| b.union(r.bounds));
-        match choose_split(meshes, &mut refs, &bounds, ta, tb, opts) {
+        match choose_split(meshes, refs, &bounds, ta, tb, opts) {
             Split::Leaf => {
                 let start = self.refs.len();
                 assert!(
@@ -309,24 +323,34 @@ impl MotionBvh {
                     LEAF | (start as u32) << 4 | refs.len() as u32,
                 )
             }
-            Split::Space(mid) => {
-                let right = refs.split_off(mid);
+            Split::Space(mid, lb, rb) => {
+                let (left, right) = refs.split_at_mut(mid);
                 let node = self.nodes.len();
                 self.nodes.push(Node {
                     children: [Child::EMPTY; 2],
                 });
-                self.nodes[node].children =
-                    self.build_pair(meshes, (refs, ta, tb), (right, ta, tb), depth + 1, opts);
+                self.nodes[node].children = self.build_pair(
+                    meshes,
+                    (left, lb, ta, tb),
+                    (right, rb, ta, tb),
+                    depth + 1,
+                    opts,
+                );
                 Child::new(&bounds, ta, tb, node as u32)
             }
-            Split::Time(tm, left, right) => {
+            Split::Time(tm, (mut left, lb), (mut right, rb)) => {
                 self.temporal_splits += 1;
                 let node = self.nodes.len();
                 self.nodes.push(Node {
                     children: [Child::EMPTY; 2],
                 });
-                self.nodes[node].children =
-                    self.build_pair(meshes, (left, ta, tm), (right, tm, tb), depth + 1, opts);
+                self.nodes[node].children = self.build_pair(
+                    meshes,
+                    (&mut left, lb, ta, tm),
+                    (&mut right, rb, tm, tb),
+                    depth + 1,
+                    opts,
+                );
                 Child::new(&bounds, ta, tb, node as u32)
             }
         }
@@ -337,17 +361,17 @@ impl MotionBvh {
     fn build_pair(
         &mut self,
         meshes: &[TriangleMesh],
-        l: (Vec<PrimRef>, f32, f32),
-        r: (Vec<PrimRef>, f32, f32),
+        l: Task,
+        r: Task,
         depth: usize,
         opts: MotionBuildOptions,
     ) -> [Child; 2] {
         const PARALLEL: usize = 4096;
-        let one = |bvh: &mut MotionBvh, (refs, a, b): (Vec<PrimRef>, f32, f32)| {
-            if refs.is_empty() {
+        let one = |bvh: &mut MotionBvh, task: Task| {
+            if task.0.is_empty() {
                 Child::EMPTY
             } else {
-                bvh.build_child(meshes, refs, a, b, depth, opts)
+                bvh.build_child(meshes, task, depth, opts)
             }
         };
         if l.0.len() + r.0.len() < PARALLEL {
@@ -357,12 +381,12 @@ impl MotionBvh {
         }
         let ((mut ls, lc), (mut rs, rc)) = rayon::join(
             || {
-                let mut sub = MotionBvh::default();
+                let mut sub = MotionBvh::with_capacity(l.0.len());
                 let c = one(&mut sub, l);
                 (sub, c)
             },
             || {
-                let mut sub = MotionBvh::default();
+                let mut sub = MotionBvh::with_capacity(r.0.len());
                 let c = one(&mut sub, r);
                 (sub, c)
             },
@@ -374,6 +398,9 @@ impl MotionBvh {
     /// the link relocated.
     fn append(&mut self, sub: &mut MotionBvh, mut root: Child) -> Child {
         let (nodes, refs) = (self.nodes.len() as u32, self.refs.len() as u32);
+        self.nodes.reserve(sub.nodes.len());
+        self.refs.reserve(sub.refs.len());
+        self.tris.reserve(sub.tris.len());
         assert!(
             self.refs.len() + sub.refs.len() < (1 << 26),
             "motion BVH: more than 2^26 triangle references"
@@ -632,8 +659,8 @@ mod tests {
         let b = prim_bounds(&mesh, 0, 0.0, 1.0, prim_pad(&mesh, 0)).unwrap();
         for s in 0..=100 {
             let t = s as f32 / 100.0;
-            let lo = b.lo0.lerp(b.lo1, t);
-            let hi = b.hi0.lerp(b.hi1, t);
+            let lo = Vec3::from(b.lo0.lerp(b.lo1, t));
+            let hi = Vec3::from(b.hi0.lerp(b.hi1, t));
             for p in mesh.triangle_at(0, t) {
                 assert!(
                     p.cmpge(lo).all() && p.cmple(hi).all(),

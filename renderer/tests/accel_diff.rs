@@ -644,3 +644,58 @@ fn deforming_instanced_meshes_match_brute_force() {
     };
     compare(&g, &rays(30_000, Vec3::ZERO, 1.0, 42), 5);
 }
+
+/// Every construction choice of the motion BVH (temporal splits on and off, binary and
+/// 4-wide nodes) against brute force, hit for hit, on one group mixing deforming (3 keys),
+/// time-limited and static triangles (all in the one motion BVH when anything moves).
+#[test]
+fn motion_bvh_build_options_match_brute_force() {
+    use renderer::accel::mbvh::MotionBuildOptions;
+    let g = SceneGeometry {
+        meshes: vec![
+            deforming_soup(400, 3, 0.5, (0.0, 1.0), 61),
+            deforming_soup(100, 2, 0.5, (0.3, 0.7), 62),
+            soup(150, 1.0, Vec3::ZERO, 0.2, 63),
+        ],
+        ..Default::default()
+    };
+    let brute = BruteForce::new(&g);
+    let rays = rays(4_000, Vec3::ZERO, 1.0, 64);
+    for temporal_splits in [false, true] {
+        for wide in [false, true] {
+            let opts = MotionBuildOptions {
+                temporal_splits,
+                wide,
+            };
+            let bvh = BvhAccel::build_with(&g, opts);
+            let (_, refs, _, temporal) = bvh.motion_bvh().stats();
+            assert!(
+                refs >= 650,
+                "{opts:?}: {refs} references, static ones left out?"
+            );
+            assert_eq!(
+                temporal > 0,
+                temporal_splits,
+                "{opts:?}: {temporal} temporal splits"
+            );
+            eprintln!("{opts:?}: {temporal} temporal splits");
+            let mut hits = 0;
+            for (i, (ray, t_max)) in rays.iter().enumerate() {
+                let (b, r) = (bvh.intersect(ray, *t_max), brute.intersect(ray, *t_max));
+                match (&b, &r) {
+                    (Some(x), Some(y)) => {
+                        assert_eq!(x.t, y.t, "{opts:?}, ray {i} {ray:?}: {x:?} vs {y:?}");
+                        hits += 1;
+                    }
+                    _ => assert_eq!(b, r, "{opts:?}, ray {i} {ray:?}"),
+                }
+                assert_eq!(
+                    bvh.occluded(ray, *t_max),
+                    r.is_some(),
+                    "{opts:?}, occlusion, ray {i}"
+                );
+            }
+            assert!(hits > rays.len() / 10, "{opts:?}: only {hits} hits");
+        }
+    }
+}

@@ -285,32 +285,33 @@ struct Group {
 
 impl Group {
     fn build(geometry: &SceneGeometry, meshes: &[u32], opts: MotionBuildOptions) -> Group {
-        type Prims = Vec<(u32, u32)>;
-        let (moving_prims, static_prims): (Prims, Prims) = meshes
-            .iter()
-            .flat_map(|&m| {
-                (0..geometry.meshes[m as usize].indices.len() as u32).map(move |p| (m, p))
-            })
-            .partition(|&(m, _)| timed(&geometry.meshes[m as usize]));
-        let (blas, moving) = rayon::join(
-            || Blas::build(&geometry.meshes, static_prims, (0.0, 1.0)),
-            || MotionBvh::build(&geometry.meshes, &moving_prims, opts),
-        );
-        if cwbvh_depth(&blas.bvh) <= OBVHS_STACK {
-            return Group { blas, moving };
-        }
-        // Too deep for obvhs' traversal stack: every triangle into the motion BVH, which
-        // takes static triangles too (one key) and whose stack grows.
-        let all: Prims = meshes
+        let all: Vec<(u32, u32)> = meshes
             .iter()
             .flat_map(|&m| {
                 (0..geometry.meshes[m as usize].indices.len() as u32).map(move |p| (m, p))
             })
             .collect();
-        Group {
+        let motion = |prims: &[(u32, u32)]| Group {
             blas: Blas::build(&geometry.meshes, Vec::new(), (0.0, 1.0)),
-            moving: MotionBvh::build(&geometry.meshes, &all, opts),
+            moving: MotionBvh::build(&geometry.meshes, prims, opts),
+        };
+        // Some triangles move: every triangle into the motion BVH (static ones have one
+        // key). Why: one tree culls what two searched separately (every shadow ray that
+        // misses walked both); on killeroo-moving (static floor and walls, which were in
+        // an obvhs BVH beside the motion BVH) the Rust BVH's instructions fell by 14 % on
+        // closest hits and 14 % on shadow rays (callgrind).
+        if meshes.iter().any(|&m| timed(&geometry.meshes[m as usize])) {
+            return motion(&all);
         }
+        let blas = Blas::build(&geometry.meshes, all.clone(), (0.0, 1.0));
+        if cwbvh_depth(&blas.bvh) <= OBVHS_STACK {
+            return Group {
+                blas,
+                moving: MotionBvh::default(),
+            };
+        }
+        // Too deep for obvhs' traversal stack: a motion BVH instead, whose stack grows.
+        motion(&all)
     }
 
     fn is_empty(&self) -> bool {

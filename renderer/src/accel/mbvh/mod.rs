@@ -21,6 +21,7 @@
 
 mod bounds;
 mod split;
+mod wide;
 
 use crate::geometry::{vertex_at, Ray, TriangleMesh};
 use crate::triangle::WatertightRay;
@@ -186,7 +187,10 @@ struct PrimRef {
 /// The motion BVH over a set of `(mesh, triangle)` references.
 #[derive(Default)]
 pub struct MotionBvh {
+    /// The binary tree (empty once collapsed into `wide`).
     nodes: Vec<Node>,
+    /// The 4-wide tree traversed when built with [`MotionBuildOptions::wide`].
+    wide: Vec<wide::Node4>,
     /// Triangle references `(mesh, triangle)` in leaf order (duplicated across temporal
     /// splits).
     refs: Vec<(u32, u32)>,
@@ -221,12 +225,15 @@ type Task<'a> = (&'a mut [PrimRef], LinearBounds, f32, f32);
 pub struct MotionBuildOptions {
     /// Allow temporal splits.
     pub temporal_splits: bool,
+    /// Collapse the binary tree into 4-wide nodes for traversal.
+    pub wide: bool,
 }
 
 impl Default for MotionBuildOptions {
     fn default() -> Self {
         MotionBuildOptions {
             temporal_splits: true,
+            wide: true,
         }
     }
 }
@@ -261,6 +268,10 @@ impl MotionBvh {
         let bounds = split::union_of(&refs);
         let root = bvh.build_child(meshes, (&mut refs, bounds, 0.0, 1.0), 1, opts);
         bvh.nodes[0].children[0] = root;
+        if opts.wide {
+            bvh.wide = wide::collapse(&bvh.nodes);
+            bvh.nodes = Vec::new();
+        }
         bvh
     }
 
@@ -278,6 +289,7 @@ impl MotionBvh {
     /// Bytes of nodes and references.
     pub fn memory_bytes(&self) -> usize {
         self.nodes.len() * std::mem::size_of::<Node>()
+            + self.wide.len() * std::mem::size_of::<wide::Node4>()
             + self.refs.len() * 8
             + self.tris.len() * std::mem::size_of::<[Vec3; 6]>()
     }
@@ -285,7 +297,7 @@ impl MotionBvh {
     /// (nodes, references, depth, temporal splits), for reports and tests.
     pub fn stats(&self) -> (usize, usize, usize, usize) {
         (
-            self.nodes.len(),
+            self.nodes.len() + self.wide.len(),
             self.refs.len(),
             self.depth,
             self.temporal_splits,
@@ -419,17 +431,21 @@ impl MotionBvh {
         root
     }
 
-    /// Visits the leaves the ray reaches at `time`, nearest child first; `leaf(refs, t_max)`
+    /// Visits the leaves the ray reaches at `time`, nearest child first (in the wide tree
+    /// only for closest hits: `ANY_HIT` visits them in node order); `leaf(refs, t_max)`
     /// tests a leaf's references and returns the new `t_max` (closest hit) or `None` to stop
     /// (any hit).
     #[inline]
-    fn traverse(
+    fn traverse<const ANY_HIT: bool>(
         &self,
         ray: &Ray,
         time: f32,
         mut t_max: f32,
         mut leaf: impl FnMut(&[(u32, u32)], &[[Vec3; 6]], f32) -> Option<f32>,
     ) {
+        if !self.wide.is_empty() {
+            return self.traverse_wide::<ANY_HIT>(ray, time, t_max, leaf);
+        }
         if self.nodes.is_empty() {
             return;
         }
@@ -481,7 +497,7 @@ impl MotionBvh {
 
     /// Whether the BVH holds no triangle.
     pub fn is_empty(&self) -> bool {
-        self.nodes.is_empty()
+        self.nodes.is_empty() && self.wide.is_empty()
     }
 
     /// Closest hit with `t < t_max`: `(t, mesh, triangle, b1, b2)`; `seed` is the world
@@ -498,13 +514,13 @@ impl MotionBvh {
         seed: u32,
     ) -> Option<(f32, u32, u32, f32, f32)> {
         // Why first: static scenes have an empty motion BVH and trace every ray through it.
-        if self.nodes.is_empty() {
+        if self.is_empty() {
             return None;
         }
         let wt = WatertightRay::new(ray.o, ray.d);
         let mut best = None;
         let mut cache = MeshCache::default();
-        self.traverse(ray, time, t_max, |refs, tris, mut limit| {
+        self.traverse::<false>(ray, time, t_max, |refs, tris, mut limit| {
             for (&(m, p), copy) in refs.iter().zip(tris) {
                 let Some(tri) = cache.triangle(meshes, m, p, copy, time) else {
                     continue;
@@ -532,13 +548,13 @@ impl MotionBvh {
         t_max: f32,
         seed: u32,
     ) -> bool {
-        if self.nodes.is_empty() {
+        if self.is_empty() {
             return false;
         }
         let wt = WatertightRay::new(ray.o, ray.d);
         let mut hit = false;
         let mut cache = MeshCache::default();
-        self.traverse(ray, time, t_max, |refs, tris, limit| {
+        self.traverse::<true>(ray, time, t_max, |refs, tris, limit| {
             for (&(m, p), copy) in refs.iter().zip(tris) {
                 let Some(tri) = cache.triangle(meshes, m, p, copy, time) else {
                     continue;

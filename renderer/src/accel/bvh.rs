@@ -1,6 +1,6 @@
-//! The pure-Rust backend: `obvhs`' compressed wide BVH8 (CWBVH, PLOC build) for static
-//! triangles and our motion BVH ([`super::mbvh`]) for moving or time-limited ones, both
-//! with our watertight triangle test.
+//! The pure-Rust backend: `obvhs`' compressed wide BVH8 (CWBVH, PLOC build) for groups of
+//! static triangles and our motion BVH ([`super::mbvh`]) for groups with any moving or
+//! time-limited one (all the group's triangles), both with our watertight triangle test.
 //!
 //! Same semantics as the Embree backend: the same meshes and numbering, both faces hit,
 //! `t` in `(0, t_max)` in units of `|d|`, ray time clamped to [0, 1]. Motion follows
@@ -469,11 +469,11 @@ impl TopLevel {
 
 /// The pure-Rust accelerator.
 ///
-/// World-space triangles are split in two: static ones in one obvhs BVH, and moving (or
-/// time-limited) ones in one motion BVH ([`MotionBvh`]: linear bounds lerped at the ray's
-/// time, temporal splits). Bounds over the whole shutter in one static BVH made a
-/// fast-moving triangle's box cover its whole path and the BVH degrade to a near-linear
-/// search (the killeroo pair traced 45× slower than Embree that way). Each prototype is
+/// World-space triangles go into one obvhs BVH when none moves, else all of them into one
+/// motion BVH ([`MotionBvh`]: linear bounds lerped at the ray's time, temporal splits,
+/// 4-wide nodes; static triangles have one key). Bounds over the whole shutter in one
+/// static BVH made a fast-moving triangle's box cover its whole path and the BVH degrade
+/// to a near-linear search (the killeroo pair traced 45× slower than Embree that way). Each prototype is
 /// built the same way once, in object space, and a top level over the instances
 /// ([`TopLevel`]) reaches it.
 pub struct BvhAccel {

@@ -18,6 +18,8 @@
 //!   two different mappings of time onto keys each round by a few ulps of the coordinates
 //!   (and of the motion per unit time); see [`pad`].
 //! - Traversal uses a growable stack ([`NodeStack`]): no depth can overflow it.
+//! - By default the binary tree is collapsed into 4-wide nodes for traversal (`wide`), with
+//!   the same per-child conventions.
 
 mod bounds;
 mod split;

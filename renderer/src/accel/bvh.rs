@@ -1,6 +1,6 @@
-//! The pure-Rust backend: `obvhs`' compressed wide BVH8 (CWBVH, PLOC build) for static
-//! triangles and our motion BVH ([`super::mbvh`]) for moving or time-limited ones, both
-//! with our watertight triangle test.
+//! The pure-Rust backend: `obvhs`' compressed wide BVH8 (CWBVH, PLOC build) for groups of
+//! static triangles and our motion BVH ([`super::mbvh`]) for groups with any moving or
+//! time-limited one (all the group's triangles), both with our watertight triangle test.
 //!
 //! Same semantics as the Embree backend: the same meshes and numbering, both faces hit,
 //! `t` in `(0, t_max)` in units of `|d|`, ray time clamped to [0, 1]. Motion follows
@@ -285,32 +285,33 @@ struct Group {
 
 impl Group {
     fn build(geometry: &SceneGeometry, meshes: &[u32], opts: MotionBuildOptions) -> Group {
-        type Prims = Vec<(u32, u32)>;
-        let (moving_prims, static_prims): (Prims, Prims) = meshes
-            .iter()
-            .flat_map(|&m| {
-                (0..geometry.meshes[m as usize].indices.len() as u32).map(move |p| (m, p))
-            })
-            .partition(|&(m, _)| timed(&geometry.meshes[m as usize]));
-        let (blas, moving) = rayon::join(
-            || Blas::build(&geometry.meshes, static_prims, (0.0, 1.0)),
-            || MotionBvh::build(&geometry.meshes, &moving_prims, opts),
-        );
-        if cwbvh_depth(&blas.bvh) <= OBVHS_STACK {
-            return Group { blas, moving };
-        }
-        // Too deep for obvhs' traversal stack: every triangle into the motion BVH, which
-        // takes static triangles too (one key) and whose stack grows.
-        let all: Prims = meshes
+        let all: Vec<(u32, u32)> = meshes
             .iter()
             .flat_map(|&m| {
                 (0..geometry.meshes[m as usize].indices.len() as u32).map(move |p| (m, p))
             })
             .collect();
-        Group {
+        let motion = |prims: &[(u32, u32)]| Group {
             blas: Blas::build(&geometry.meshes, Vec::new(), (0.0, 1.0)),
-            moving: MotionBvh::build(&geometry.meshes, &all, opts),
+            moving: MotionBvh::build(&geometry.meshes, prims, opts),
+        };
+        // Some triangles move: every triangle into the motion BVH (static ones have one
+        // key). Why: one tree culls what two searched separately (every shadow ray that
+        // misses walked both); on killeroo-moving (static floor and walls, which were in
+        // an obvhs BVH beside the motion BVH) the Rust BVH's instructions fell by 14 % on
+        // closest hits and 14 % on shadow rays (callgrind).
+        if meshes.iter().any(|&m| timed(&geometry.meshes[m as usize])) {
+            return motion(&all);
         }
+        let blas = Blas::build(&geometry.meshes, all.clone(), (0.0, 1.0));
+        if cwbvh_depth(&blas.bvh) <= OBVHS_STACK {
+            return Group {
+                blas,
+                moving: MotionBvh::default(),
+            };
+        }
+        // Too deep for obvhs' traversal stack: a motion BVH instead, whose stack grows.
+        motion(&all)
     }
 
     fn is_empty(&self) -> bool {
@@ -468,11 +469,11 @@ impl TopLevel {
 
 /// The pure-Rust accelerator.
 ///
-/// World-space triangles are split in two: static ones in one obvhs BVH, and moving (or
-/// time-limited) ones in one motion BVH ([`MotionBvh`]: linear bounds lerped at the ray's
-/// time, temporal splits). Bounds over the whole shutter in one static BVH made a
-/// fast-moving triangle's box cover its whole path and the BVH degrade to a near-linear
-/// search (the killeroo pair traced 45× slower than Embree that way). Each prototype is
+/// World-space triangles go into one obvhs BVH when none moves, else all of them into one
+/// motion BVH ([`MotionBvh`]: linear bounds lerped at the ray's time, temporal splits,
+/// 4-wide nodes; static triangles have one key). Bounds over the whole shutter in one
+/// static BVH made a fast-moving triangle's box cover its whole path and the BVH degrade
+/// to a near-linear search (the killeroo pair traced 45× slower than Embree that way). Each prototype is
 /// built the same way once, in object space, and a top level over the instances
 /// ([`TopLevel`]) reaches it.
 pub struct BvhAccel {

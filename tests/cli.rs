@@ -248,18 +248,24 @@ fn exported_scene_renders_bit_identically_to_the_original() {
     }
     let reimported = dir.path().join("reimported.toml");
     std::fs::write(&reimported, toml).unwrap();
-    let images: Vec<_> = [&scene, &reimported]
+    assert_renders_alike(dir.path(), &scene, &reimported, "48x48");
+}
+
+/// Renders `scene` and its re-import `reimported` (4 spp at `res`, in `dir`) and asserts
+/// that the images are identical bit for bit, and not black.
+fn assert_renders_alike(dir: &Path, scene: &Path, reimported: &Path, res: &str) {
+    let images: Vec<_> = [scene, reimported]
         .iter()
         .enumerate()
         .map(|(i, s)| {
-            let out = dir.path().join(format!("{i}.exr"));
+            let out = dir.join(format!("{i}.exr"));
             let o = run(&[
                 "render",
                 s.to_str().unwrap(),
                 "--spp",
                 "4",
                 "--res",
-                "48x48",
+                res,
                 "-q",
                 "-o",
                 out.to_str().unwrap(),
@@ -271,7 +277,8 @@ fn exported_scene_renders_bit_identically_to_the_original() {
     assert!(images[0].pixels.iter().any(|p| p.max_element() > 0.0));
     assert!(
         images[0].pixels == images[1].pixels,
-        "the re-imported scene renders differently"
+        "{}: the re-imported scene renders differently",
+        scene.display()
     );
 }
 
@@ -646,31 +653,7 @@ fn export_names_textures_and_writes_texture_coordinates() {
     }
     let reimported = dir.path().join("reimported.toml");
     std::fs::write(&reimported, toml).unwrap();
-    let images: Vec<_> = [&scene, &reimported]
-        .iter()
-        .enumerate()
-        .map(|(i, s)| {
-            let out = dir.path().join(format!("{i}.exr"));
-            let o = run(&[
-                "render",
-                s.to_str().unwrap(),
-                "--spp",
-                "4",
-                "--res",
-                "40x30",
-                "-q",
-                "-o",
-                out.to_str().unwrap(),
-            ]);
-            assert!(o.status.success(), "{}", stderr(&o));
-            renderer::film::read_exr(&out).unwrap()
-        })
-        .collect();
-    assert!(images[0].pixels.iter().any(|p| p.max_element() > 0.0));
-    assert!(
-        images[0].pixels == images[1].pixels,
-        "the re-imported textured scene renders differently"
-    );
+    assert_renders_alike(dir.path(), &scene, &reimported, "40x30");
 }
 
 #[test]

@@ -44,6 +44,14 @@ const MIN_TEMPORAL_SPAN: f32 = 1.0 / 64.0;
 const TEMPORAL_TRY: f32 = 0.7;
 const BINS: usize = 16;
 const LEAF: u32 = 1 << 31;
+
+/// The triangle range of a leaf link (`LEAF` set: the first triangle in the bits above
+/// the low 4, the count in those).
+#[inline]
+fn leaf_range(link: u32) -> std::ops::Range<usize> {
+    let start = ((link & !LEAF) >> 4) as usize;
+    start..start + (link & 0xF) as usize
+}
 /// Set in the stored bits of every link: with bit 30 set the float in that SIMD lane has
 /// a large exponent and is never denormal (arithmetic on denormal lanes is microcoded and
 /// made camera rays 1.5–1.7× slower in one noisy A/B run). Links are therefore below 2^30 (leaf starts below 2^26).
@@ -469,9 +477,7 @@ impl MotionBvh {
                 continue;
             }
             if link & LEAF != 0 {
-                let start = ((link & !LEAF) >> 4) as usize;
-                let count = (link & 0xF) as usize;
-                let range = start..start + count;
+                let range = leaf_range(link);
                 match leaf(&self.refs[range.clone()], &self.tris[range], t_max) {
                     Some(t) => t_max = t,
                     None => return,

@@ -13,7 +13,7 @@
 //! binary builds the same way): a node's children are its binary grandchildren where they
 //! are inner nodes, the one with the largest time-averaged box opened first.
 
-use super::{Child, MotionBvh, Node, NodeStack, LEAF};
+use super::{leaf_range, Child, MotionBvh, Node, NodeStack, LEAF};
 use crate::geometry::Ray;
 use glam::{Vec3, Vec3A, Vec4};
 
@@ -148,9 +148,7 @@ impl MotionBvh {
                 continue;
             }
             if link & LEAF != 0 {
-                let start = ((link & !LEAF) >> 4) as usize;
-                let count = (link & 0xF) as usize;
-                let range = start..start + count;
+                let range = leaf_range(link);
                 match leaf(&self.refs[range.clone()], &self.tris[range], t_max) {
                     Some(t) => t_max = t,
                     None => return,

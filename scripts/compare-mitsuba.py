@@ -169,8 +169,9 @@ def ember_toml(desc, manifest, folder, notes, width, height, max_depth):
     """An Ember scene over the exported meshes, with the original camera and environment
     and the compared render settings (so that `ember bench` records the same ray mix)."""
     cam = desc["camera"]
+    # Mitsuba 3's bitmap textures filter bilinearly (no MIP levels): equal settings.
     lines = ["version = 1", "[render]", f"resolution = [{width}, {height}]", f"max_depth = {max_depth}",
-             'sampler = "independent"', "[camera]"]
+             'sampler = "independent"', 'texture_filter = "bilinear"', "[camera]"]
     for k in ("look_from", "look_at", "up", "fov"):
         if k in cam:
             lines.append(f"{k} = {json.dumps(cam[k])}")

@@ -96,7 +96,7 @@ impl Engine for WavefrontEngine {
     fn render_tile<A: Accel>(&self, scene: &Scene, accel: &A, tile: &Tile, out: &mut TileSamples) {
         let features = SceneFeatures::of(scene);
         // Specialised once per tile: a scene of diffuse materials only is shaded without
-        // the switch over material kinds (README, "The two engines": 5.6 % fewer
+        // the switch over material kinds (README, "The two engines": 5.3 % fewer
         // instructions on the Cornell box).
         if self.specialise && features.diffuse_only {
             self.render_tile_with::<A, Diffuse>(scene, accel, &features, tile, out);

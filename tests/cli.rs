@@ -208,16 +208,7 @@ fn exported_scene_renders_bit_identically_to_the_original() {
     let dir = tempfile::tempdir().unwrap();
     let scene = root().join("scenes/cornell-box/cornell-box-sphere.toml");
     let export = dir.path().join("export");
-    let o = run(&[
-        "export",
-        scene.to_str().unwrap(),
-        "-o",
-        export.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(export.join("manifest.json")).unwrap())
-            .unwrap();
+    let manifest = export_manifest(&scene, &export);
     let meshes = manifest["meshes"].as_array().unwrap();
     let kinds: Vec<&str> = meshes
         .iter()
@@ -249,6 +240,18 @@ fn exported_scene_renders_bit_identically_to_the_original() {
     let reimported = dir.path().join("reimported.toml");
     std::fs::write(&reimported, toml).unwrap();
     assert_renders_alike(dir.path(), &scene, &reimported, "48x48");
+}
+
+/// Runs `ember export SCENE -o EXPORT` and returns the manifest it wrote.
+fn export_manifest(scene: &Path, export: &Path) -> serde_json::Value {
+    let o = run(&[
+        "export",
+        scene.to_str().unwrap(),
+        "-o",
+        export.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_str(&std::fs::read_to_string(export.join("manifest.json")).unwrap()).unwrap()
 }
 
 /// Renders `scene` and its re-import `reimported` (4 spp at `res`, in `dir`) and asserts
@@ -559,16 +562,7 @@ fn export_names_textures_and_writes_texture_coordinates() {
     let dir = tempfile::tempdir().unwrap();
     let scene = root().join("scenes/cut-outs/cut-outs.toml");
     let export = dir.path().join("export");
-    let o = run(&[
-        "export",
-        scene.to_str().unwrap(),
-        "-o",
-        export.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(export.join("manifest.json")).unwrap())
-            .unwrap();
+    let manifest = export_manifest(&scene, &export);
     let meshes = manifest["meshes"].as_array().unwrap();
     let textures = root().join("scenes/cut-outs").canonicalize().unwrap();
     let file = |name: &str| serde_json::Value::from(textures.join(name).to_str().unwrap());

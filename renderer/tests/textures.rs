@@ -114,17 +114,12 @@ fn camera_over_a_period(h: f64) -> String {
     )
 }
 
-/// A diffuse plane with a checkerboard reflectance (sRGB colours) under a uniform sky of
-/// radiance L: each point reflects ρ(uv)·L, so the image mean over a whole period is the
-/// mean albedo (of the linear, decoded texels) × L, whatever the filtering.
-#[test]
-fn checkerboard_albedo_under_a_uniform_sky_averages_to_the_mean_albedo() {
-    let dir = tempfile::tempdir().unwrap();
-    let (a, b) = ([230, 120, 40], [30, 200, 90]);
-    checker_png(&dir.path().join("checker.png"), a, b);
-    square_obj(&dir.path().join("floor.obj"), 0.0, 4.0);
-    let l = 0.8;
-    let file = dir.path().join("scene.toml");
+/// The diffuse `floor.obj` in `dir` textured with `texture` (its reflectance), under a
+/// uniform sky of radiance `l`, seen by `camera_over_a_period(2.0)`, 24×24 at 16 spp,
+/// with `texture_filter = filter` when given.
+fn checker_floor_scene(dir: &Path, texture: &str, filter: Option<&str>, l: f64) -> Scene {
+    let file = dir.join(format!("{texture}-{}.toml", filter.unwrap_or("default")));
+    let filter = filter.map_or(String::new(), |f| format!("texture_filter = \"{f}\""));
     std::fs::write(
         &file,
         format!(
@@ -135,12 +130,13 @@ fn checkerboard_albedo_under_a_uniform_sky_averages_to_the_mean_albedo() {
             spp = 16
             max_depth = 4
             sampler = "independent"
+            {filter}
             {}
             [environment]
             radiance = [{l}, {l}, {l}]
             [materials.checker]
             type = "diffuse"
-            reflectance = {{ texture = "checker.png" }}
+            reflectance = {{ texture = "{texture}" }}
             [[shapes]]
             type = "mesh"
             file = "floor.obj"
@@ -150,7 +146,20 @@ fn checkerboard_albedo_under_a_uniform_sky_averages_to_the_mean_albedo() {
         ),
     )
     .unwrap();
-    let mut scene = load_scene(&file).unwrap_or_else(|e| panic!("{e}"));
+    load_scene(&file).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A diffuse plane with a checkerboard reflectance (sRGB colours) under a uniform sky of
+/// radiance L: each point reflects ρ(uv)·L, so the image mean over a whole period is the
+/// mean albedo (of the linear, decoded texels) × L, whatever the filtering.
+#[test]
+fn checkerboard_albedo_under_a_uniform_sky_averages_to_the_mean_albedo() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = ([230, 120, 40], [30, 200, 90]);
+    checker_png(&dir.path().join("checker.png"), a, b);
+    square_obj(&dir.path().join("floor.obj"), 0.0, 4.0);
+    let l = 0.8;
+    let mut scene = checker_floor_scene(dir.path(), "checker.png", None, l);
     let mean_albedo: f64 = (0..3)
         .map(|c| (linear(a[c]) + linear(b[c])) / 2.0)
         .sum::<f64>()
@@ -175,36 +184,7 @@ fn mip_mapped_checkerboard_keeps_the_mean_albedo() {
     img.save(dir.path().join("checker16.png")).unwrap();
     square_obj_scaled(&dir.path().join("floor.obj"), 0.0, 4.0, 8.0);
     let l = 0.8;
-    let file = |filter: &str| {
-        let f = dir.path().join(format!("{filter}.toml"));
-        std::fs::write(
-            &f,
-            format!(
-                r#"
-                version = 1
-                [render]
-                resolution = [24, 24]
-                spp = 16
-                max_depth = 4
-                sampler = "independent"
-                texture_filter = "{filter}"
-                {}
-                [environment]
-                radiance = [{l}, {l}, {l}]
-                [materials.checker]
-                type = "diffuse"
-                reflectance = {{ texture = "checker16.png" }}
-                [[shapes]]
-                type = "mesh"
-                file = "floor.obj"
-                material = "checker"
-                "#,
-                camera_over_a_period(2.0)
-            ),
-        )
-        .unwrap();
-        load_scene(&f).unwrap_or_else(|e| panic!("{e}"))
-    };
+    let file = |filter: &str| checker_floor_scene(dir.path(), "checker16.png", Some(filter), l);
     let lin16 = |c: u16| {
         let c = c as f64 / 65535.0;
         if c <= 0.04045 {

@@ -647,9 +647,10 @@ impl AccelTask for Finish<'_> {
         report(output, scene, phases, &stats, film.spp());
         if a.engine.state_bytes() > 0 {
             eprintln!(
-                "engine state: {:.1} KiB per thread ({} engine)",
+                "engine state: {:.1} KiB per thread ({} engine, {} kernels)",
                 a.engine.state_bytes() as f64 / 1024.0,
-                a.engine
+                a.engine,
+                renderer::integrator::kernel_isa()
             );
         }
         Ok(())

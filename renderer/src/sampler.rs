@@ -62,6 +62,7 @@ impl PixelSampler {
     }
 
     /// The uniform number in [0, 1) of dimension `d`.
+    #[inline(always)]
     pub fn get_1d(&mut self, d: u32) -> f32 {
         match self.kind {
             SamplerKind::Sobol => {
@@ -86,6 +87,7 @@ impl PixelSampler {
     }
 
     /// The two uniform numbers of dimensions `d` and `d + 1`.
+    #[inline(always)]
     pub fn get_2d(&mut self, d: u32) -> Vec2 {
         let x = self.get_1d(d);
         Vec2::new(x, self.get_1d(d + 1))

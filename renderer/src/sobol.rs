@@ -190,6 +190,7 @@ pub struct SobolPad {
 
 impl SobolPad {
     /// Pad `pad` (dimensions `4·pad .. 4·pad+3`) of point `index` for `seed`.
+    #[inline(always)]
     pub fn new(index: u32, pad: u32, seed: u64) -> SobolPad {
         let pad_seed = hash_u64s(&[seed, u64::from(pad)]);
         let index_seed = (pad_seed >> 32) as u32;

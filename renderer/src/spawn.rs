@@ -56,6 +56,7 @@ pub struct SurfacePoint {
 
 impl SurfacePoint {
     /// `p` moved off the surface to the side of `w`, beyond its error bound.
+    #[inline(always)]
     pub fn offset_origin(&self, w: Vec3) -> Vec3 {
         let d = self.n.abs().dot(self.p_error);
         let mut offset = d * self.n;
@@ -74,6 +75,7 @@ impl SurfacePoint {
     }
 
     /// A ray leaving the surface in direction `d` at `time`.
+    #[inline(always)]
     pub fn spawn_ray(&self, d: Vec3, time: f32) -> Ray {
         Ray::new(self.offset_origin(d), d, time)
     }
@@ -81,6 +83,7 @@ impl SurfacePoint {
     /// A shadow ray from this point towards `target` (itself offset towards this point),
     /// with the `t_max` at which it must stop: the direction spans the segment, so
     /// `t_max = 1 - SHADOW_EPSILON`.
+    #[inline(always)]
     pub fn spawn_ray_to(&self, target: &SurfacePoint, time: f32) -> (Ray, f32) {
         let to = target.offset_origin(self.p - target.p);
         let from = self.offset_origin(to - self.p);

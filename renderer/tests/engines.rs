@@ -149,3 +149,52 @@ fn the_diffuse_only_kernel_makes_the_general_kernels_image() {
         assert!(ImageStats::of(&b).mean() > 0.0, "{kind:?}: a black image");
     }
 }
+
+/// The kernels compiled for the CPU's widest instruction set (AVX-512 or AVX2, chosen
+/// at run time) against the same kernels in baseline x86-64 code: nothing is fused or
+/// reordered, so the images are the same bit for bit, for the general and the
+/// specialised kernel, on both backends.
+#[test]
+fn the_dispatched_kernels_make_the_baseline_kernels_image() {
+    eprintln!("kernels: {}", renderer::integrator::kernel_isa());
+    // Diffuse only (the specialised kernel), then glossy and specular materials (the
+    // general one), both through a thin lens.
+    for file in ["CornellBox-Original.obj", "CornellBox-Glossy.obj"] {
+        let mut scene = common::scene(&format!(
+            r#"
+            version = 1
+            [render]
+            resolution = [24, 16]
+            spp = 4
+            [camera]
+            look_from = [0, 1, 6.8]
+            look_at = [0, 1, 0]
+            fov = 19.5
+            lens_radius = 0.05
+            focus_distance = 6.8
+            [[shapes]]
+            type = "mesh"
+            file = "cornell-box/{file}"
+            "#
+        ));
+        scene.settings.roulette_depth = 2;
+        for kind in AccelKind::ALL {
+            let backend = Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0)
+                .expect("backend");
+            let engine = |dispatch| WavefrontEngine {
+                dispatch,
+                ..Default::default()
+            };
+            let (a, _) = render(&scene, &backend, &engine(false));
+            let (b, _) = render(&scene, &backend, &engine(true));
+            assert!(
+                a == b,
+                "{file}, {kind:?}: the dispatched kernel's image differs"
+            );
+            assert!(
+                ImageStats::of(&b).mean() > 0.0,
+                "{file}, {kind:?}: a black image"
+            );
+        }
+    }
+}

@@ -35,7 +35,7 @@ mod wavefront;
 pub use features::SceneFeatures;
 
 pub use path::{camera_ray, radiance, sample_pixel, PathEngine};
-pub use wavefront::WavefrontEngine;
+pub use wavefront::{kernel_isa, WavefrontEngine};
 
 use crate::accel::Accel;
 use crate::bsdf::{Bsdf, ScatteringModel};
@@ -131,7 +131,7 @@ pub struct Vertex<B = Bsdf> {
 impl<B: MaterialModel> Vertex<B> {
     /// Prepares `hit` of the ray of `state` for shading, with the path's ray cone
     /// carried to the hit.
-    #[inline]
+    #[inline(always)]
     pub fn new(scene: &Scene, state: &PathState, hit: &Hit) -> Vertex<B> {
         let ray = &state.ray;
         let mut it = scene.interaction(ray, hit);
@@ -160,7 +160,7 @@ impl<B: MaterialModel> Vertex<B> {
 impl<B> Vertex<B> {
     /// Whether `wi` leaves on the geometric side its lobe (transmission or not) says:
     /// this keeps shading normals from leaking light through surfaces.
-    #[inline]
+    #[inline(always)]
     pub fn valid(&self, wi: Vec3, transmission: bool) -> bool {
         let wi_ng = wi.dot(self.ng_side);
         if transmission {
@@ -213,7 +213,7 @@ pub fn escaped(scene: &Scene, state: &mut PathState) {
 }
 
 /// Step: emission of the surface the path landed on, weighted against light sampling.
-#[inline]
+#[inline(always)]
 pub fn emission<B>(scene: &Scene, state: &mut PathState, v: &Vertex<B>) {
     let le = scene.emitted(&v.it, v.wo);
     if le == Rgb::ZERO {
@@ -239,7 +239,7 @@ pub fn within_depth(scene: &Scene, state: &PathState) -> bool {
 
 /// Step: next-event estimation. Samples a light and returns the shadow ray that decides
 /// whether its contribution counts (None when there is nothing to test).
-#[inline]
+#[inline(always)]
 pub fn next_event<B: ScatteringModel>(
     scene: &Scene,
     state: &PathState,
@@ -281,7 +281,7 @@ pub fn next_event<B: ScatteringModel>(
 
 /// Step: BSDF sampling and Russian roulette. Extends the path by one segment (its next
 /// ray in `state.ray`) and returns true, or returns false when the path ends.
-#[inline]
+#[inline(always)]
 pub fn scatter<B: ScatteringModel>(
     scene: &Scene,
     state: &mut PathState,
@@ -321,7 +321,7 @@ pub fn scatter<B: ScatteringModel>(
 
 /// Step: Russian roulette once the path is past `roulette_depth` segments; false ends
 /// the path, true keeps it (with its throughput raised to stay unbiased).
-#[inline]
+#[inline(always)]
 pub fn roulette(scene: &Scene, state: &mut PathState, u: f32) -> bool {
     let s = &scene.settings;
     if state.segment <= s.roulette_depth {

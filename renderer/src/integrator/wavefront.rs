@@ -32,6 +32,10 @@ pub struct WavefrontEngine {
     /// every scene runs the general kernel (for tests and measurements: the image is the
     /// same).
     pub specialise: bool,
+    /// Whether the kernels run in the widest instruction set the CPU has
+    /// ([`kernel_isa`]); off, in baseline x86-64 code (for tests: the image is the same,
+    /// since no arithmetic is reordered or fused).
+    pub dispatch: bool,
 }
 
 impl Default for WavefrontEngine {
@@ -39,6 +43,7 @@ impl Default for WavefrontEngine {
         WavefrontEngine {
             batch: Self::DEFAULT_BATCH,
             specialise: true,
+            dispatch: true,
         }
     }
 }
@@ -98,57 +103,114 @@ impl Engine for WavefrontEngine {
         // Specialised once per tile: a scene of diffuse materials only is shaded without
         // the switch over material kinds (README, "The two engines": 5.3 % fewer
         // instructions on the Cornell box).
-        if self.specialise && features.diffuse_only {
-            self.render_tile_with::<A, Diffuse>(scene, accel, &features, tile, out);
-        } else {
-            self.render_tile_with::<A, Bsdf>(scene, accel, &features, tile, out);
+        let batch = self.batch;
+        match (self.specialise && features.diffuse_only, self.dispatch) {
+            (true, true) => {
+                render_tile_with::<A, Diffuse>(batch, scene, accel, &features, tile, out)
+            }
+            (true, false) => {
+                render_tile_body::<A, Diffuse>(batch, scene, accel, &features, tile, out)
+            }
+            (false, true) => render_tile_with::<A, Bsdf>(batch, scene, accel, &features, tile, out),
+            (false, false) => {
+                render_tile_body::<A, Bsdf>(batch, scene, accel, &features, tile, out)
+            }
         }
     }
 }
 
-impl WavefrontEngine {
-    /// [`Engine::render_tile`] with scattering model `B` at every vertex.
-    fn render_tile_with<A: Accel, B: MaterialModel>(
-        &self,
-        scene: &Scene,
-        accel: &A,
-        features: &SceneFeatures,
-        tile: &Tile,
-        out: &mut TileSamples,
-    ) {
-        let s = &scene.settings;
-        let samples = out.samples();
-        let jobs = tile.pixels() * samples.len();
-        let batch = self.batch.max(1);
-        let mut buf = Buffers::default();
-        let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));
-        let spread = features.cone_spread;
-        for first in (0..jobs).step_by(batch) {
-            let chunk = first..(first + batch).min(jobs);
-            lanes.clear();
-            lanes.extend(chunk.clone().map(|j| {
-                let (x, y, index) = job(tile, &samples, j);
-                let mut sampler = PixelSampler::new(s.sampler, s.seed, x, y, index);
-                let ray = camera_ray(&scene.camera, x, y, &mut sampler);
-                Lane {
-                    state: PathState::new(ray, spread),
-                    sampler,
-                }
-            }));
-            buf.live.clear();
-            buf.live.extend(0..lanes.len() as u32);
-            while !buf.live.is_empty() {
-                step::<A, B>(scene, accel, &mut lanes, &mut buf, out);
+/// The instruction set the wavefront kernels run in on this CPU: `"AVX-512"`, `"AVX2"`
+/// or `"baseline"` (x86-64's SSE2, or any other architecture). The same feature sets as
+/// the targets of [`render_tile_with`]'s dispatch.
+pub fn kernel_isa() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        let avx2 = has!("avx2")
+            && has!("fma")
+            && has!("bmi1")
+            && has!("bmi2")
+            && has!("lzcnt")
+            && has!("popcnt");
+        if avx2
+            && has!("avx512f")
+            && has!("avx512bw")
+            && has!("avx512cd")
+            && has!("avx512dq")
+            && has!("avx512vl")
+        {
+            return "AVX-512";
+        }
+        if avx2 {
+            return "AVX2";
+        }
+    }
+    "baseline"
+}
+
+/// [`Engine::render_tile`] with scattering model `B` at every vertex, compiled once per
+/// instruction set ([`multiversion`]; the whole per-vertex chain is inlined into it, so
+/// all of it gets the wider encodings): the widest the CPU has is chosen at run time,
+/// and the binary `cargo build --release` makes runs on any x86-64. No arithmetic is
+/// fused or reordered, so every version makes the same image.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn render_tile_with<A: Accel, B: MaterialModel>(
+    batch: usize,
+    scene: &Scene,
+    accel: &A,
+    features: &SceneFeatures,
+    tile: &Tile,
+    out: &mut TileSamples,
+) {
+    render_tile_body::<A, B>(batch, scene, accel, features, tile, out)
+}
+
+/// The body of [`render_tile_with`], in whatever instruction set its caller has.
+#[inline(always)]
+fn render_tile_body<A: Accel, B: MaterialModel>(
+    batch: usize,
+    scene: &Scene,
+    accel: &A,
+    features: &SceneFeatures,
+    tile: &Tile,
+    out: &mut TileSamples,
+) {
+    let s = &scene.settings;
+    let samples = out.samples();
+    let jobs = tile.pixels() * samples.len();
+    let batch = batch.max(1);
+    let mut buf = Buffers::default();
+    let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));
+    let spread = features.cone_spread;
+    for first in (0..jobs).step_by(batch) {
+        let chunk = first..(first + batch).min(jobs);
+        lanes.clear();
+        lanes.extend(chunk.clone().map(|j| {
+            let (x, y, index) = job(tile, &samples, j);
+            let mut sampler = PixelSampler::new(s.sampler, s.seed, x, y, index);
+            let ray = camera_ray(&scene.camera, x, y, &mut sampler);
+            Lane {
+                state: PathState::new(ray, spread),
+                sampler,
             }
-            for (j, lane) in chunk.zip(&lanes) {
-                let (x, y, _) = job(tile, &samples, j);
-                out.add(x, y, SampleResult::of(&lane.state));
-            }
+        }));
+        buf.live.clear();
+        buf.live.extend(0..lanes.len() as u32);
+        while !buf.live.is_empty() {
+            step::<A, B>(scene, accel, &mut lanes, &mut buf, out);
+        }
+        for (j, lane) in chunk.zip(&lanes) {
+            let (x, y, _) = job(tile, &samples, j);
+            out.add(x, y, SampleResult::of(&lane.state));
         }
     }
 }
 
 /// Advances every live path by one segment: trace, shade, trace the shadow rays.
+#[inline(always)]
 fn step<A: Accel, B: MaterialModel>(
     scene: &Scene,
     accel: &A,

@@ -154,7 +154,7 @@ impl Lights {
     }
 
     /// Samples a light as seen from `it` (at its time) with `uc` (choice) and `u` (point).
-    #[inline]
+    #[inline(always)]
     pub fn sample(
         &self,
         geometry: &SceneGeometry,

@@ -93,7 +93,7 @@ impl TriangleLight {
 
     /// A point on the triangle seen from `it`, uniform by area; `pmf` is the probability
     /// the light was chosen.
-    #[inline]
+    #[inline(always)]
     pub fn sample(
         &self,
         geometry: &SceneGeometry,

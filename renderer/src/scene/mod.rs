@@ -201,7 +201,7 @@ impl Scene {
     /// the point from barycentrics with its error bound, normals at the ray's time,
     /// texture coordinates and their derivatives; in object space for an instance's hit
     /// (prototype mesh and triangle), then placed by the hit's instance.
-    #[inline]
+    #[inline(always)]
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> Interaction {
         let time = ray.clamped_time();
         let mesh = &self.geometry.meshes[hit.mesh as usize];

@@ -29,12 +29,22 @@ pub const MAX_SAMPLE_VALUE: f32 = (1u64 << 56) as f32;
 /// An exact per-channel sum of sample values, in units of 2^-[`FIXED_FRACTION_BITS`].
 pub type FixedSum = [u128; 3];
 
+/// Below this, [`to_fixed`] rounds in u64 arithmetic (exactly as `f64::round`).
+const FAST_ROUND_LIMIT: f64 = (1u64 << 51) as f64;
+
 /// The fixed-point value of a sample channel `v` in [0, [`MAX_SAMPLE_VALUE`]): exact up
 /// to rounding to the nearest multiple of 2⁻⁴⁰ (ties away from zero).
 #[inline]
 pub fn to_fixed(v: f32) -> u128 {
     // v · 2⁴⁰ is exact in f64 (a power-of-two scale of an f32); below 2⁹⁶ it fits u128.
-    (v as f64 * (1u64 << FIXED_FRACTION_BITS) as f64).round() as u128
+    let x = v as f64 * (1u64 << FIXED_FRACTION_BITS) as f64;
+    if (0.0..FAST_ROUND_LIMIT).contains(&x) {
+        // The common case, without libm's `round` and the f64 → u128 routine: x has at
+        // most 24 significant bits and is below 2⁵¹, so x + 0.5 is exact and its floor is
+        // x rounded half away from zero.
+        return (x + 0.5).floor() as u64 as u128;
+    }
+    x.round() as u128
 }
 
 /// A fixed-point sum back as f64 (rounded once).
@@ -424,6 +434,27 @@ pub fn read_exr(path: &Path) -> Result<RgbImage, ImageError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The u64 rounding of [`to_fixed`] against `f64::round`: f32 bit patterns across the
+    /// whole range of sample values (both sides of the fast path's limit), and the ties
+    /// k + ½ in fixed-point units, which the fast path must round away from zero.
+    #[test]
+    fn fixed_point_rounding_is_f64_round() {
+        let reference = |v: f32| (v as f64 * (1u64 << FIXED_FRACTION_BITS) as f64).round() as u128;
+        let max = MAX_SAMPLE_VALUE.to_bits();
+        let patterns = (0..max).step_by(4099).chain(max - 64..max);
+        let ties =
+            (0..2000u32).map(|k| (2 * k + 1) as f32 / (1u64 << (FIXED_FRACTION_BITS + 1)) as f32);
+        let limit = (FAST_ROUND_LIMIT / (1u64 << FIXED_FRACTION_BITS) as f64) as f32;
+        let edges = [
+            limit,
+            f32::from_bits(limit.to_bits() - 1),
+            f32::from_bits(limit.to_bits() + 1),
+        ];
+        for v in patterns.map(f32::from_bits).chain(ties).chain(edges) {
+            assert_eq!(to_fixed(v), reference(v), "{v:e}");
+        }
+    }
 
     #[test]
     fn exr_round_trip_with_metadata_and_variance() {

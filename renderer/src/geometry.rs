@@ -151,13 +151,13 @@ impl TriangleMesh {
     /// The key interval and blend weight at `time`: positions are
     /// `(1-w)·keys[k] + w·keys[k+1]`. Mirrors Embree's mapping of ray time onto steps within
     /// the geometry's time range.
-    #[inline]
+    #[inline(always)]
     pub fn key_at(&self, time: f32) -> (usize, f32) {
         crate::motion::key_blend(time, self.keys.len(), self.time_range)
     }
 
     /// The three corners of triangle `prim` at `time`.
-    #[inline]
+    #[inline(always)]
     pub fn triangle_at(&self, prim: u32, time: f32) -> [Vec3; 3] {
         let idx = self.indices[prim as usize];
         let key = self.key_at(time);

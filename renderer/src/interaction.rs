@@ -36,6 +36,7 @@ pub struct Interaction {
 
 impl Interaction {
     /// A ray leaving the point in direction `d`, at the point's time.
+    #[inline(always)]
     pub fn spawn_ray(&self, d: Vec3) -> Ray {
         self.sp.spawn_ray(d, self.time)
     }

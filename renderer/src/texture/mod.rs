@@ -200,22 +200,8 @@ impl Texture {
     /// An 8-bit texture from interleaved texels (`channels` per texel, rows top-down).
     /// Panics if the sizes disagree (callers build from decoded images).
     pub fn from_u8(width: u32, height: u32, channels: u8, data: Vec<u8>) -> Texture {
-        assert!((1..=4).contains(&channels) && width > 0 && height > 0);
-        assert_eq!(
-            data.len(),
-            width as usize * height as usize * channels as usize
-        );
-        Texture {
-            channels,
-            levels: vec![Level {
-                width,
-                height,
-                texels: Texels::U8(data.into_boxed_slice()),
-            }],
-            linear: false,
-            mip_srgb: None,
-            path: None,
-        }
+        let texels = Texels::U8(data.into_boxed_slice());
+        Texture::from_level(width, height, channels, texels, false)
     }
 
     /// A float texture from interleaved texels; `linear`: never sRGB-decoded (HDR, EXR),
@@ -227,17 +213,25 @@ impl Texture {
         data: Vec<f32>,
         linear: bool,
     ) -> Texture {
+        let texels = Texels::F32(data.into_boxed_slice());
+        Texture::from_level(width, height, channels, texels, linear)
+    }
+
+    /// A texture of one level (no pyramid yet). Decoders make the texels, so their
+    /// count agreeing with the size is an invariant, not a property of user input.
+    fn from_level(width: u32, height: u32, channels: u8, texels: Texels, linear: bool) -> Texture {
         assert!((1..=4).contains(&channels) && width > 0 && height > 0);
-        assert_eq!(
-            data.len(),
-            width as usize * height as usize * channels as usize
-        );
+        let len = match &texels {
+            Texels::U8(t) => t.len(),
+            Texels::F32(t) => t.len(),
+        };
+        assert_eq!(len, width as usize * height as usize * channels as usize);
         Texture {
             channels,
             levels: vec![Level {
                 width,
                 height,
-                texels: Texels::F32(data.into_boxed_slice()),
+                texels,
             }],
             linear,
             mip_srgb: None,

@@ -504,11 +504,24 @@ def main():
     def block_check(d, var, nu=None):
         """d: block differences, var: their variances; nu: degrees of freedom of the
         variance estimate (None: known)."""
-        chi = float((d**2 / var).mean())
+        # Differences at the level of f32 rounding are not structural: a directly seen
+        # constant sky has no noise, and the two renderers' values for it differ by an
+        # ulp or two (Sponza's sky: 2.2e-7 relative). So each block's variance gets a
+        # floor of the rounding bound of a sum of spp f32 values (Higham: spp·2⁻²⁴,
+        # relative), squared.
+        var = var + (a.spp * 2.0**-24 * np.abs(ref_b)) ** 2
+        # A block with no variance even so (black in every render and in the reference,
+        # such as a view into an unlit corner) tells nothing and is left out; one that
+        # has none and still differs fails the check.
+        informative = var > 0
+        if np.any(~informative & (d != 0)):
+            chi = float("inf")
+        else:
+            chi = float((d[informative] ** 2 / var[informative]).mean())
         mean, sd = (1.0, 2**0.5) if nu is None else (nu / (nu - 2), (2 * nu**2 * (nu - 1) / ((nu - 2) ** 2 * (nu - 4))) ** 0.5)
-        limit = mean + 4 * sd / d.size**0.5
+        limit = mean + 4 * sd / max(1, int(informative.sum())) ** 0.5
         scale = float(ref.mean())
-        return {"block_chi2": chi, "block_limit": limit, "blocks": int(d.size),
+        return {"block_chi2": chi, "block_limit": limit, "blocks": int(informative.sum()),
                 "block_rmse": float(np.sqrt((d**2).mean())) / scale,
                 "block_noise": float(np.sqrt(var.mean())) / scale,
                 "block_excess": float(np.sqrt(max(0.0, (d**2).mean() - var.mean()))) / scale}

@@ -63,6 +63,37 @@ pub struct BenchArgs {
     /// (each kind of ray in its fastest query mode)
     #[arg(long)]
     pub ceiling: bool,
+    /// Ablations of the Rust BVH's motion BVH, comma-separated: `no-temporal-splits`,
+    /// `binary` (no 4-wide collapse), `whole-shutter-top` (moving instances found through
+    /// an obvhs BVH over their boxes over the whole shutter, not linear bounds)
+    #[arg(long, value_delimiter = ',')]
+    pub bvh_ablation: Vec<BvhAblation>,
+}
+
+/// One construction choice of the motion BVH turned off (`ember bench --bvh-ablation`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BvhAblation {
+    /// No temporal splits.
+    NoTemporalSplits,
+    /// Binary nodes (no 4-wide collapse).
+    Binary,
+    /// The top level over moving instances bounds them over the whole shutter.
+    WholeShutterTop,
+}
+
+impl BvhAblation {
+    /// The motion-BVH options with the given choices turned off.
+    pub fn options(ablations: &[BvhAblation]) -> renderer::accel::mbvh::MotionBuildOptions {
+        let mut o = renderer::accel::mbvh::MotionBuildOptions::default();
+        for a in ablations {
+            match a {
+                BvhAblation::NoTemporalSplits => o.temporal_splits = false,
+                BvhAblation::Binary => o.wide = false,
+                BvhAblation::WholeShutterTop => o.top_linear_bounds = false,
+            }
+        }
+        o
+    }
 }
 
 /// Rates of the three kinds of ray in one query mode, in Mrays/s.
@@ -208,11 +239,13 @@ fn build(
     scene: &Scene,
     quality: BuildQuality,
     packets: PacketWidth,
+    motion: renderer::accel::mbvh::MotionBuildOptions,
 ) -> Result<(Backend, f64, f64)> {
     let t = Instant::now();
     let options = BuildOptions {
         quality,
         packets,
+        motion,
         ..BuildOptions::default()
     };
     let built = Backend::build(kind, &scene.geometry, &options, 0)
@@ -360,7 +393,8 @@ pub fn run(a: BenchArgs) -> Result<()> {
     };
     let mut built = Vec::new();
     for &kind in &a.accel {
-        let (b, secs, mib) = build(kind, &scene, a.build_quality, a.packets)?;
+        let motion = BvhAblation::options(&a.bvh_ablation);
+        let (b, secs, mib) = build(kind, &scene, a.build_quality, a.packets, motion)?;
         built.push((kind, b, secs, mib));
     }
     // The ray mix comes from the first backend (the rays are the renderer's, not the

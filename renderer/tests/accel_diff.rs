@@ -666,6 +666,7 @@ fn motion_bvh_build_options_match_brute_force() {
             let opts = MotionBuildOptions {
                 temporal_splits,
                 wide,
+                ..MotionBuildOptions::default()
             };
             let bvh = BvhAccel::build_with(&g, opts);
             let (_, refs, _, temporal) = bvh.motion_bvh().stats();
@@ -697,5 +698,144 @@ fn motion_bvh_build_options_match_brute_force() {
             }
             assert!(hits > rays.len() / 10, "{opts:?}: only {hits} hits");
         }
+    }
+}
+
+/// Many rigid instances with keyframed transforms (1 to 4 keys, turning by up to 2.6 rad
+/// per key about random axes, scaling, and crossing the scene through each other), found
+/// through the top level's motion BVH (linear bounds over each node's time interval,
+/// temporal splits), against brute force hit for hit at random times, with the top
+/// level's linear bounds on and off (off: an obvhs BVH over whole-shutter boxes).
+#[test]
+fn keyframed_instances_match_brute_force_hit_for_hit() {
+    use renderer::accel::mbvh::MotionBuildOptions;
+    let mut r = Rng::new(71);
+    let mut g = SceneGeometry {
+        meshes: vec![
+            soup(40, 0.15, Vec3::new(0.1, 0.0, 0.0), 0.12, 72),
+            soup(100, 1.0, Vec3::ZERO, 0.1, 73),
+        ],
+        prototypes: vec![Prototype { meshes: vec![0] }],
+        ..Default::default()
+    };
+    for i in 0..80 {
+        let keys = 1 + i % 4;
+        let axis = (r.v() - 0.5).normalize();
+        // Half cross the scene left to right, half right to left, through each other.
+        let side = if i % 8 < 4 { 1.0 } else { -1.0 };
+        let start = Vec3::new(-1.2 * side, 0.0, 0.0) + (r.v() - 0.5) * 1.2;
+        let path = Vec3::new(2.4 * side, 0.0, 0.0) + (r.v() - 0.5) * 0.6;
+        let (angle, scale) = (2.6 * r.f(), 0.5 + r.f());
+        g.instances.push(Instance {
+            prototype: 0,
+            keys: (0..keys)
+                .map(|k| {
+                    let w = k as f32 / (keys - 1).max(1) as f32;
+                    Trs {
+                        scale: Vec3::splat(scale + 0.3 * w),
+                        rotation: Quat::from_axis_angle(axis, angle * k as f32),
+                        translation: start + path * w,
+                    }
+                })
+                .collect(),
+        });
+    }
+    let brute = BruteForce::new(&g);
+    let rays = rays(6_000, Vec3::ZERO, 1.3, 74);
+    for top_linear_bounds in [true, false] {
+        let opts = MotionBuildOptions {
+            top_linear_bounds,
+            ..MotionBuildOptions::default()
+        };
+        let bvh = BvhAccel::build_with(&g, opts);
+        let top = bvh.top_motion_bvh().map(|t| t.stats());
+        eprintln!("top linear bounds {top_linear_bounds}: (nodes, refs, depth, temporal) {top:?}");
+        assert_eq!(top.is_some(), top_linear_bounds);
+        if let Some((_, refs, _, temporal)) = top {
+            assert!(refs >= 80, "{refs} instance references");
+            // Why: motion this large relative to the instances makes time splits pay.
+            assert!(temporal >= 3, "{temporal} temporal splits in the top level");
+        }
+        let mut instance_hits = 0;
+        for (i, (ray, t_max)) in rays.iter().enumerate() {
+            let (b, e) = (bvh.intersect(ray, *t_max), brute.intersect(ray, *t_max));
+            match (&b, &e) {
+                (Some(x), Some(y)) => {
+                    assert_eq!(x.t, y.t, "ray {i} {ray:?}: {x:?} vs {y:?}");
+                    instance_hits += x.instance.is_some() as usize;
+                }
+                _ => assert_eq!(b, e, "ray {i} {ray:?}"),
+            }
+            assert_eq!(bvh.occluded(ray, *t_max), e.is_some(), "occlusion, ray {i}");
+        }
+        assert!(
+            instance_hits > rays.len() / 10,
+            "only {instance_hits} instance hits"
+        );
+    }
+}
+
+/// Fast movers: small triangles whose paths (9 keys) are long relative to their size, so
+/// the builder splits time many times (counted from the tree, so the test cannot lose
+/// them silently); binary and 4-wide trees against brute force, hit for hit.
+#[test]
+fn many_temporal_splits_match_brute_force_hit_for_hit() {
+    use renderer::accel::mbvh::MotionBuildOptions;
+    let mut movers = deforming_soup(1200, 9, 0.6, (0.0, 1.0), 81);
+    // Shrink each triangle about its first vertex: size 0.04 against steps of 0.6.
+    for key in &mut movers.keys {
+        for t in key.chunks_mut(3) {
+            let a = t[0];
+            for p in t.iter_mut() {
+                *p = a + (*p - a) * 0.2;
+            }
+        }
+    }
+    let g = SceneGeometry {
+        meshes: vec![movers],
+        ..Default::default()
+    };
+    let brute = BruteForce::new(&g);
+    // Random rays, and as many aimed at a random triangle where it is at the ray's time
+    // (the triangles are too small for random rays to hit often).
+    let mut rays = rays(2_000, Vec3::ZERO, 1.5, 82);
+    let mut r = Rng::new(83);
+    for _ in 0..2_000 {
+        let time = r.f();
+        let prim = ((r.f() * 1200.0) as u32).min(1199);
+        let [a, b, c] = g.meshes[0].triangle_at(prim, time);
+        let o = (r.v() * 2.0 - 1.0) * 2.5;
+        let d = (a + b + c) / 3.0 - o;
+        rays.push((Ray::new(o, d, time), f32::INFINITY));
+    }
+    for wide in [false, true] {
+        let opts = MotionBuildOptions {
+            wide,
+            ..MotionBuildOptions::default()
+        };
+        let bvh = BvhAccel::build_with(&g, opts);
+        let (_, refs, depth, temporal) = bvh.motion_bvh().stats();
+        eprintln!("wide {wide}: {refs} references, depth {depth}, {temporal} temporal splits");
+        assert!(
+            temporal >= 30,
+            "wide {wide}: only {temporal} temporal splits"
+        );
+        let mut hits = 0;
+        for (i, (ray, t_max)) in rays.iter().enumerate() {
+            let (b, e) = (bvh.intersect(ray, *t_max), brute.intersect(ray, *t_max));
+            match (&b, &e) {
+                (Some(x), Some(y)) => {
+                    assert_eq!(x.t, y.t, "wide {wide}, ray {i} {ray:?}: {x:?} vs {y:?}");
+                    hits += 1;
+                }
+                _ => assert_eq!(b, e, "wide {wide}, ray {i} {ray:?}"),
+            }
+            assert_eq!(
+                bvh.occluded(ray, *t_max),
+                e.is_some(),
+                "wide {wide}, occlusion, ray {i}"
+            );
+        }
+        assert!(hits > rays.len() / 3, "wide {wide}: only {hits} hits");
     }
 }

@@ -71,7 +71,9 @@ impl Backend {
                     options: *options,
                 }
             }
-            AccelKind::Bvh => Backend::Bvh(Box::new(BvhAccel::build(geometry))),
+            AccelKind::Bvh => {
+                Backend::Bvh(Box::new(BvhAccel::build_with(geometry, options.motion)))
+            }
         })
     }
 

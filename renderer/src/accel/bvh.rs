@@ -357,24 +357,32 @@ impl Group {
     }
 }
 
-/// The top level: an obvhs BVH over the instances' world bounds over the whole shutter,
-/// each leaf an instance of a prototype's [`Group`] (shared by all its instances, so memory
-/// grows with the instances, not with their triangles).
-#[derive(Default)]
+/// How the top level finds the instances a ray may reach.
+enum TopSearch {
+    /// No instance (of a non-empty prototype).
+    None,
+    /// An obvhs BVH over the instances' world boxes over the whole shutter (fixed
+    /// instances), with the instance index per BVH primitive (in BVH order).
+    Obvhs(CwBvh, Vec<u32>),
+    /// At most [`LINEAR_INSTANCES`] instances: their boxes over the whole shutter, tested
+    /// one after the other.
+    Linear(Vec<(u32, Aabb)>),
+    /// A motion BVH over the instances' linear bounds ([`MotionBvh::build_instances`]):
+    /// when some instance moves, or when the obvhs BVH is deeper than its traversal stack
+    /// ([`OBVHS_STACK`]; the motion BVH's stack grows).
+    Motion(MotionBvh),
+}
+
+/// The top level over instances, each an instance of a prototype's [`Group`] (shared by
+/// all its instances, so memory grows with the instances, not with their triangles).
 struct TopLevel {
-    bvh: CwBvh,
-    /// Set when there are at most [`LINEAR_INSTANCES`] instances, or `bvh` is deeper than
-    /// obvhs' traversal stack ([`OBVHS_STACK`]): the placed instances' boxes, tested one
-    /// after the other instead.
-    linear: Option<Vec<(u32, Aabb)>>,
-    /// Per BVH primitive (in BVH order): the instance index.
-    instances: Vec<u32>,
+    search: TopSearch,
     /// Per instance: its inverse transform when it does not change over the shutter.
     fixed_inverse: Vec<Option<Affine3A>>,
 }
 
 impl TopLevel {
-    fn build(geometry: &SceneGeometry, prototypes: &[Group]) -> TopLevel {
+    fn build(geometry: &SceneGeometry, prototypes: &[Group], opts: MotionBuildOptions) -> TopLevel {
         // Instances of empty prototypes are left out.
         let placed: Vec<u32> = (0..geometry.instances.len() as u32)
             .filter(|&i| {
@@ -382,71 +390,136 @@ impl TopLevel {
                 !prototypes[p].is_empty()
             })
             .collect();
-        let all = geometry.instance_bounds();
+        let fixed_inverse = geometry
+            .instances
+            .iter()
+            .map(|inst| (!inst.is_moving()).then(|| inst.keys[0].matrix().inverse()))
+            .collect();
+        let moving = placed
+            .iter()
+            .any(|&i| geometry.instances[i as usize].is_moving());
+        let search = Self::search(geometry, &placed, moving, opts);
+        TopLevel {
+            search,
+            fixed_inverse,
+        }
+    }
+
+    fn search(
+        geometry: &SceneGeometry,
+        placed: &[u32],
+        moving: bool,
+        opts: MotionBuildOptions,
+    ) -> TopSearch {
+        if placed.is_empty() {
+            return TopSearch::None;
+        }
+        let all = || geometry.instance_bounds();
+        // Why few instances are tested linearly: a handful of boxes (rigidly moving
+        // shapes) cost less than setting up a traversal (callgrind on motion-rigid.toml's
+        // two instances: 9.6 % more instructions through an obvhs tree).
+        if placed.len() <= LINEAR_INSTANCES {
+            let all = all();
+            return TopSearch::Linear(
+                placed
+                    .iter()
+                    .map(|&i| (i, padded(all[i as usize])))
+                    .collect(),
+            );
+        }
+        if moving && opts.top_linear_bounds {
+            return TopSearch::Motion(MotionBvh::build_instances(geometry, placed, opts));
+        }
+        let all = all();
         let bounds: Vec<PrimBounds> = placed
             .iter()
             .map(|&i| PrimBounds(to_obvhs(padded(all[i as usize]))))
             .collect();
-        let bvh = if bounds.is_empty() {
-            CwBvh::default()
-        } else {
-            obvhs::cwbvh::builder::build_cwbvh(
-                &bounds,
-                BvhBuildParams::medium_build(),
-                &mut Duration::default(),
-            )
-        };
-        // Why few instances are also tested linearly: a handful of boxes (rigidly moving
-        // shapes) cost less than setting up an obvhs traversal (callgrind on
-        // motion-rigid.toml's two instances: 9.6 % more instructions through the tree).
-        let linear =
-            (placed.len() <= LINEAR_INSTANCES || cwbvh_depth(&bvh) > OBVHS_STACK).then(|| {
-                (placed.iter())
-                    .map(|&i| (i, padded(all[i as usize])))
-                    .collect()
-            });
-        TopLevel {
-            linear,
-            instances: bvh
-                .primitive_indices
-                .iter()
-                .map(|&k| placed[k as usize])
-                .collect(),
-            bvh,
-            fixed_inverse: geometry
-                .instances
-                .iter()
-                .map(|inst| (!inst.is_moving()).then(|| inst.keys[0].matrix().inverse()))
-                .collect(),
+        let bvh = obvhs::cwbvh::builder::build_cwbvh(
+            &bounds,
+            BvhBuildParams::medium_build(),
+            &mut Duration::default(),
+        );
+        if cwbvh_depth(&bvh) > OBVHS_STACK {
+            return TopSearch::Motion(MotionBvh::build_instances(geometry, placed, opts));
         }
+        let order = bvh
+            .primitive_indices
+            .iter()
+            .map(|&k| placed[k as usize])
+            .collect();
+        TopSearch::Obvhs(bvh, order)
     }
 
-    /// Visits the instances whose boxes `ray` may enter before the current limit (the
-    /// traversal ray `traverse`'s `tmax` in the obvhs BVH, `limit()` in the linear
-    /// fallback); `visit(i)` returns the traversal distance of a closer hit (which becomes
-    /// the limit), infinity for none, or 0 to end the search (an any-hit query: obvhs then
-    /// culls every remaining node, whose entry distances are at least 1e-4).
+    fn is_empty(&self) -> bool {
+        matches!(self.search, TopSearch::None)
+    }
+
+    fn memory_bytes(&self) -> usize {
+        let search = match &self.search {
+            TopSearch::None => 0,
+            TopSearch::Obvhs(bvh, order) => {
+                bvh.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>()
+                    + bvh.primitive_indices.len() * 4
+                    + order.len() * 4
+            }
+            TopSearch::Linear(boxes) => boxes.len() * std::mem::size_of::<(u32, Aabb)>(),
+            TopSearch::Motion(bvh) => bvh.memory_bytes(),
+        };
+        search + self.fixed_inverse.len() * std::mem::size_of::<Option<Affine3A>>()
+    }
+
+    /// Visits the instances whose bounds `ray` may enter at `time` before the current
+    /// limit (`t_max` at first); `visit(i, limit)` returns the `t` of a closer hit in
+    /// instance `i` (which becomes the limit; `t` in units of `|ray.d|`), `Some(limit)`
+    /// for none, or `None` to end the search (an any-hit query, `ANY_HIT`).
     #[inline]
-    fn traverse(
+    fn traverse<const ANY_HIT: bool>(
         &self,
         ray: &Ray,
-        traverse: obvhs::ray::Ray,
-        limit: impl Fn() -> f32,
-        mut visit: impl FnMut(u32) -> f32,
+        time: f32,
+        t_max: f32,
+        mut visit: impl FnMut(u32, f32) -> Option<f32>,
     ) {
-        match &self.linear {
-            None => {
+        match &self.search {
+            TopSearch::None => {}
+            TopSearch::Obvhs(bvh, order) => {
+                let (traverse, len) = traversal_ray(ray, t_max);
+                let mut limit = t_max;
+                let mut done = false;
                 let mut hit = obvhs::ray::RayHit::none();
-                self.bvh
-                    .ray_traverse(traverse, &mut hit, |_, k| visit(self.instances[k]));
+                bvh.ray_traverse(traverse, &mut hit, |_, k| {
+                    // obvhs still visits the rest of a leaf after the search ended.
+                    if done {
+                        return 0.0;
+                    }
+                    match visit(order[k], limit) {
+                        // 0 ends the search: obvhs then culls every remaining node, whose
+                        // entry distances are at least 1e-4.
+                        None => {
+                            done = true;
+                            0.0
+                        }
+                        Some(t) if t < limit => {
+                            limit = t;
+                            t * len + ORIGIN_SHIFT
+                        }
+                        Some(_) => f32::INFINITY,
+                    }
+                });
             }
-            Some(boxes) => {
+            TopSearch::Linear(boxes) => {
+                let mut limit = t_max;
                 for (i, b) in boxes {
-                    if hits_box(b, ray, limit()) && visit(*i) == 0.0 {
-                        return;
+                    if hits_box(b, ray, limit) {
+                        match visit(*i, limit) {
+                            None => return,
+                            Some(t) => limit = t,
+                        }
                     }
                 }
             }
+            TopSearch::Motion(bvh) => bvh.visit_instances::<ANY_HIT>(ray, time, t_max, visit),
         }
     }
 
@@ -513,7 +586,7 @@ impl BvhAccel {
                     .collect::<Vec<_>>()
             },
         );
-        let top = TopLevel::build(geometry, &prototypes);
+        let top = TopLevel::build(geometry, &prototypes, opts);
         BvhAccel {
             has_alpha: geometry.meshes.iter().any(|m| m.alpha.is_some()),
             geometry: geometry.clone(),
@@ -531,14 +604,22 @@ impl BvhAccel {
                 .iter()
                 .map(Group::memory_bytes)
                 .sum::<usize>()
-            + self.top.bvh.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>()
-            + self.top.bvh.primitive_indices.len() * 8
-            + self.top.fixed_inverse.len() * std::mem::size_of::<Option<Affine3A>>()
+            + self.top.memory_bytes()
     }
 
     /// The motion BVH of the world's moving triangles.
     pub fn motion_bvh(&self) -> &MotionBvh {
         &self.world.moving
+    }
+
+    /// The top level's motion BVH over instances, when it is one (some instance moves,
+    /// more than [`LINEAR_INSTANCES`] are placed and the options allow it, or an obvhs
+    /// top level would be too deep).
+    pub fn top_motion_bvh(&self) -> Option<&MotionBvh> {
+        match &self.top.search {
+            TopSearch::Motion(bvh) => Some(bvh),
+            _ => None,
+        }
     }
 
     /// The ray's alpha seed, computed only when some mesh has a cut-out.
@@ -572,30 +653,25 @@ impl Accel for BvhAccel {
             .world
             .intersect(meshes, ray, time, t_max, seed)
             .map(|h| to_hit(h, None));
-        if self.top.instances.is_empty() {
+        if self.top.is_empty() {
             return best;
         }
+        let mut best = best;
         let limit = best.map_or(t_max, |h| h.t);
-        let (traverse, len) = traversal_ray(ray, limit);
-        let best = std::cell::Cell::new(best);
-        self.top.traverse(
-            ray,
-            traverse,
-            || best.get().map_or(t_max, |h| h.t),
-            |i| {
-                let limit = best.get().map_or(t_max, |h| h.t);
-                let local = self.top.to_object(&self.geometry, i, ray, time);
-                let p = self.geometry.instances[i as usize].prototype as usize;
+        self.top.traverse::<false>(ray, time, limit, |i, limit| {
+            let local = self.top.to_object(&self.geometry, i, ray, time);
+            let p = self.geometry.instances[i as usize].prototype as usize;
+            Some(
                 match self.prototypes[p].intersect(meshes, &local, time, limit, seed) {
                     Some(h) => {
-                        best.set(Some(to_hit(h, Some(i))));
-                        h.0 * len + ORIGIN_SHIFT
+                        best = Some(to_hit(h, Some(i)));
+                        h.0
                     }
-                    None => f32::INFINITY,
-                }
-            },
-        );
-        best.get()
+                    None => limit,
+                },
+            )
+        });
+        best
     }
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
@@ -608,30 +684,17 @@ impl Accel for BvhAccel {
         if self.world.occluded(meshes, ray, time, t_max, seed) {
             return true;
         }
-        if self.top.instances.is_empty() {
+        if self.top.is_empty() {
             return false;
         }
-        let (traverse, _) = traversal_ray(ray, t_max);
         let mut hit = false;
-        self.top.traverse(
-            ray,
-            traverse,
-            || t_max,
-            |i| {
-                // obvhs still visits the rest of a leaf after a hit.
-                if !hit {
-                    let local = self.top.to_object(&self.geometry, i, ray, time);
-                    let p = self.geometry.instances[i as usize].prototype as usize;
-                    hit = self.prototypes[p].occluded(meshes, &local, time, t_max, seed);
-                }
-                // Any hit ends the search.
-                if hit {
-                    0.0
-                } else {
-                    f32::INFINITY
-                }
-            },
-        );
+        self.top.traverse::<true>(ray, time, t_max, |i, limit| {
+            let local = self.top.to_object(&self.geometry, i, ray, time);
+            let p = self.geometry.instances[i as usize].prototype as usize;
+            hit = self.prototypes[p].occluded(meshes, &local, time, limit, seed);
+            // Any hit ends the search.
+            (!hit).then_some(limit)
+        });
         hit
     }
 }
@@ -728,9 +791,9 @@ mod tests {
         assert!(!BvhAccel::build(&shallow).world.blas.refs.is_empty());
     }
 
-    /// The top level over instances falls back to testing each instance's box.
+    /// A top level too deep for obvhs' stack is built as a motion BVH (its stack grows).
     #[test]
-    fn a_top_level_deeper_than_the_obvhs_stack_is_searched_linearly() {
+    fn a_top_level_deeper_than_the_obvhs_stack_is_built_as_a_motion_bvh() {
         let tri = progression(1);
         let mut g = SceneGeometry {
             meshes: vec![tri],
@@ -748,7 +811,7 @@ mod tests {
             });
         }
         let accel = BvhAccel::build(&g);
-        assert!(accel.top.linear.is_some());
+        assert!(matches!(accel.top.search, TopSearch::Motion(_)));
         check_against_brute_force(&g, &accel);
     }
 }

@@ -261,4 +261,6 @@ pub struct BuildOptions {
     pub compact: bool,
     /// Packet width of batched queries.
     pub packets: PacketWidth,
+    /// The Rust BVH's motion-BVH construction choices (for ablations; Embree ignores them).
+    pub motion: mbvh::MotionBuildOptions,
 }

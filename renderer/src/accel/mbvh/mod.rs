@@ -22,14 +22,65 @@
 //!   the same per-child conventions.
 
 mod bounds;
+mod instances;
 mod split;
 mod wide;
 
 use crate::geometry::{vertex_at, Ray, TriangleMesh};
 use crate::triangle::WatertightRay;
-use bounds::{prim_bounds, prim_pad, LinearBounds};
+use bounds::{key_time, prim_bounds, prim_pad, LinearBounds};
 use glam::{Vec3, Vec3A, Vec4};
 use split::choose_split;
+
+/// What a motion BVH is built over: triangles of meshes, or rigidly moving instances (the
+/// top level over instances, [`MotionBvh::build_instances`]). The builder asks a source for
+/// a primitive's linear bounds over any time interval (temporal splits re-bound), whether
+/// it moves at all and the times at which its motion bends (split candidates).
+trait Source: Sync {
+    /// Linear bounds of `r` over `[ta, tb]`, conservative at every time of the interval
+    /// and padded for rounding, or `None` when it does not exist then.
+    fn bounds(&self, r: &PrimRef, ta: f32, tb: f32) -> Option<LinearBounds>;
+    /// Whether `r` moves at all during the shutter.
+    fn moves(&self, r: &PrimRef) -> bool;
+    /// Calls `f` with each time (normalised shutter time) at which `r`'s motion bends: its
+    /// keys, and the ends of its time range.
+    fn bend_times(&self, r: &PrimRef, f: &mut dyn FnMut(f32));
+    /// The leaf copy of `r` (triangles: corners at the first and last key), if any.
+    fn leaf_copy(&self, r: &PrimRef) -> Option<[Vec3; 6]>;
+}
+
+/// Triangles: `PrimRef::mesh` and `prim` index the meshes and their triangles.
+struct Triangles<'a>(&'a [TriangleMesh]);
+
+impl Source for Triangles<'_> {
+    fn bounds(&self, r: &PrimRef, ta: f32, tb: f32) -> Option<LinearBounds> {
+        prim_bounds(&self.0[r.mesh as usize], r.prim, ta, tb, r.pad)
+    }
+
+    fn moves(&self, r: &PrimRef) -> bool {
+        self.0[r.mesh as usize].is_deforming()
+    }
+
+    fn bend_times(&self, r: &PrimRef, f: &mut dyn FnMut(f32)) {
+        let m = &self.0[r.mesh as usize];
+        let n = m.keys.len();
+        if n >= 2 {
+            (0..n).for_each(|k| f(key_time(k, n, m.time_range)));
+        } else {
+            f(m.time_range.0);
+            f(m.time_range.1);
+        }
+    }
+
+    fn leaf_copy(&self, r: &PrimRef) -> Option<[Vec3; 6]> {
+        let mesh = &self.0[r.mesh as usize];
+        let idx = mesh.indices[r.prim as usize];
+        let (first, last) = (&mesh.keys[0], mesh.keys.last().unwrap());
+        let [a, b, c] = idx.map(|i| first[i as usize]);
+        let [d, e, f] = idx.map(|i| last[i as usize]);
+        Some([a, b, c, d, e, f])
+    }
+}
 
 /// Leaves hold at most this many triangles (the count is stored in 4 bits).
 const MAX_LEAF: usize = 8;
@@ -185,7 +236,8 @@ impl NodeStack {
     }
 }
 
-/// One triangle reference during the build.
+/// One primitive reference during the build: a triangle (`mesh`, `prim`), or an instance
+/// (`mesh` is its index, `prim` 0).
 #[derive(Clone, Copy)]
 struct PrimRef {
     mesh: u32,
@@ -206,7 +258,7 @@ pub struct MotionBvh {
     refs: Vec<(u32, u32)>,
     /// Per reference: its triangle's corners at the first and the last key, copied in leaf
     /// order so that a leaf's triangles are read from one place (for meshes of one or two
-    /// keys; unused otherwise).
+    /// keys; unused otherwise). Empty in a tree over instances.
     tris: Vec<[Vec3; 6]>,
     /// Deepest node level (the root's children are at depth 1).
     depth: usize,
@@ -231,12 +283,15 @@ enum Split {
 type Task<'a> = (&'a mut [PrimRef], LinearBounds, f32, f32);
 
 /// Builder settings (for ablations).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct MotionBuildOptions {
     /// Allow temporal splits.
     pub temporal_splits: bool,
     /// Collapse the binary tree into 4-wide nodes for traversal.
     pub wide: bool,
+    /// Find moving instances through a motion BVH over their linear bounds (else: an
+    /// obvhs BVH over their boxes over the whole shutter).
+    pub top_linear_bounds: bool,
 }
 
 impl Default for MotionBuildOptions {
@@ -244,6 +299,7 @@ impl Default for MotionBuildOptions {
         MotionBuildOptions {
             temporal_splits: true,
             wide: true,
+            top_linear_bounds: true,
         }
     }
 }
@@ -255,7 +311,7 @@ impl MotionBvh {
         prims: &[(u32, u32)],
         opts: MotionBuildOptions,
     ) -> MotionBvh {
-        let mut refs: Vec<PrimRef> = prims
+        let refs: Vec<PrimRef> = prims
             .iter()
             .filter_map(|&(m, p)| {
                 let mesh = &meshes[m as usize];
@@ -268,6 +324,41 @@ impl MotionBvh {
                 })
             })
             .collect();
+        Self::build_over(&Triangles(meshes), refs, opts)
+    }
+
+    /// Builds a top level over `instances` (indices into `geometry.instances`; instances
+    /// of empty prototypes are left out), each bounded linearly over each node's time
+    /// interval (see `instances.rs`). Traverse it with
+    /// [`MotionBvh::visit_instances`].
+    pub fn build_instances(
+        geometry: &crate::accel::SceneGeometry,
+        instances: &[u32],
+        opts: MotionBuildOptions,
+    ) -> MotionBvh {
+        let source = instances::Instances::new(geometry);
+        let refs: Vec<PrimRef> = instances
+            .iter()
+            .filter_map(|&i| {
+                let r = PrimRef {
+                    mesh: i,
+                    prim: 0,
+                    bounds: LinearBounds::EMPTY,
+                    pad: Vec3::ZERO,
+                };
+                source
+                    .bounds(&r, 0.0, 1.0)
+                    .map(|bounds| PrimRef { bounds, ..r })
+            })
+            .collect();
+        Self::build_over(&source, refs, opts)
+    }
+
+    fn build_over(
+        source: &impl Source,
+        mut refs: Vec<PrimRef>,
+        opts: MotionBuildOptions,
+    ) -> MotionBvh {
         let mut bvh = MotionBvh::with_capacity(refs.len());
         if refs.is_empty() {
             return bvh;
@@ -276,7 +367,7 @@ impl MotionBvh {
             children: [Child::EMPTY; 2],
         });
         let bounds = split::union_of(&refs);
-        let root = bvh.build_child(meshes, (&mut refs, bounds, 0.0, 1.0), 1, opts);
+        let root = bvh.build_child(source, (&mut refs, bounds, 0.0, 1.0), 1, opts);
         bvh.nodes[0].children[0] = root;
         if opts.wide {
             bvh.wide = wide::collapse(&bvh.nodes);
@@ -316,13 +407,13 @@ impl MotionBvh {
 
     fn build_child(
         &mut self,
-        meshes: &[TriangleMesh],
+        source: &impl Source,
         (refs, bounds, ta, tb): Task,
         depth: usize,
         opts: MotionBuildOptions,
     ) -> Child {
         self.depth = self.depth.max(depth);
-        match choose_split(meshes, refs, &bounds, ta, tb, opts) {
+        match choose_split(source, refs, &bounds, ta, tb, opts) {
             Split::Leaf => {
                 let start = self.refs.len();
                 assert!(
@@ -330,14 +421,8 @@ impl MotionBvh {
                     "motion BVH: more than 2^26 triangle references"
                 );
                 self.refs.extend(refs.iter().map(|r| (r.mesh, r.prim)));
-                self.tris.extend(refs.iter().map(|r| {
-                    let mesh = &meshes[r.mesh as usize];
-                    let idx = mesh.indices[r.prim as usize];
-                    let (first, last) = (&mesh.keys[0], mesh.keys.last().unwrap());
-                    let [a, b, c] = idx.map(|i| first[i as usize]);
-                    let [d, e, f] = idx.map(|i| last[i as usize]);
-                    [a, b, c, d, e, f]
-                }));
+                self.tris
+                    .extend(refs.iter().filter_map(|r| source.leaf_copy(r)));
                 Child::new(
                     &bounds,
                     ta,
@@ -352,7 +437,7 @@ impl MotionBvh {
                     children: [Child::EMPTY; 2],
                 });
                 self.nodes[node].children = self.build_pair(
-                    meshes,
+                    source,
                     (left, lb, ta, tb),
                     (right, rb, ta, tb),
                     depth + 1,
@@ -367,7 +452,7 @@ impl MotionBvh {
                     children: [Child::EMPTY; 2],
                 });
                 self.nodes[node].children = self.build_pair(
-                    meshes,
+                    source,
                     (&mut left, lb, ta, tm),
                     (&mut right, rb, tm, tb),
                     depth + 1,
@@ -382,7 +467,7 @@ impl MotionBvh {
     /// parallel, each into its own arrays, appended and relocated afterwards.
     fn build_pair(
         &mut self,
-        meshes: &[TriangleMesh],
+        source: &impl Source,
         l: Task,
         r: Task,
         depth: usize,
@@ -393,7 +478,7 @@ impl MotionBvh {
             if task.0.is_empty() {
                 Child::EMPTY
             } else {
-                bvh.build_child(meshes, task, depth, opts)
+                bvh.build_child(source, task, depth, opts)
             }
         };
         if l.0.len() + r.0.len() < PARALLEL {
@@ -478,7 +563,8 @@ impl MotionBvh {
             }
             if link & LEAF != 0 {
                 let range = leaf_range(link);
-                match leaf(&self.refs[range.clone()], &self.tris[range], t_max) {
+                let tris = self.tris.get(range.clone()).unwrap_or(&[]);
+                match leaf(&self.refs[range], tris, t_max) {
                     Some(t) => t_max = t,
                     None => return,
                 }
@@ -501,6 +587,27 @@ impl MotionBvh {
                 (None, None) => {}
             }
         }
+    }
+
+    /// Visits the instances of a tree built by [`MotionBvh::build_instances`] whose linear
+    /// bounds `ray` enters at `time` before the current limit (`t_max` at first), nearest
+    /// node first for closest hits (`ANY_HIT` false); `visit(instance, limit)` returns
+    /// the new limit (`t` of a closer hit, in units of `|ray.d|`, else `limit`) or `None`
+    /// to end the search.
+    #[inline]
+    pub fn visit_instances<const ANY_HIT: bool>(
+        &self,
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+        mut visit: impl FnMut(u32, f32) -> Option<f32>,
+    ) {
+        self.traverse::<ANY_HIT>(ray, time, t_max, |refs, _, mut limit| {
+            for &(i, _) in refs {
+                limit = visit(i, limit)?;
+            }
+            Some(limit)
+        });
     }
 
     /// Whether the BVH holds no triangle.

@@ -1,18 +1,18 @@
 //! The builder's choice for a node: a leaf, a binned-SAH spatial split, or a temporal
 //! split of the node's time interval.
 
-use super::bounds::{key_time, prim_bounds, LinearBounds};
+use super::bounds::LinearBounds;
 use super::{
-    MotionBuildOptions, PrimRef, Split, BINS, C_TRAV, MAX_LEAF, MIN_TEMPORAL_SPAN, TEMPORAL_TRY,
+    MotionBuildOptions, PrimRef, Source, Split, BINS, C_TRAV, MAX_LEAF, MIN_TEMPORAL_SPAN,
+    TEMPORAL_TRY,
 };
-use crate::geometry::TriangleMesh;
 use glam::Vec3A;
 
 /// Binned SAH over centroids of the time-averaged boxes, and (where allowed) a temporal
 /// split at a key time near the middle of the interval (or the middle), whichever is
 /// cheaper; a leaf when that is cheaper still and small enough.
 pub(super) fn choose_split(
-    meshes: &[TriangleMesh],
+    source: &impl Source,
     refs: &mut [PrimRef],
     bounds: &LinearBounds,
     ta: f32,
@@ -31,12 +31,12 @@ pub(super) fn choose_split(
     // cost condition: a temporal split re-bounds every reference, so it is tried only
     // where the best spatial split leaves the children overlapping heavily (cost near
     // that of the whole node), which is where motion is large relative to the node.
-    let moving = refs.iter().any(|r| meshes[r.mesh as usize].is_deforming());
+    let moving = refs.iter().any(|r| source.moves(r));
     let temporal = (opts.temporal_splits
         && moving
         && tb - ta >= 2.0 * MIN_TEMPORAL_SPAN
         && spatial_cost - C_TRAV > TEMPORAL_TRY * n as f32)
-        .then(|| temporal_split(meshes, refs, ta, tb, parent_area));
+        .then(|| temporal_split(source, refs, ta, tb, parent_area));
     let temporal_cost = temporal.as_ref().map_or(f32::INFINITY, |t| t.cost);
     if n <= MAX_LEAF && leaf_cost <= spatial_cost.min(temporal_cost) {
         return Split::Leaf;
@@ -191,18 +191,19 @@ pub(super) struct TemporalSplit {
 /// The temporal split of `[ta, tb]` at [`split_time`]: its cost and the references of
 /// both halves, re-bounded over their halves.
 fn temporal_split(
-    meshes: &[TriangleMesh],
+    source: &impl Source,
     refs: &[PrimRef],
     ta: f32,
     tb: f32,
     parent_area: f32,
 ) -> TemporalSplit {
-    let tm = split_time(meshes, refs, ta, tb);
+    let tm = split_time(source, refs, ta, tb);
     let half = |a: f32, b: f32| -> ((Vec<PrimRef>, LinearBounds), f32) {
         let v: Vec<PrimRef> = refs
             .iter()
             .filter_map(|r| {
-                prim_bounds(&meshes[r.mesh as usize], r.prim, a, b, r.pad)
+                source
+                    .bounds(r, a, b)
                     .map(|bounds| PrimRef { bounds, ..*r })
             })
             .collect();
@@ -222,36 +223,27 @@ fn temporal_split(
     }
 }
 
-/// The split time of `[ta, tb]`: the key time (of the meshes referenced) nearest the middle
-/// if one lies in its middle half (splitting there makes both halves linear), otherwise
-/// the middle.
-fn split_time(meshes: &[TriangleMesh], refs: &[PrimRef], ta: f32, tb: f32) -> f32 {
+/// The split time of `[ta, tb]`: the bend time (a key, or the end of a time range, of the
+/// primitives referenced) nearest the middle if one lies in its middle half (splitting
+/// there makes both halves linear), otherwise the middle.
+fn split_time(source: &impl Source, refs: &[PrimRef], ta: f32, tb: f32) -> f32 {
     let mid = 0.5 * (ta + tb);
     let mut best = mid;
     let mut best_d = f32::INFINITY;
     let mut last = u32::MAX;
     for r in refs {
+        // Consecutive references of one mesh share its bend times.
         if r.mesh == last {
             continue;
         }
         last = r.mesh;
-        let m = &meshes[r.mesh as usize];
-        let n = m.keys.len();
-        for k in 0..n.max(2) {
-            // Key times, and the ends of the mesh's time range.
-            let tk = if n >= 2 {
-                key_time(k, n, m.time_range)
-            } else if k == 0 {
-                m.time_range.0
-            } else {
-                m.time_range.1
-            };
+        source.bend_times(r, &mut |tk| {
             let d = (tk - mid).abs();
             if tk > ta + 0.25 * (tb - ta) && tk < tb - 0.25 * (tb - ta) && d < best_d {
                 best = tk;
                 best_d = d;
             }
-        }
+        });
     }
     best
 }

@@ -149,7 +149,8 @@ impl MotionBvh {
             }
             if link & LEAF != 0 {
                 let range = leaf_range(link);
-                match leaf(&self.refs[range.clone()], &self.tris[range], t_max) {
+                let tris = self.tris.get(range.clone()).unwrap_or(&[]);
+                match leaf(&self.refs[range], tris, t_max) {
                     Some(t) => t_max = t,
                     None => return,
                 }

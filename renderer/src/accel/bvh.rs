@@ -8,9 +8,10 @@
 //! linear bounds over each motion-BVH node's time interval), time ranges outside which a
 //! mesh does not exist, and instances with a TRS transform per time
 //! step (scale and translation lerped, rotation slerped). Instances are a second level:
-//! each prototype has one BVH in object space, shared by its instances; a top-level BVH
-//! over the instances' bounds finds them, and the ray is transformed into the prototype's
-//! space at its time.
+//! each prototype has one BVH in object space, shared by its instances; a top level over
+//! the instances finds them (a motion BVH over their linear bounds when any moves, else an
+//! obvhs BVH over their boxes, or a list of up to 4), and the ray is
+//! transformed into the prototype's space at its time.
 //!
 //! Why obvhs: it is the fastest well-kept pure-Rust BVH we measured (README, "Rust BVH").
 

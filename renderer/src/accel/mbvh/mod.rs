@@ -20,6 +20,10 @@
 //! - Traversal uses a growable stack ([`NodeStack`]): no depth can overflow it.
 //! - By default the binary tree is collapsed into 4-wide nodes for traversal (`wide`), with
 //!   the same per-child conventions.
+//! - The same builder makes the top level over rigidly moving instances
+//!   ([`MotionBvh::build_instances`]): an instance's linear bounds bound its placed
+//!   object-space box over each node's time interval (`instances.rs`: the swept box of a
+//!   turning instance between keys is not the lerp of the key boxes).
 
 mod bounds;
 mod instances;

@@ -391,11 +391,20 @@ pub fn run(a: BenchArgs) -> Result<()> {
     } else {
         a.threads.clone()
     };
+    // Builds alternate backend by backend, `--runs` times, and the median is reported: a
+    // single build (milliseconds on the small scenes) is the noisiest figure here.
+    let motion = BvhAblation::options(&a.bvh_ablation);
+    let runs = a.runs.max(1);
+    let mut build_secs: Vec<Vec<f64>> = vec![Vec::new(); a.accel.len()];
     let mut built = Vec::new();
-    for &kind in &a.accel {
-        let motion = BvhAblation::options(&a.bvh_ablation);
-        let (b, secs, mib) = build(kind, &scene, a.build_quality, a.packets, motion)?;
-        built.push((kind, b, secs, mib));
+    for run in 0..runs {
+        for (i, &kind) in a.accel.iter().enumerate() {
+            let (b, secs, mib) = build(kind, &scene, a.build_quality, a.packets, motion)?;
+            build_secs[i].push(secs);
+            if run + 1 == runs {
+                built.push((kind, b, median(build_secs[i].clone()), mib));
+            }
+        }
     }
     // The ray mix comes from the first backend (the rays are the renderer's, not the
     // backend's: both backends return the same hits up to float ties).

@@ -27,11 +27,10 @@
 
 mod bounds;
 mod instances;
-mod leaf;
 mod split;
 mod wide;
 
-use crate::geometry::{Ray, TriangleMesh};
+use crate::geometry::{vertex_at, Ray, TriangleMesh};
 use crate::triangle::WatertightRay;
 use bounds::{key_time, prim_bounds, prim_pad, LinearBounds};
 use glam::{Vec3, Vec3A, Vec4};
@@ -52,11 +51,6 @@ trait Source: Sync {
     fn bend_times(&self, r: &PrimRef, f: &mut dyn FnMut(f32));
     /// The leaf copy of `r` (triangles: corners at the first and last key), if any.
     fn leaf_copy(&self, r: &PrimRef) -> Option<[Vec3; 6]>;
-    /// SAH cost of testing `n` of these primitives in a leaf, in units of one triangle
-    /// test (one at a time: `n`).
-    fn test_cost(&self, n: usize) -> f32 {
-        n as f32
-    }
 }
 
 /// Triangles: `PrimRef::mesh` and `prim` index the meshes and their triangles.
@@ -90,12 +84,6 @@ impl Source for Triangles<'_> {
         let [d, e, f] = idx.map(|i| last[i as usize]);
         Some([a, b, c, d, e, f])
     }
-
-    /// Triangles are tested four at a time (`leaf.rs`): a group costs [`C_GROUP`] whether
-    /// it holds one triangle or four (Embree's SAH counts leaf blocks the same way).
-    fn test_cost(&self, n: usize) -> f32 {
-        n as f32 * C_GROUP
-    }
 }
 
 /// Leaves hold at most this many triangles (the count is stored in 4 bits).
@@ -103,8 +91,6 @@ const MAX_LEAF: usize = 8;
 /// SAH cost of a node visit relative to one triangle test (which here includes fetching
 /// and interpolating the triangle at the ray's time).
 const C_TRAV: f32 = 1.0;
-/// SAH cost of testing a group of four triangles in lanes, relative to one node visit.
-const C_GROUP: f32 = 1.0;
 /// Nodes shorter in time than this are not split in time again (bounds the duplication of
 /// triangle references).
 const MIN_TEMPORAL_SPAN: f32 = 1.0 / 64.0;
@@ -274,12 +260,10 @@ pub struct MotionBvh {
     /// Triangle references `(mesh, triangle)` in leaf order (duplicated across temporal
     /// splits).
     refs: Vec<(u32, u32)>,
-    /// Per group of four references (a triangle leaf starts at a multiple of 4 in `refs`,
-    /// its group at `start / 4`; the last group of a leaf repeats its last triangle): the
-    /// triangles' corners at the first and the last key in SIMD lanes, copied in leaf
-    /// order so that a leaf's triangles are loaded straight into lanes (for meshes of one
-    /// or two keys; unused otherwise). Empty in a tree over instances.
-    tris: Vec<leaf::Keys4>,
+    /// Per reference: its triangle's corners at the first and the last key, copied in leaf
+    /// order so that a leaf's triangles are read from one place (for meshes of one or two
+    /// keys; unused otherwise). Empty in a tree over instances.
+    tris: Vec<[Vec3; 6]>,
     /// Deepest node level (the root's children are at depth 1).
     depth: usize,
     /// Temporal splits made by the builder.
@@ -402,7 +386,7 @@ impl MotionBvh {
         MotionBvh {
             nodes: Vec::with_capacity(n / 2 + 1),
             refs: Vec::with_capacity(n),
-            tris: Vec::with_capacity(n / 4 + 1),
+            tris: Vec::with_capacity(n),
             ..MotionBvh::default()
         }
     }
@@ -412,7 +396,7 @@ impl MotionBvh {
         self.nodes.len() * std::mem::size_of::<Node>()
             + self.wide.len() * std::mem::size_of::<wide::Node4>()
             + self.refs.len() * 8
-            + self.tris.len() * std::mem::size_of::<leaf::Keys4>()
+            + self.tris.len() * std::mem::size_of::<[Vec3; 6]>()
     }
 
     /// (nodes, references, depth, temporal splits), for reports and tests.
@@ -441,17 +425,8 @@ impl MotionBvh {
                     "motion BVH: more than 2^26 triangle references"
                 );
                 self.refs.extend(refs.iter().map(|r| (r.mesh, r.prim)));
-                let copies: Vec<[Vec3; 6]> =
-                    refs.iter().filter_map(|r| source.leaf_copy(r)).collect();
-                if !copies.is_empty() {
-                    // Triangles: groups of four, the leaf padded to a multiple of 4 with its
-                    // last reference (never read through the leaf's range).
-                    self.tris.extend(copies.chunks(4).map(leaf::Keys4::new));
-                    let last = *self.refs.last().unwrap();
-                    while self.refs.len() % 4 != 0 {
-                        self.refs.push(last);
-                    }
-                }
+                self.tris
+                    .extend(refs.iter().filter_map(|r| source.leaf_copy(r)));
                 Child::new(
                     &bounds,
                     ta,
@@ -565,7 +540,7 @@ impl MotionBvh {
         ray: &Ray,
         time: f32,
         mut t_max: f32,
-        mut leaf: impl FnMut(&[(u32, u32)], &[leaf::Keys4], f32) -> Option<f32>,
+        mut leaf: impl FnMut(&[(u32, u32)], &[[Vec3; 6]], f32) -> Option<f32>,
     ) {
         if !self.wide.is_empty() {
             return self.traverse_wide::<ANY_HIT>(ray, time, t_max, leaf);
@@ -592,7 +567,7 @@ impl MotionBvh {
             }
             if link & LEAF != 0 {
                 let range = leaf_range(link);
-                let tris = self.leaf_groups(&range);
+                let tris = self.tris.get(range.clone()).unwrap_or(&[]);
                 match leaf(&self.refs[range], tris, t_max) {
                     Some(t) => t_max = t,
                     None => return,
@@ -616,14 +591,6 @@ impl MotionBvh {
                 (None, None) => {}
             }
         }
-    }
-
-    /// The groups of four triangles of a leaf's reference range (empty over instances).
-    #[inline(always)]
-    fn leaf_groups(&self, range: &std::ops::Range<usize>) -> &[leaf::Keys4] {
-        self.tris
-            .get(range.start / 4..range.end.div_ceil(4))
-            .unwrap_or(&[])
     }
 
     /// Visits the instances of a tree built by [`MotionBvh::build_instances`] whose linear
@@ -672,10 +639,20 @@ impl MotionBvh {
         let wt = WatertightRay::new(ray.o, ray.d);
         let mut best = None;
         let mut cache = MeshCache::default();
-        self.traverse::<false>(ray, time, t_max, |refs, tris, limit| {
-            Some(leaf::closest(
-                &wt, &mut cache, meshes, refs, tris, time, limit, seed, &mut best,
-            ))
+        self.traverse::<false>(ray, time, t_max, |refs, tris, mut limit| {
+            for (&(m, p), copy) in refs.iter().zip(tris) {
+                let Some(tri) = cache.triangle(meshes, m, p, copy, time) else {
+                    continue;
+                };
+                if let Some(h) = wt.intersect(&tri, limit) {
+                    if !alpha_keeps(meshes, m, p, h.b1, h.b2, seed) {
+                        continue;
+                    }
+                    limit = h.t;
+                    best = Some((h.t, m, p, h.b1, h.b2));
+                }
+            }
+            Some(limit)
         });
         best
     }
@@ -697,9 +674,17 @@ impl MotionBvh {
         let mut hit = false;
         let mut cache = MeshCache::default();
         self.traverse::<true>(ray, time, t_max, |refs, tris, limit| {
-            if leaf::any(&wt, &mut cache, meshes, refs, tris, time, limit, seed) {
-                hit = true;
-                return None;
+            for (&(m, p), copy) in refs.iter().zip(tris) {
+                let Some(tri) = cache.triangle(meshes, m, p, copy, time) else {
+                    continue;
+                };
+                if let Some(h) = wt.intersect(&tri, limit) {
+                    if !alpha_keeps(meshes, m, p, h.b1, h.b2, seed) {
+                        continue;
+                    }
+                    hit = true;
+                    return None;
+                }
             }
             Some(limit)
         });
@@ -738,16 +723,43 @@ impl Default for MeshCache {
 }
 
 impl MeshCache {
-    /// Makes mesh `m` the cached one at `time` (recomputed only when the mesh changes).
+    /// Triangle `p` of mesh `m` at `time` (exactly [`TriangleMesh::triangle_at`]: the same
+    /// key blend and the same lerp, from `copy` when the mesh has at most two keys), or
+    /// `None` when the mesh does not exist then.
     #[inline(always)]
-    fn select(&mut self, meshes: &[TriangleMesh], m: u32, time: f32) {
+    fn triangle(
+        &mut self,
+        meshes: &[TriangleMesh],
+        m: u32,
+        p: u32,
+        copy: &[Vec3; 6],
+        time: f32,
+    ) -> Option<[Vec3; 3]> {
+        let mesh = &meshes[m as usize];
         if m != self.mesh {
-            let mesh = &meshes[m as usize];
             self.mesh = m;
             self.exists = mesh.exists_at(time);
             self.direct = mesh.keys.len() <= 2;
             self.key = mesh.key_at(time);
         }
+        if !self.exists {
+            return None;
+        }
+        if self.direct {
+            // One key: (0, 0) always; two keys: k = 0. As `vertex_at`.
+            let w = self.key.1;
+            return Some(if w == 0.0 {
+                [copy[0], copy[1], copy[2]]
+            } else {
+                [
+                    copy[0].lerp(copy[3], w),
+                    copy[1].lerp(copy[4], w),
+                    copy[2].lerp(copy[5], w),
+                ]
+            });
+        }
+        let idx = mesh.indices[p as usize];
+        Some(idx.map(|i| vertex_at(&mesh.keys, self.key, i)))
     }
 }
 

@@ -20,13 +20,12 @@ pub(super) fn choose_split(
     opts: MotionBuildOptions,
 ) -> Split {
     let n = refs.len();
-    let cost = |k: usize| source.test_cost(k);
-    let leaf_cost = cost(n);
+    let leaf_cost = n as f32;
     if n == 1 {
         return Split::Leaf;
     }
     let parent_area = bounds.expected_half_area().max(f32::MIN_POSITIVE);
-    let spatial = best_spatial_split(refs, parent_area, cost);
+    let spatial = best_spatial_split(refs, parent_area);
     let spatial_cost = spatial.as_ref().map_or(f32::INFINITY, |s| s.cost);
     // Temporal: only where something moves and the interval is long enough. Why the
     // cost condition: a temporal split re-bounds every reference, so it is tried only
@@ -36,8 +35,8 @@ pub(super) fn choose_split(
     let temporal = (opts.temporal_splits
         && moving
         && tb - ta >= 2.0 * MIN_TEMPORAL_SPAN
-        && spatial_cost - C_TRAV > TEMPORAL_TRY * cost(n))
-    .then(|| temporal_split(source, refs, ta, tb, parent_area));
+        && spatial_cost - C_TRAV > TEMPORAL_TRY * n as f32)
+        .then(|| temporal_split(source, refs, ta, tb, parent_area));
     let temporal_cost = temporal.as_ref().map_or(f32::INFINITY, |t| t.cost);
     if n <= MAX_LEAF && leaf_cost <= spatial_cost.min(temporal_cost) {
         return Split::Leaf;
@@ -103,11 +102,7 @@ impl SpatialSplit {
 
 /// Binned SAH over the centroids (`BINS` bins per axis, all three binned in one pass over
 /// the references); None when all centroids coincide.
-fn best_spatial_split(
-    refs: &[PrimRef],
-    parent_area: f32,
-    test_cost: impl Fn(usize) -> f32,
-) -> Option<SpatialSplit> {
+fn best_spatial_split(refs: &[PrimRef], parent_area: f32) -> Option<SpatialSplit> {
     let n = refs.len();
     let (cmin, cmax) = refs.iter().fold(
         (Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY)),
@@ -147,7 +142,7 @@ fn best_spatial_split(
         for i in (1..BINS).rev() {
             if counts[i] != 0 {
                 acc = (acc.0.union(bins[i]), acc.1 + counts[i]);
-                area = acc.0.expected_half_area() * test_cost(acc.1);
+                area = acc.0.expected_half_area() * acc.1 as f32;
             }
             right_area[i] = area;
         }
@@ -161,7 +156,7 @@ fn best_spatial_split(
                 break;
             }
             let cost = C_TRAV
-                + (left.0.expected_half_area() * test_cost(left.1) + right_area[i]) / parent_area;
+                + (left.0.expected_half_area() * left.1 as f32 + right_area[i]) / parent_area;
             if best.is_none_or(|b| cost < b.0) {
                 best = Some((cost, axis, i));
             }
@@ -213,7 +208,7 @@ fn temporal_split(
             })
             .collect();
         let bounds = union_of(&v);
-        let cost = bounds.expected_half_area() * source.test_cost(v.len());
+        let cost = bounds.expected_half_area() * v.len() as f32;
         ((v, bounds), cost)
     };
     let (left, cl) = half(ta, tm);

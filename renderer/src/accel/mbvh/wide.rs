@@ -126,7 +126,7 @@ impl MotionBvh {
         ray: &Ray,
         time: f32,
         mut t_max: f32,
-        mut leaf: impl FnMut(&[(u32, u32)], &[super::leaf::Keys4], f32) -> Option<f32>,
+        mut leaf: impl FnMut(&[(u32, u32)], &[[Vec3; 6]], f32) -> Option<f32>,
     ) {
         let o = Vec3A::from(ray.o);
         // As in the binary traversal: ±inf clamped to ±MAX (a ray in a slab's plane counts
@@ -149,7 +149,7 @@ impl MotionBvh {
             }
             if link & LEAF != 0 {
                 let range = leaf_range(link);
-                let tris = self.leaf_groups(&range);
+                let tris = self.tris.get(range.clone()).unwrap_or(&[]);
                 match leaf(&self.refs[range], tris, t_max) {
                     Some(t) => t_max = t,
                     None => return,

@@ -61,6 +61,13 @@ impl WatertightRay {
     /// The hit with triangle `p` for `t` in the open interval `(0, t_max)`, if any.
     #[inline]
     pub fn intersect(&self, p: &[Vec3; 3], t_max: f32) -> Option<TriangleHit> {
+        self.intersect_inlined(p, t_max)
+    }
+
+    /// [`WatertightRay::intersect`], always inlined (for loops over a leaf's triangles,
+    /// where the ray's data then stays in registers).
+    #[inline(always)]
+    pub fn intersect_inlined(&self, p: &[Vec3; 3], t_max: f32) -> Option<TriangleHit> {
         // In the unit-direction parametrisation.
         let t_max = t_max * self.len;
         let [kx, ky, kz] = self.k;

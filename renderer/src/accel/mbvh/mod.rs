@@ -644,7 +644,7 @@ impl MotionBvh {
                 let Some(tri) = cache.triangle(meshes, m, p, copy, time) else {
                     continue;
                 };
-                if let Some(h) = wt.intersect(&tri, limit) {
+                if let Some(h) = wt.intersect_inlined(&tri, limit) {
                     if !alpha_keeps(meshes, m, p, h.b1, h.b2, seed) {
                         continue;
                     }
@@ -678,7 +678,7 @@ impl MotionBvh {
                 let Some(tri) = cache.triangle(meshes, m, p, copy, time) else {
                     continue;
                 };
-                if let Some(h) = wt.intersect(&tri, limit) {
+                if let Some(h) = wt.intersect_inlined(&tri, limit) {
                     if !alpha_keeps(meshes, m, p, h.b1, h.b2, seed) {
                         continue;
                     }

@@ -497,6 +497,34 @@ fn renders_agree_between_backends() {
     }
 }
 
+/// The Rust BVH against brute force, hit for hit: for every ray the same closest hit (`t`
+/// bit for bit) or the same miss, and an occlusion answer that agrees. Returns the hits
+/// with their ray indices; `label` names the case in the messages.
+fn assert_hit_for_hit(
+    bvh: &BvhAccel,
+    brute: &BruteForce,
+    rays: &[(Ray, f32)],
+    label: &str,
+) -> Vec<(usize, Hit)> {
+    let mut hits = Vec::new();
+    for (i, (ray, t_max)) in rays.iter().enumerate() {
+        let (b, r) = (bvh.intersect(ray, *t_max), brute.intersect(ray, *t_max));
+        match (&b, &r) {
+            (Some(x), Some(y)) => {
+                assert_eq!(x.t, y.t, "{label}, ray {i} {ray:?}: {x:?} vs {y:?}");
+                hits.push((i, *x));
+            }
+            _ => assert_eq!(b, r, "{label}, ray {i} {ray:?}"),
+        }
+        assert_eq!(
+            bvh.occluded(ray, *t_max),
+            r.is_some(),
+            "{label}, occlusion, ray {i}"
+        );
+    }
+    hits
+}
+
 /// A soup whose triangles move along random piecewise-linear paths through `keys` equally
 /// spaced keys over `time_range`; each key moves every vertex of a triangle by the same
 /// random step (up to `step` per axis) plus a small deformation.
@@ -551,26 +579,12 @@ fn motion_bvh_matches_brute_force_hit_for_hit() {
         eprintln!("{keys} keys: depth {depth}, {temporal} temporal splits");
         let brute = BruteForce::new(&g);
         let rays = rays(20_000, Vec3::ZERO, 1.0, seed + 30);
-        let mut hits = 0;
-        for (i, (ray, t_max)) in rays.iter().enumerate() {
-            let (b, r) = (bvh.intersect(ray, *t_max), brute.intersect(ray, *t_max));
-            match (&b, &r) {
-                (Some(x), Some(y)) => {
-                    assert_eq!(x.t, y.t, "{keys} keys, ray {i} {ray:?}: {x:?} vs {y:?}");
-                    hits += 1;
-                }
-                _ => assert_eq!(b, r, "{keys} keys, ray {i} {ray:?}"),
-            }
-            assert_eq!(
-                bvh.occluded(ray, *t_max),
-                r.is_some(),
-                "{keys} keys, occlusion, ray {i}"
-            );
-            // A mesh is never hit outside its time range.
-            if let Some(h) = b {
-                assert!(g.meshes[h.mesh as usize].exists_at(ray.clamped_time()));
-            }
+        let hits = assert_hit_for_hit(&bvh, &brute, &rays, &format!("{keys} keys"));
+        // A mesh is never hit outside its time range.
+        for (i, h) in &hits {
+            assert!(g.meshes[h.mesh as usize].exists_at(rays[*i].0.clamped_time()));
         }
+        let hits = hits.len();
         assert!(hits > rays.len() / 10, "{keys} keys: only {hits} hits");
         if keys > 2 {
             // Why: motion this large relative to the triangles makes time splits pay.
@@ -680,22 +694,7 @@ fn motion_bvh_build_options_match_brute_force() {
                 "{opts:?}: {temporal} temporal splits"
             );
             eprintln!("{opts:?}: {temporal} temporal splits");
-            let mut hits = 0;
-            for (i, (ray, t_max)) in rays.iter().enumerate() {
-                let (b, r) = (bvh.intersect(ray, *t_max), brute.intersect(ray, *t_max));
-                match (&b, &r) {
-                    (Some(x), Some(y)) => {
-                        assert_eq!(x.t, y.t, "{opts:?}, ray {i} {ray:?}: {x:?} vs {y:?}");
-                        hits += 1;
-                    }
-                    _ => assert_eq!(b, r, "{opts:?}, ray {i} {ray:?}"),
-                }
-                assert_eq!(
-                    bvh.occluded(ray, *t_max),
-                    r.is_some(),
-                    "{opts:?}, occlusion, ray {i}"
-                );
-            }
+            let hits = assert_hit_for_hit(&bvh, &brute, &rays, &format!("{opts:?}")).len();
             assert!(hits > rays.len() / 10, "{opts:?}: only {hits} hits");
         }
     }
@@ -756,18 +755,11 @@ fn keyframed_instances_match_brute_force_hit_for_hit() {
             // Why: motion this large relative to the instances makes time splits pay.
             assert!(temporal >= 3, "{temporal} temporal splits in the top level");
         }
-        let mut instance_hits = 0;
-        for (i, (ray, t_max)) in rays.iter().enumerate() {
-            let (b, e) = (bvh.intersect(ray, *t_max), brute.intersect(ray, *t_max));
-            match (&b, &e) {
-                (Some(x), Some(y)) => {
-                    assert_eq!(x.t, y.t, "ray {i} {ray:?}: {x:?} vs {y:?}");
-                    instance_hits += x.instance.is_some() as usize;
-                }
-                _ => assert_eq!(b, e, "ray {i} {ray:?}"),
-            }
-            assert_eq!(bvh.occluded(ray, *t_max), e.is_some(), "occlusion, ray {i}");
-        }
+        let label = format!("top linear bounds {top_linear_bounds}");
+        let instance_hits = assert_hit_for_hit(&bvh, &brute, &rays, &label)
+            .iter()
+            .filter(|(_, h)| h.instance.is_some())
+            .count();
         assert!(
             instance_hits > rays.len() / 10,
             "only {instance_hits} instance hits"
@@ -820,22 +812,7 @@ fn many_temporal_splits_match_brute_force_hit_for_hit() {
             temporal >= 30,
             "wide {wide}: only {temporal} temporal splits"
         );
-        let mut hits = 0;
-        for (i, (ray, t_max)) in rays.iter().enumerate() {
-            let (b, e) = (bvh.intersect(ray, *t_max), brute.intersect(ray, *t_max));
-            match (&b, &e) {
-                (Some(x), Some(y)) => {
-                    assert_eq!(x.t, y.t, "wide {wide}, ray {i} {ray:?}: {x:?} vs {y:?}");
-                    hits += 1;
-                }
-                _ => assert_eq!(b, e, "wide {wide}, ray {i} {ray:?}"),
-            }
-            assert_eq!(
-                bvh.occluded(ray, *t_max),
-                e.is_some(),
-                "wide {wide}, occlusion, ray {i}"
-            );
-        }
+        let hits = assert_hit_for_hit(&bvh, &brute, &rays, &format!("wide {wide}")).len();
         assert!(hits > rays.len() / 3, "wide {wide}: only {hits} hits");
     }
 }

@@ -81,7 +81,7 @@ impl Source for Instances<'_> {
         }
     }
 
-    fn leaf_copy(&self, _: &PrimRef) -> Option<[Vec3; 6]> {
+    fn leaf_copy(&self, _: u32, _: u32) -> Option<[Vec3; 6]> {
         None
     }
 }

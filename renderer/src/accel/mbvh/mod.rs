@@ -34,7 +34,8 @@ use crate::geometry::{vertex_at, Ray, TriangleMesh};
 use crate::triangle::WatertightRay;
 use bounds::{key_time, prim_bounds, prim_pad, LinearBounds};
 use glam::{Vec3, Vec3A, Vec4};
-use split::choose_split;
+use rayon::prelude::*;
+use split::{choose_split, Bins};
 
 /// What a motion BVH is built over: triangles of meshes, or rigidly moving instances (the
 /// top level over instances, [`MotionBvh::build_instances`]). The builder asks a source for
@@ -49,8 +50,9 @@ trait Source: Sync {
     /// Calls `f` with each time (normalised shutter time) at which `r`'s motion bends: its
     /// keys, and the ends of its time range.
     fn bend_times(&self, r: &PrimRef, f: &mut dyn FnMut(f32));
-    /// The leaf copy of `r` (triangles: corners at the first and last key), if any.
-    fn leaf_copy(&self, r: &PrimRef) -> Option<[Vec3; 6]>;
+    /// The leaf copy of primitive `prim` of `mesh` (triangles: corners at the first and
+    /// last key), if any.
+    fn leaf_copy(&self, mesh: u32, prim: u32) -> Option<[Vec3; 6]>;
 }
 
 /// Triangles: `PrimRef::mesh` and `prim` index the meshes and their triangles.
@@ -76,9 +78,9 @@ impl Source for Triangles<'_> {
         }
     }
 
-    fn leaf_copy(&self, r: &PrimRef) -> Option<[Vec3; 6]> {
-        let mesh = &self.0[r.mesh as usize];
-        let idx = mesh.indices[r.prim as usize];
+    fn leaf_copy(&self, mesh: u32, prim: u32) -> Option<[Vec3; 6]> {
+        let mesh = &self.0[mesh as usize];
+        let idx = mesh.indices[prim as usize];
         let (first, last) = (&mesh.keys[0], mesh.keys.last().unwrap());
         let [a, b, c] = idx.map(|i| first[i as usize]);
         let [d, e, f] = idx.map(|i| last[i as usize]);
@@ -315,8 +317,9 @@ impl MotionBvh {
         prims: &[(u32, u32)],
         opts: MotionBuildOptions,
     ) -> MotionBvh {
+        // In parallel: bounding every triangle over the shutter is a tenth of the build.
         let refs: Vec<PrimRef> = prims
-            .iter()
+            .par_iter()
             .filter_map(|&(m, p)| {
                 let mesh = &meshes[m as usize];
                 let pad = prim_pad(mesh, p);
@@ -371,8 +374,28 @@ impl MotionBvh {
             children: [Child::EMPTY; 2],
         });
         let bounds = split::union_of(&refs);
-        let root = bvh.build_child(source, (&mut refs, bounds, 0.0, 1.0), 1, opts);
+        let root = bvh.build_child(
+            source,
+            (&mut refs, bounds, 0.0, 1.0),
+            1,
+            opts,
+            &mut Bins::new(),
+        );
         bvh.nodes[0].children[0] = root;
+        // The leaves' copies, in leaf order, once the order is final (copied during the
+        // build they were moved again at every parallel level).
+        // A source has copies of every primitive or of none (instances).
+        if bvh
+            .refs
+            .first()
+            .is_some_and(|&(m, p)| source.leaf_copy(m, p).is_some())
+        {
+            bvh.tris = bvh
+                .refs
+                .par_iter()
+                .map(|&(m, p)| source.leaf_copy(m, p).unwrap_or([Vec3::ZERO; 6]))
+                .collect();
+        }
         if opts.wide {
             bvh.wide = wide::collapse(&bvh.nodes);
             bvh.nodes = Vec::new();
@@ -381,12 +404,12 @@ impl MotionBvh {
     }
 
     /// Empty, with room for a tree over about `n` references (growing the arrays cost 6 %
-    /// of the build's instructions in copies).
+    /// of the build's instructions in copies): a binary tree over `n` references has at
+    /// most `n - 1` inner nodes (temporal splits duplicate references and may add more).
     fn with_capacity(n: usize) -> MotionBvh {
         MotionBvh {
-            nodes: Vec::with_capacity(n / 2 + 1),
+            nodes: Vec::with_capacity(n),
             refs: Vec::with_capacity(n),
-            tris: Vec::with_capacity(n),
             ..MotionBvh::default()
         }
     }
@@ -415,9 +438,10 @@ impl MotionBvh {
         (refs, bounds, ta, tb): Task,
         depth: usize,
         opts: MotionBuildOptions,
+        bins: &mut Bins,
     ) -> Child {
         self.depth = self.depth.max(depth);
-        match choose_split(source, refs, &bounds, ta, tb, opts) {
+        match choose_split(source, refs, &bounds, (ta, tb), opts, bins) {
             Split::Leaf => {
                 let start = self.refs.len();
                 assert!(
@@ -425,8 +449,6 @@ impl MotionBvh {
                     "motion BVH: more than 2^26 triangle references"
                 );
                 self.refs.extend(refs.iter().map(|r| (r.mesh, r.prim)));
-                self.tris
-                    .extend(refs.iter().filter_map(|r| source.leaf_copy(r)));
                 Child::new(
                     &bounds,
                     ta,
@@ -446,6 +468,7 @@ impl MotionBvh {
                     (right, rb, ta, tb),
                     depth + 1,
                     opts,
+                    bins,
                 );
                 Child::new(&bounds, ta, tb, node as u32)
             }
@@ -461,6 +484,7 @@ impl MotionBvh {
                     (&mut right, rb, tm, tb),
                     depth + 1,
                     opts,
+                    bins,
                 );
                 Child::new(&bounds, ta, tb, node as u32)
             }
@@ -476,29 +500,30 @@ impl MotionBvh {
         r: Task,
         depth: usize,
         opts: MotionBuildOptions,
+        bins: &mut Bins,
     ) -> [Child; 2] {
         const PARALLEL: usize = 4096;
-        let one = |bvh: &mut MotionBvh, task: Task| {
+        let one = |bvh: &mut MotionBvh, task: Task, bins: &mut Bins| {
             if task.0.is_empty() {
                 Child::EMPTY
             } else {
-                bvh.build_child(source, task, depth, opts)
+                bvh.build_child(source, task, depth, opts, bins)
             }
         };
         if l.0.len() + r.0.len() < PARALLEL {
-            let lc = one(self, l);
-            let rc = one(self, r);
+            let lc = one(self, l, bins);
+            let rc = one(self, r, bins);
             return [lc, rc];
         }
         let ((mut ls, lc), (mut rs, rc)) = rayon::join(
             || {
                 let mut sub = MotionBvh::with_capacity(l.0.len());
-                let c = one(&mut sub, l);
+                let c = one(&mut sub, l, bins);
                 (sub, c)
             },
             || {
                 let mut sub = MotionBvh::with_capacity(r.0.len());
-                let c = one(&mut sub, r);
+                let c = one(&mut sub, r, &mut Bins::new());
                 (sub, c)
             },
         );
@@ -511,7 +536,6 @@ impl MotionBvh {
         let (nodes, refs) = (self.nodes.len() as u32, self.refs.len() as u32);
         self.nodes.reserve(sub.nodes.len());
         self.refs.reserve(sub.refs.len());
-        self.tris.reserve(sub.tris.len());
         assert!(
             self.refs.len() + sub.refs.len() < (1 << 26),
             "motion BVH: more than 2^26 triangle references"
@@ -524,7 +548,6 @@ impl MotionBvh {
         root.relocate(nodes, refs);
         self.nodes.append(&mut sub.nodes);
         self.refs.append(&mut sub.refs);
-        self.tris.append(&mut sub.tris);
         self.depth = self.depth.max(sub.depth);
         self.temporal_splits += sub.temporal_splits;
         root

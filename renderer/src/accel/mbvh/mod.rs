@@ -557,13 +557,13 @@ impl MotionBvh {
     /// only for closest hits: `ANY_HIT` visits them in node order); `leaf(refs, t_max)`
     /// tests a leaf's references and returns the new `t_max` (closest hit) or `None` to stop
     /// (any hit).
-    #[inline]
+    #[inline(always)]
     fn traverse<const ANY_HIT: bool>(
         &self,
         ray: &Ray,
         time: f32,
         mut t_max: f32,
-        mut leaf: impl FnMut(&[(u32, u32)], &[[Vec3; 6]], f32) -> Option<f32>,
+        leaf: &mut impl LeafVisitor,
     ) {
         if !self.wide.is_empty() {
             return self.traverse_wide::<ANY_HIT>(ray, time, t_max, leaf);
@@ -591,7 +591,7 @@ impl MotionBvh {
             if link & LEAF != 0 {
                 let range = leaf_range(link);
                 let tris = self.tris.get(range.clone()).unwrap_or(&[]);
-                match leaf(&self.refs[range], tris, t_max) {
+                match leaf.visit(&self.refs[range], tris, t_max) {
                     Some(t) => t_max = t,
                     None => return,
                 }
@@ -627,14 +627,9 @@ impl MotionBvh {
         ray: &Ray,
         time: f32,
         t_max: f32,
-        mut visit: impl FnMut(u32, f32) -> Option<f32>,
+        visit: impl FnMut(u32, f32) -> Option<f32>,
     ) {
-        self.traverse::<ANY_HIT>(ray, time, t_max, |refs, _, mut limit| {
-            for &(i, _) in refs {
-                limit = visit(i, limit)?;
-            }
-            Some(limit)
-        });
+        self.traverse::<ANY_HIT>(ray, time, t_max, &mut InstanceLeaf(visit));
     }
 
     /// Whether the BVH holds no triangle.
@@ -659,25 +654,22 @@ impl MotionBvh {
         if self.is_empty() {
             return None;
         }
-        let wt = WatertightRay::new(ray.o, ray.d);
-        let mut best = None;
-        let mut cache = MeshCache::default();
-        self.traverse::<false>(ray, time, t_max, |refs, tris, mut limit| {
-            for (&(m, p), copy) in refs.iter().zip(tris) {
-                let Some(tri) = cache.triangle(meshes, m, p, copy, time) else {
-                    continue;
-                };
-                if let Some(h) = wt.intersect_inlined(&tri, limit) {
-                    if !alpha_keeps(meshes, m, p, h.b1, h.b2, seed) {
-                        continue;
-                    }
-                    limit = h.t;
-                    best = Some((h.t, m, p, h.b1, h.b2));
-                }
-            }
-            Some(limit)
-        });
-        best
+        intersect_per_isa(self, meshes, ray, time, t_max, seed)
+    }
+
+    /// The body of [`MotionBvh::intersect`], in whatever instruction set its caller has.
+    #[inline(always)]
+    fn intersect_body(
+        &self,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+        seed: u32,
+    ) -> Option<(f32, u32, u32, f32, f32)> {
+        let mut leaf = TriangleLeaf::<false>::new(meshes, ray, time, seed);
+        self.traverse::<false>(ray, time, t_max, &mut leaf);
+        leaf.best
     }
 
     /// Whether anything is hit with `t < t_max` (`seed`: as for [`MotionBvh::intersect`]).
@@ -693,26 +685,133 @@ impl MotionBvh {
         if self.is_empty() {
             return false;
         }
-        let wt = WatertightRay::new(ray.o, ray.d);
-        let mut hit = false;
-        let mut cache = MeshCache::default();
-        self.traverse::<true>(ray, time, t_max, |refs, tris, limit| {
-            for (&(m, p), copy) in refs.iter().zip(tris) {
-                let Some(tri) = cache.triangle(meshes, m, p, copy, time) else {
+        occluded_per_isa(self, meshes, ray, time, t_max, seed)
+    }
+
+    /// The body of [`MotionBvh::occluded`], in whatever instruction set its caller has.
+    #[inline(always)]
+    fn occluded_body(
+        &self,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+        seed: u32,
+    ) -> bool {
+        let mut leaf = TriangleLeaf::<true>::new(meshes, ray, time, seed);
+        self.traverse::<true>(ray, time, t_max, &mut leaf);
+        leaf.best.is_some()
+    }
+}
+
+/// What a traversal does at a leaf: `visit(refs, copies, t_max)` tests the leaf's
+/// references (with their triangles' copies, if any) and returns the new `t_max`, or
+/// `None` to end the traversal.
+// Why a trait with always-inlined methods rather than closures: LLVM did not inline the
+// leaf closures into the traversal (a quarter of the time went to those calls), and
+// closures take no `#[inline]` attribute on stable Rust.
+trait LeafVisitor {
+    fn visit(&mut self, refs: &[(u32, u32)], tris: &[[Vec3; 6]], t_max: f32) -> Option<f32>;
+}
+
+/// The instances of a top-level leaf, each handed to the closure with the current limit.
+struct InstanceLeaf<F>(F);
+
+impl<F: FnMut(u32, f32) -> Option<f32>> LeafVisitor for InstanceLeaf<F> {
+    #[inline(always)]
+    fn visit(&mut self, refs: &[(u32, u32)], _: &[[Vec3; 6]], mut limit: f32) -> Option<f32> {
+        for &(i, _) in refs {
+            limit = (self.0)(i, limit)?;
+        }
+        Some(limit)
+    }
+}
+
+/// The watertight triangle test over a leaf's triangles at the ray's time, keeping the
+/// closest hit (`ANY_HIT` false) or stopping at the first (`ANY_HIT` true); hits removed by
+/// an alpha cut-out do not count.
+struct TriangleLeaf<'a, const ANY_HIT: bool> {
+    meshes: &'a [TriangleMesh],
+    wt: WatertightRay,
+    time: f32,
+    seed: u32,
+    cache: MeshCache,
+    /// `(t, mesh, triangle, b1, b2)` of the closest hit so far (any hit: the first).
+    best: Option<(f32, u32, u32, f32, f32)>,
+}
+
+impl<'a, const ANY_HIT: bool> TriangleLeaf<'a, ANY_HIT> {
+    #[inline(always)]
+    fn new(meshes: &'a [TriangleMesh], ray: &Ray, time: f32, seed: u32) -> Self {
+        TriangleLeaf {
+            meshes,
+            wt: WatertightRay::new(ray.o, ray.d),
+            time,
+            seed,
+            cache: MeshCache::default(),
+            best: None,
+        }
+    }
+}
+
+impl<const ANY_HIT: bool> LeafVisitor for TriangleLeaf<'_, ANY_HIT> {
+    #[inline(always)]
+    fn visit(&mut self, refs: &[(u32, u32)], tris: &[[Vec3; 6]], mut limit: f32) -> Option<f32> {
+        for (&(m, p), copy) in refs.iter().zip(tris) {
+            let Some(tri) = self.cache.triangle(self.meshes, m, p, copy, self.time) else {
+                continue;
+            };
+            if let Some(h) = self.wt.intersect_inlined(&tri, limit) {
+                if !alpha_keeps(self.meshes, m, p, h.b1, h.b2, self.seed) {
                     continue;
-                };
-                if let Some(h) = wt.intersect_inlined(&tri, limit) {
-                    if !alpha_keeps(meshes, m, p, h.b1, h.b2, seed) {
-                        continue;
-                    }
-                    hit = true;
+                }
+                self.best = Some((h.t, m, p, h.b1, h.b2));
+                if ANY_HIT {
                     return None;
                 }
+                limit = h.t;
             }
-            Some(limit)
-        });
-        hit
+        }
+        Some(limit)
     }
+}
+
+/// [`MotionBvh::intersect`]'s traversal compiled once per instruction set
+/// ([`multiversion`], the same targets as the wavefront kernels,
+/// [`crate::integrator::kernel_isa`]): the widest the CPU has is chosen at run time. No
+/// arithmetic is fused or reordered, so every version finds the same hits bit for bit.
+// Why: Embree runs its AVX-512 kernels on such CPUs; baseline code spends more
+// instructions on the same slab and triangle tests (moves, no three-operand forms).
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn intersect_per_isa(
+    bvh: &MotionBvh,
+    meshes: &[TriangleMesh],
+    ray: &Ray,
+    time: f32,
+    t_max: f32,
+    seed: u32,
+) -> Option<(f32, u32, u32, f32, f32)> {
+    bvh.intersect_body(meshes, ray, time, t_max, seed)
+}
+
+/// [`MotionBvh::occluded`]'s traversal compiled once per instruction set, as
+/// [`intersect_per_isa`].
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn occluded_per_isa(
+    bvh: &MotionBvh,
+    meshes: &[TriangleMesh],
+    ray: &Ray,
+    time: f32,
+    t_max: f32,
+    seed: u32,
+) -> bool {
+    bvh.occluded_body(meshes, ray, time, t_max, seed)
 }
 
 /// Whether a hit on triangle `p` of mesh `m` survives the mesh's alpha cut-out, if any.

@@ -13,7 +13,7 @@
 //! binary builds the same way): a node's children are its binary grandchildren where they
 //! are inner nodes, the one with the largest time-averaged box opened first.
 
-use super::{leaf_range, Child, MotionBvh, Node, NodeStack, LEAF};
+use super::{leaf_range, Child, LeafVisitor, MotionBvh, Node, NodeStack, LEAF};
 use crate::geometry::Ray;
 use glam::{Vec3, Vec3A, Vec4};
 
@@ -120,13 +120,13 @@ fn collapse_node(nodes: &[Node], node: u32, out: &mut Vec<Node4>) -> u32 {
 
 impl MotionBvh {
     /// [`MotionBvh::traverse`] over the wide nodes.
-    #[inline]
+    #[inline(always)]
     pub(super) fn traverse_wide<const ANY_HIT: bool>(
         &self,
         ray: &Ray,
         time: f32,
         mut t_max: f32,
-        mut leaf: impl FnMut(&[(u32, u32)], &[[Vec3; 6]], f32) -> Option<f32>,
+        leaf: &mut impl LeafVisitor,
     ) {
         let o = Vec3A::from(ray.o);
         // As in the binary traversal: ±inf clamped to ±MAX (a ray in a slab's plane counts
@@ -141,8 +141,11 @@ impl MotionBvh {
         );
         let t = Vec4::splat(time);
         let mut stack = NodeStack::default();
-        stack.push((0, 0.0));
-        while let Some((link, near)) = stack.pop() {
+        // The entry visited next: the child that would be pushed last goes here instead of
+        // through the stack (Embree's traversal does the same), which takes a store and a
+        // load off the path from one node to the next. The order of visits is unchanged.
+        let mut next = Some((0u32, 0.0f32));
+        while let Some((link, near)) = next.take().or_else(|| stack.pop()) {
             // Entries whose box is entered beyond the current closest hit are skipped.
             if near >= t_max {
                 continue;
@@ -150,7 +153,7 @@ impl MotionBvh {
             if link & LEAF != 0 {
                 let range = leaf_range(link);
                 let tris = self.tris.get(range.clone()).unwrap_or(&[]);
-                match leaf(&self.refs[range], tris, t_max) {
+                match leaf.visit(&self.refs[range], tris, t_max) {
                     Some(t) => t_max = t,
                     None => return,
                 }
@@ -178,10 +181,15 @@ impl MotionBvh {
                 // soon one is found, and not sorting saved 12 % of the shadow rays'
                 // instructions on bunny-in-box --motion (callgrind); Embree's any-hit
                 // traversal does not sort either.
+                // Pushed lowest lane first, so the highest is visited next.
                 while bits != 0 {
                     let i = bits.trailing_zeros() as usize;
                     bits &= bits - 1;
-                    stack.push((n.links[i], 0.0));
+                    if bits == 0 {
+                        next = Some((n.links[i], 0.0));
+                    } else {
+                        stack.push((n.links[i], 0.0));
+                    }
                 }
                 continue;
             }
@@ -204,9 +212,10 @@ impl MotionBvh {
                 order[j] = e;
                 len += 1;
             }
-            for &e in &order[..len] {
+            for &e in &order[..len - 1] {
                 stack.push(e);
             }
+            next = Some(order[len - 1]);
         }
     }
 }

@@ -64,7 +64,7 @@ pub struct BenchArgs {
     #[arg(long)]
     pub ceiling: bool,
     /// Ablations of the Rust BVH's motion BVH, comma-separated: `no-temporal-splits`,
-    /// `binary` (no 4-wide collapse), `whole-shutter-top` (moving instances found through
+    /// `binary` (no 8-wide collapse), `whole-shutter-top` (moving instances found through
     /// an obvhs BVH over their boxes over the whole shutter, not linear bounds)
     #[arg(long, value_delimiter = ',')]
     pub bvh_ablation: Vec<BvhAblation>,
@@ -75,7 +75,7 @@ pub struct BenchArgs {
 pub enum BvhAblation {
     /// No temporal splits.
     NoTemporalSplits,
-    /// Binary nodes (no 4-wide collapse).
+    /// Binary nodes (no 8-wide collapse).
     Binary,
     /// The top level over moving instances bounds them over the whole shutter.
     WholeShutterTop,

@@ -545,7 +545,7 @@ impl TopLevel {
 ///
 /// World-space triangles go into one obvhs BVH when none moves, else all of them into one
 /// motion BVH ([`MotionBvh`]: linear bounds lerped at the ray's time, temporal splits,
-/// 4-wide nodes; static triangles have one key). Bounds over the whole shutter in one
+/// 8-wide nodes; static triangles have one key). Bounds over the whole shutter in one
 /// static BVH made a fast-moving triangle's box cover its whole path and the BVH degrade
 /// to a near-linear search (the killeroo pair traced 45× slower than Embree that way). Each prototype is
 /// built the same way once, in object space, and a top level over the instances

@@ -18,7 +18,7 @@
 //!   two different mappings of time onto keys each round by a few ulps of the coordinates
 //!   (and of the motion per unit time); see [`pad`].
 //! - Traversal uses a growable stack ([`NodeStack`]): no depth can overflow it.
-//! - By default the binary tree is collapsed into 4-wide nodes for traversal (`wide`), with
+//! - By default the binary tree is collapsed into 8-wide nodes for traversal (`wide`), with
 //!   the same per-child conventions.
 //! - The same builder makes the top level over rigidly moving instances
 //!   ([`MotionBvh::build_instances`]): an instance's linear bounds bound its placed
@@ -257,8 +257,11 @@ struct PrimRef {
 pub struct MotionBvh {
     /// The binary tree (empty once collapsed into `wide`).
     nodes: Vec<Node>,
-    /// The 4-wide tree traversed when built with [`MotionBuildOptions::wide`].
-    wide: Vec<wide::Node4>,
+    /// The 8-wide tree traversed when built with [`MotionBuildOptions::wide`].
+    wide: Vec<wide::WideNode>,
+    /// Per wide node, its children's time intervals (empty when the builder made no
+    /// temporal split: every child then covers the whole shutter).
+    wide_times: Vec<wide::WideTimes>,
     /// Triangle references `(mesh, triangle)` in leaf order (duplicated across temporal
     /// splits).
     refs: Vec<(u32, u32)>,
@@ -293,7 +296,7 @@ type Task<'a> = (&'a mut [PrimRef], LinearBounds, f32, f32);
 pub struct MotionBuildOptions {
     /// Allow temporal splits.
     pub temporal_splits: bool,
-    /// Collapse the binary tree into 4-wide nodes for traversal.
+    /// Collapse the binary tree into 8-wide nodes for traversal.
     pub wide: bool,
     /// Find moving instances through a motion BVH over their linear bounds (else: an
     /// obvhs BVH over their boxes over the whole shutter).
@@ -397,7 +400,7 @@ impl MotionBvh {
                 .collect();
         }
         if opts.wide {
-            bvh.wide = wide::collapse(&bvh.nodes);
+            (bvh.wide, bvh.wide_times) = wide::collapse(&bvh.nodes, bvh.temporal_splits > 0);
             bvh.nodes = Vec::new();
         }
         bvh
@@ -417,7 +420,8 @@ impl MotionBvh {
     /// Bytes of nodes and references.
     pub fn memory_bytes(&self) -> usize {
         self.nodes.len() * std::mem::size_of::<Node>()
-            + self.wide.len() * std::mem::size_of::<wide::Node4>()
+            + self.wide.len() * std::mem::size_of::<wide::WideNode>()
+            + self.wide_times.len() * std::mem::size_of::<wide::WideTimes>()
             + self.refs.len() * 8
             + self.tris.len() * std::mem::size_of::<[Vec3; 6]>()
     }
@@ -566,7 +570,11 @@ impl MotionBvh {
         leaf: &mut impl LeafVisitor,
     ) {
         if !self.wide.is_empty() {
-            return self.traverse_wide::<ANY_HIT>(ray, time, t_max, leaf);
+            return if self.wide_times.is_empty() {
+                self.traverse_wide::<ANY_HIT, false>(ray, time, t_max, leaf)
+            } else {
+                self.traverse_wide::<ANY_HIT, true>(ray, time, t_max, leaf)
+            };
         }
         if self.nodes.is_empty() {
             return;

@@ -41,8 +41,9 @@ pub fn to_fixed(v: f32) -> u128 {
     if (0.0..FAST_ROUND_LIMIT).contains(&x) {
         // The common case, without libm's `round` and the f64 → u128 routine: x has at
         // most 24 significant bits and is below 2⁵¹, so x + 0.5 is exact and its floor is
-        // x rounded half away from zero.
-        return (x + 0.5).floor() as u64 as u128;
+        // x rounded half away from zero; it is positive, so the truncating conversion is
+        // that floor (no `floor` call, which baseline x86-64 has no instruction for).
+        return (x + 0.5) as u64 as u128;
     }
     x.round() as u128
 }

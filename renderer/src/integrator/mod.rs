@@ -45,8 +45,7 @@ use crate::interaction::Interaction;
 use crate::light::LightPoint;
 use crate::material::MaterialModel;
 use crate::math::{power_heuristic, Frame, Rgb};
-use crate::sample_dims;
-use crate::sampler::PixelSampler;
+use crate::sampler::VertexSamples;
 use crate::scene::{IntegratorKind, RouletteKind, Scene};
 use crate::spawn::SurfacePoint;
 use crate::texture::footprint;
@@ -100,7 +99,7 @@ impl PathState {
     }
 
     /// The path vertex index of the surface the current ray lands on (0: the camera
-    /// ray's), for [`sample_dims::vertex`].
+    /// ray's), for [`crate::sample_dims::vertex`].
     pub fn vertex(&self) -> u32 {
         self.segment - 1
     }
@@ -237,18 +236,18 @@ pub fn within_depth(scene: &Scene, state: &PathState) -> bool {
     state.segment < scene.settings.max_depth
 }
 
-/// Step: next-event estimation. Samples a light and returns the shadow ray that decides
+/// Step: next-event estimation with the vertex's numbers `u` (drawn by
+/// [`crate::sampler::PixelSampler::vertex`] for [`PathState::vertex`], or for many paths at once by
+/// [`crate::sampler::VertexBatch`]). Samples a light and returns the shadow ray that decides
 /// whether its contribution counts (None when there is nothing to test).
 #[inline(always)]
 pub fn next_event<B: ScatteringModel>(
     scene: &Scene,
     state: &PathState,
     v: &Vertex<B>,
-    sampler: &mut PixelSampler,
+    u: &VertexSamples,
 ) -> Option<ShadowQuery> {
-    let dims = sample_dims::vertex(state.vertex());
-    let u_light = sampler.get_2d(dims.light_point);
-    let u_choice = sampler.get_1d(dims.light_choice);
+    let (u_light, u_choice) = (u.light_point, u.light_choice);
     let mode = scene.settings.integrator;
     if mode == IntegratorKind::Bsdf || v.bsdf.is_specular() {
         return None;
@@ -279,19 +278,17 @@ pub fn next_event<B: ScatteringModel>(
     })
 }
 
-/// Step: BSDF sampling and Russian roulette. Extends the path by one segment (its next
+/// Step: BSDF sampling and Russian roulette with the vertex's numbers `u` (the same as
+/// [`next_event`]'s). Extends the path by one segment (its next
 /// ray in `state.ray`) and returns true, or returns false when the path ends.
 #[inline(always)]
 pub fn scatter<B: ScatteringModel>(
     scene: &Scene,
     state: &mut PathState,
     v: &Vertex<B>,
-    sampler: &mut PixelSampler,
+    u: &VertexSamples,
 ) -> bool {
-    let dims = sample_dims::vertex(state.vertex());
-    let u_rr = sampler.get_1d(dims.roulette);
-    let u_bsdf = sampler.get_2d(dims.bsdf_direction);
-    let u_lobe = sampler.get_1d(dims.bsdf_lobe);
+    let (u_rr, u_bsdf, u_lobe) = (u.roulette, u.bsdf_direction, u.bsdf_lobe);
     let Some(bs) = v.bsdf.sample(v.wo_local, u_lobe, u_bsdf) else {
         return false;
     };

@@ -50,10 +50,11 @@ pub fn radiance<A: Accel>(
         if !within_depth(scene, &state) {
             break;
         }
-        if let Some(q) = next_event(scene, &state, &v, sampler) {
+        let u = sampler.vertex(state.vertex());
+        if let Some(q) = next_event(scene, &state, &v, &u) {
             resolve_shadow(accel, &mut state, &q, counts);
         }
-        if !scatter(scene, &mut state, &v, sampler) {
+        if !scatter(scene, &mut state, &v, &u) {
             break;
         }
     }

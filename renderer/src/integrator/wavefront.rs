@@ -20,7 +20,7 @@ use crate::engine::{Engine, SampleResult, Tile, TileSamples};
 use crate::geometry::{Hit, Ray};
 use crate::integrator::camera_ray;
 use crate::material::MaterialModel;
-use crate::sampler::PixelSampler;
+use crate::sampler::{PixelSampler, VertexBatch};
 use crate::scene::Scene;
 
 /// Traces a batch of paths breadth first.
@@ -68,7 +68,8 @@ impl WavefrontEngine {
                 + size_of::<(Ray, f32)>() * 2
                 + size_of::<Option<Hit>>()
                 + size_of::<(u32, ShadowQuery)>()
-                + size_of::<bool>())
+                + size_of::<bool>()
+                + VertexBatch::BYTES_PER_PATH)
     }
 }
 
@@ -95,6 +96,8 @@ struct Buffers {
     shadows: Vec<(u32, ShadowQuery)>,
     shadow_rays: Vec<(Ray, f32)>,
     occluded: Vec<bool>,
+    /// The live paths' vertex numbers, structure of arrays.
+    numbers: VertexBatch,
 }
 
 impl Engine for WavefrontEngine {
@@ -183,6 +186,7 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
     let jobs = tile.pixels() * samples.len();
     let batch = batch.max(1);
     let mut buf = Buffers::default();
+    buf.numbers.reserve(batch.min(jobs));
     let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));
     let spread = features.cone_spread;
     for first in (0..jobs).step_by(batch) {
@@ -230,7 +234,18 @@ fn step<A: Accel, B: MaterialModel>(
     out.rays.intersect += buf.rays.len() as u64;
     buf.shadows.clear();
     buf.next_live.clear();
-    for (&i, hit) in buf.live.iter().zip(&buf.hits) {
+    // The vertex numbers of every live path, drawn across paths (SIMD) before shading:
+    // the independent sampler's numbers are a pure hash, so drawing them for paths that
+    // escape or end here changes nothing. Other samplers draw per path below.
+    buf.numbers.clear();
+    let batched = buf.live.iter().all(|&i| {
+        let lane = &lanes[i as usize];
+        buf.numbers.push(&lane.sampler, lane.state.vertex())
+    });
+    if batched {
+        buf.numbers.draw();
+    }
+    for (j, (&i, hit)) in buf.live.iter().zip(&buf.hits).enumerate() {
         let lane = &mut lanes[i as usize];
         let Some(hit) = hit else {
             escaped(scene, &mut lane.state);
@@ -241,10 +256,15 @@ fn step<A: Accel, B: MaterialModel>(
         if !within_depth(scene, &lane.state) {
             continue;
         }
-        if let Some(q) = next_event(scene, &lane.state, &v, &mut lane.sampler) {
+        let u = if batched {
+            buf.numbers.get(j)
+        } else {
+            lane.sampler.vertex(lane.state.vertex())
+        };
+        if let Some(q) = next_event(scene, &lane.state, &v, &u) {
             buf.shadows.push((i, q));
         }
-        if scatter(scene, &mut lane.state, &v, &mut lane.sampler) {
+        if scatter(scene, &mut lane.state, &v, &u) {
             buf.next_live.push(i);
         }
     }

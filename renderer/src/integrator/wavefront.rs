@@ -112,11 +112,11 @@ impl Engine for WavefrontEngine {
                 render_tile_with::<A, Diffuse>(batch, scene, accel, &features, tile, out)
             }
             (true, false) => {
-                render_tile_body::<A, Diffuse>(batch, scene, accel, &features, tile, out)
+                render_tile_body::<A, Diffuse>(batch, scene, accel, &features, tile, out, false)
             }
             (false, true) => render_tile_with::<A, Bsdf>(batch, scene, accel, &features, tile, out),
             (false, false) => {
-                render_tile_body::<A, Bsdf>(batch, scene, accel, &features, tile, out)
+                render_tile_body::<A, Bsdf>(batch, scene, accel, &features, tile, out, false)
             }
         }
     }
@@ -168,10 +168,17 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
     tile: &Tile,
     out: &mut TileSamples,
 ) {
-    render_tile_body::<A, B>(batch, scene, accel, features, tile, out)
+    // The sampler's hashes multiply 64-bit words: across lanes that pays only where
+    // SIMD has a 64-bit multiply (AVX-512DQ's `vpmullq`; AVX2 and SSE2 emulate it with
+    // three 32-bit ones, and there the vectorised draws cost 1.8 % more instructions
+    // than the scalar ones: README, "SIMD across paths"). Same numbers either way.
+    let batch_numbers = multiversion::target::selected_target!().supports_feature_str("avx512dq");
+    render_tile_body::<A, B>(batch, scene, accel, features, tile, out, batch_numbers)
 }
 
-/// The body of [`render_tile_with`], in whatever instruction set its caller has.
+/// The body of [`render_tile_with`], in whatever instruction set its caller has;
+/// `batch_numbers`: whether the vertex numbers are drawn across paths
+/// ([`VertexBatch`]) or per path (the same numbers).
 #[inline(always)]
 fn render_tile_body<A: Accel, B: MaterialModel>(
     batch: usize,
@@ -180,6 +187,7 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
     features: &SceneFeatures,
     tile: &Tile,
     out: &mut TileSamples,
+    batch_numbers: bool,
 ) {
     let s = &scene.settings;
     let samples = out.samples();
@@ -204,7 +212,7 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
         buf.live.clear();
         buf.live.extend(0..lanes.len() as u32);
         while !buf.live.is_empty() {
-            step::<A, B>(scene, accel, &mut lanes, &mut buf, out);
+            step::<A, B>(scene, accel, &mut lanes, &mut buf, out, batch_numbers);
         }
         for (j, lane) in chunk.zip(&lanes) {
             let (x, y, _) = job(tile, &samples, j);
@@ -221,6 +229,7 @@ fn step<A: Accel, B: MaterialModel>(
     lanes: &mut [Lane],
     buf: &mut Buffers,
     out: &mut TileSamples,
+    batch_numbers: bool,
 ) {
     buf.rays.clear();
     buf.rays.extend(
@@ -238,10 +247,11 @@ fn step<A: Accel, B: MaterialModel>(
     // the independent sampler's numbers are a pure hash, so drawing them for paths that
     // escape or end here changes nothing. Other samplers draw per path below.
     buf.numbers.clear();
-    let batched = buf.live.iter().all(|&i| {
-        let lane = &lanes[i as usize];
-        buf.numbers.push(&lane.sampler, lane.state.vertex())
-    });
+    let batched = batch_numbers
+        && buf.live.iter().all(|&i| {
+            let lane = &lanes[i as usize];
+            buf.numbers.push(&lane.sampler, lane.state.vertex())
+        });
     if batched {
         buf.numbers.draw();
     }

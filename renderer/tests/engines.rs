@@ -11,7 +11,7 @@ use renderer::accel::backend::{AccelKind, Backend};
 use renderer::accel::BuildOptions;
 use renderer::engine::Engine;
 use renderer::film::Film;
-use renderer::integrator::{PathEngine, WavefrontEngine};
+use renderer::integrator::{PathEngine, VertexNumbers, WavefrontEngine};
 use renderer::render::RenderStats;
 use renderer::testing::ImageStats;
 
@@ -195,6 +195,87 @@ fn the_dispatched_kernels_make_the_baseline_kernels_image() {
                 ImageStats::of(&b).mean() > 0.0,
                 "{file}, {kind:?}: a black image"
             );
+        }
+    }
+}
+
+/// The wavefront step's vertex numbers drawn across paths (structure of arrays,
+/// `sampler::VertexBatch`) against the same numbers drawn per path, in the baseline and
+/// the dispatched kernels, on both backends: the images must be identical bit for bit.
+/// The scene has what makes lanes differ within one step: a moving sphere and a turning
+/// bar (every path its own time), a mirror (no light sampling there), rays escaping, and
+/// roulette from the second segment with a depth limit (paths ending at every step, so
+/// the live list is compacted and each lane sits at its own vertex).
+#[test]
+fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
+    let mut scene = common::scene(
+        r#"
+        version = 1
+        [render]
+        resolution = [24, 16]
+        spp = 4
+        max_depth = 7
+        [camera]
+        look_from = [0, 1.6, 5.5]
+        look_at = [0, 1.0, 0]
+        fov = 40
+        shutter = [0, 1]
+        [materials.floor]
+        type = "diffuse"
+        reflectance = [0.7, 0.7, 0.7]
+        [materials.mirror]
+        type = "mirror"
+        [materials.lamp]
+        type = "diffuse"
+        reflectance = 0
+        [[shapes]]
+        type = "quad"
+        corners = [[-3, 0, 3], [3, 0, 3], [3, 0, -3], [-3, 0, -3]]
+        material = "floor"
+        [[shapes]]
+        type = "quad"
+        corners = [[-3, 0, -2], [3, 0, -2], [3, 4, -2], [-3, 4, -2]]
+        material = "mirror"
+        [[shapes]]
+        type = "sphere"
+        center = [0, 0, 0]
+        radius = 0.45
+        material = "floor"
+        motion = [{ translate = [-0.8, 0.45, 0.5] }, { translate = [0.8, 0.45, 0.5] }]
+        [[shapes]]
+        type = "sphere"
+        center = [0, 0, 0]
+        radius = 1
+        material = "floor"
+        motion = [
+          { translate = [0.9, 1.5, 0], rotate = [0, 0, 1, 0], scale = [1.0, 0.15, 0.15] },
+          { translate = [0.9, 1.5, 0], rotate = [0, 0, 1, 40], scale = [1.0, 0.15, 0.15] },
+        ]
+        [[shapes]]
+        type = "quad"
+        corners = [[-1, 3, -1], [1, 3, -1], [1, 3, 1], [-1, 3, 1]]
+        material = "lamp"
+        emission = [8, 8, 8]
+        "#,
+    );
+    scene.settings.roulette_depth = 1;
+    for kind in AccelKind::ALL {
+        let backend =
+            Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0).expect("backend");
+        for dispatch in [false, true] {
+            let engine = |vertex_numbers| WavefrontEngine {
+                batch: 64,
+                dispatch,
+                vertex_numbers,
+                ..Default::default()
+            };
+            let (a, _) = render(&scene, &backend, &engine(VertexNumbers::PerPath));
+            let (b, _) = render(&scene, &backend, &engine(VertexNumbers::AcrossPaths));
+            assert!(
+                a == b,
+                "{kind:?}, dispatch {dispatch}: the numbers drawn across paths change the image"
+            );
+            assert!(ImageStats::of(&b).mean() > 0.0, "{kind:?}: a black image");
         }
     }
 }

@@ -35,7 +35,7 @@ mod wavefront;
 pub use features::SceneFeatures;
 
 pub use path::{camera_ray, radiance, sample_pixel, PathEngine};
-pub use wavefront::{kernel_isa, WavefrontEngine};
+pub use wavefront::{kernel_isa, VertexNumbers, WavefrontEngine};
 
 use crate::accel::Accel;
 use crate::bsdf::{Bsdf, ScatteringModel};

@@ -36,6 +36,22 @@ pub struct WavefrontEngine {
     /// ([`kernel_isa`]); off, in baseline x86-64 code (for tests: the image is the same,
     /// since no arithmetic is reordered or fused).
     pub dispatch: bool,
+    /// How each step draws its paths' vertex numbers (the same numbers every way).
+    pub vertex_numbers: VertexNumbers,
+}
+
+/// How a wavefront step draws the random numbers of its live paths' vertices
+/// ([`crate::sampler::VertexSamples`]); every way gives the same numbers, bit for bit.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum VertexNumbers {
+    /// Across paths where the kernel's instruction set has a SIMD 64-bit multiply
+    /// (AVX-512), else per path: whichever measured faster there.
+    #[default]
+    Auto,
+    /// Per path, as the path engine draws them.
+    PerPath,
+    /// Across paths ([`VertexBatch`]), in any instruction set (for tests).
+    AcrossPaths,
 }
 
 impl Default for WavefrontEngine {
@@ -44,6 +60,7 @@ impl Default for WavefrontEngine {
             batch: Self::DEFAULT_BATCH,
             specialise: true,
             dispatch: true,
+            vertex_numbers: VertexNumbers::Auto,
         }
     }
 }
@@ -106,18 +123,32 @@ impl Engine for WavefrontEngine {
         // Specialised once per tile: a scene of diffuse materials only is shaded without
         // the switch over material kinds (README, "The two engines": 5.3 % fewer
         // instructions on the Cornell box).
-        let batch = self.batch;
+        let (batch, numbers) = (self.batch, self.vertex_numbers);
         match (self.specialise && features.diffuse_only, self.dispatch) {
             (true, true) => {
-                render_tile_with::<A, Diffuse>(batch, scene, accel, &features, tile, out)
+                render_tile_with::<A, Diffuse>(batch, scene, accel, &features, tile, out, numbers)
             }
-            (true, false) => {
-                render_tile_body::<A, Diffuse>(batch, scene, accel, &features, tile, out, false)
+            (true, false) => render_tile_body::<A, Diffuse>(
+                batch,
+                scene,
+                accel,
+                &features,
+                tile,
+                out,
+                numbers == VertexNumbers::AcrossPaths,
+            ),
+            (false, true) => {
+                render_tile_with::<A, Bsdf>(batch, scene, accel, &features, tile, out, numbers)
             }
-            (false, true) => render_tile_with::<A, Bsdf>(batch, scene, accel, &features, tile, out),
-            (false, false) => {
-                render_tile_body::<A, Bsdf>(batch, scene, accel, &features, tile, out, false)
-            }
+            (false, false) => render_tile_body::<A, Bsdf>(
+                batch,
+                scene,
+                accel,
+                &features,
+                tile,
+                out,
+                numbers == VertexNumbers::AcrossPaths,
+            ),
         }
     }
 }
@@ -167,12 +198,19 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
     features: &SceneFeatures,
     tile: &Tile,
     out: &mut TileSamples,
+    numbers: VertexNumbers,
 ) {
     // The sampler's hashes multiply 64-bit words: across lanes that pays only where
     // SIMD has a 64-bit multiply (AVX-512DQ's `vpmullq`; AVX2 and SSE2 emulate it with
     // three 32-bit ones, and there the vectorised draws cost 1.8 % more instructions
     // than the scalar ones: README, "SIMD across paths"). Same numbers either way.
-    let batch_numbers = multiversion::target::selected_target!().supports_feature_str("avx512dq");
+    let batch_numbers = match numbers {
+        VertexNumbers::Auto => {
+            multiversion::target::selected_target!().supports_feature_str("avx512dq")
+        }
+        VertexNumbers::PerPath => false,
+        VertexNumbers::AcrossPaths => true,
+    };
     render_tile_body::<A, B>(batch, scene, accel, features, tile, out, batch_numbers)
 }
 

@@ -20,7 +20,7 @@ use crate::engine::{Engine, SampleResult, Tile, TileSamples};
 use crate::geometry::{Hit, Ray};
 use crate::integrator::camera_ray;
 use crate::material::MaterialModel;
-use crate::sampler::PixelSampler;
+use crate::sampler::{PixelSampler, VertexBatch};
 use crate::scene::Scene;
 
 /// Traces a batch of paths breadth first.
@@ -36,6 +36,22 @@ pub struct WavefrontEngine {
     /// ([`kernel_isa`]); off, in baseline x86-64 code (for tests: the image is the same,
     /// since no arithmetic is reordered or fused).
     pub dispatch: bool,
+    /// How each step draws its paths' vertex numbers (the same numbers every way).
+    pub vertex_numbers: VertexNumbers,
+}
+
+/// How a wavefront step draws the random numbers of its live paths' vertices
+/// ([`crate::sampler::VertexSamples`]); every way gives the same numbers, bit for bit.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum VertexNumbers {
+    /// Across paths where the kernel's instruction set has a SIMD 64-bit multiply
+    /// (AVX-512), else per path: whichever measured faster there.
+    #[default]
+    Auto,
+    /// Per path, as the path engine draws them.
+    PerPath,
+    /// Across paths ([`VertexBatch`]), in any instruction set (for tests).
+    AcrossPaths,
 }
 
 impl Default for WavefrontEngine {
@@ -44,6 +60,7 @@ impl Default for WavefrontEngine {
             batch: Self::DEFAULT_BATCH,
             specialise: true,
             dispatch: true,
+            vertex_numbers: VertexNumbers::Auto,
         }
     }
 }
@@ -68,7 +85,8 @@ impl WavefrontEngine {
                 + size_of::<(Ray, f32)>() * 2
                 + size_of::<Option<Hit>>()
                 + size_of::<(u32, ShadowQuery)>()
-                + size_of::<bool>())
+                + size_of::<bool>()
+                + VertexBatch::BYTES_PER_PATH)
     }
 }
 
@@ -95,6 +113,8 @@ struct Buffers {
     shadows: Vec<(u32, ShadowQuery)>,
     shadow_rays: Vec<(Ray, f32)>,
     occluded: Vec<bool>,
+    /// The live paths' vertex numbers, structure of arrays.
+    numbers: VertexBatch,
 }
 
 impl Engine for WavefrontEngine {
@@ -103,18 +123,32 @@ impl Engine for WavefrontEngine {
         // Specialised once per tile: a scene of diffuse materials only is shaded without
         // the switch over material kinds (README, "The two engines": 5.3 % fewer
         // instructions on the Cornell box).
-        let batch = self.batch;
+        let (batch, numbers) = (self.batch, self.vertex_numbers);
         match (self.specialise && features.diffuse_only, self.dispatch) {
             (true, true) => {
-                render_tile_with::<A, Diffuse>(batch, scene, accel, &features, tile, out)
+                render_tile_with::<A, Diffuse>(batch, scene, accel, &features, tile, out, numbers)
             }
-            (true, false) => {
-                render_tile_body::<A, Diffuse>(batch, scene, accel, &features, tile, out)
+            (true, false) => render_tile_body::<A, Diffuse>(
+                batch,
+                scene,
+                accel,
+                &features,
+                tile,
+                out,
+                numbers == VertexNumbers::AcrossPaths,
+            ),
+            (false, true) => {
+                render_tile_with::<A, Bsdf>(batch, scene, accel, &features, tile, out, numbers)
             }
-            (false, true) => render_tile_with::<A, Bsdf>(batch, scene, accel, &features, tile, out),
-            (false, false) => {
-                render_tile_body::<A, Bsdf>(batch, scene, accel, &features, tile, out)
-            }
+            (false, false) => render_tile_body::<A, Bsdf>(
+                batch,
+                scene,
+                accel,
+                &features,
+                tile,
+                out,
+                numbers == VertexNumbers::AcrossPaths,
+            ),
         }
     }
 }
@@ -164,11 +198,25 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
     features: &SceneFeatures,
     tile: &Tile,
     out: &mut TileSamples,
+    numbers: VertexNumbers,
 ) {
-    render_tile_body::<A, B>(batch, scene, accel, features, tile, out)
+    // The sampler's hashes multiply 64-bit words: across lanes that pays only where
+    // SIMD has a 64-bit multiply (AVX-512DQ's `vpmullq`; AVX2 and SSE2 emulate it with
+    // three 32-bit ones, and there the vectorised draws cost 1.8 % more instructions
+    // than the scalar ones: README, "SIMD across paths"). Same numbers either way.
+    let batch_numbers = match numbers {
+        VertexNumbers::Auto => {
+            multiversion::target::selected_target!().supports_feature_str("avx512dq")
+        }
+        VertexNumbers::PerPath => false,
+        VertexNumbers::AcrossPaths => true,
+    };
+    render_tile_body::<A, B>(batch, scene, accel, features, tile, out, batch_numbers)
 }
 
-/// The body of [`render_tile_with`], in whatever instruction set its caller has.
+/// The body of [`render_tile_with`], in whatever instruction set its caller has;
+/// `batch_numbers`: whether the vertex numbers are drawn across paths
+/// ([`VertexBatch`]) or per path (the same numbers).
 #[inline(always)]
 fn render_tile_body<A: Accel, B: MaterialModel>(
     batch: usize,
@@ -177,12 +225,14 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
     features: &SceneFeatures,
     tile: &Tile,
     out: &mut TileSamples,
+    batch_numbers: bool,
 ) {
     let s = &scene.settings;
     let samples = out.samples();
     let jobs = tile.pixels() * samples.len();
     let batch = batch.max(1);
     let mut buf = Buffers::default();
+    buf.numbers.reserve(batch.min(jobs));
     let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));
     let spread = features.cone_spread;
     for first in (0..jobs).step_by(batch) {
@@ -200,7 +250,7 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
         buf.live.clear();
         buf.live.extend(0..lanes.len() as u32);
         while !buf.live.is_empty() {
-            step::<A, B>(scene, accel, &mut lanes, &mut buf, out);
+            step::<A, B>(scene, accel, &mut lanes, &mut buf, out, batch_numbers);
         }
         for (j, lane) in chunk.zip(&lanes) {
             let (x, y, _) = job(tile, &samples, j);
@@ -217,6 +267,7 @@ fn step<A: Accel, B: MaterialModel>(
     lanes: &mut [Lane],
     buf: &mut Buffers,
     out: &mut TileSamples,
+    batch_numbers: bool,
 ) {
     buf.rays.clear();
     buf.rays.extend(
@@ -230,7 +281,19 @@ fn step<A: Accel, B: MaterialModel>(
     out.rays.intersect += buf.rays.len() as u64;
     buf.shadows.clear();
     buf.next_live.clear();
-    for (&i, hit) in buf.live.iter().zip(&buf.hits) {
+    // The vertex numbers of every live path, drawn across paths (SIMD) before shading:
+    // the independent sampler's numbers are a pure hash, so drawing them for paths that
+    // escape or end here changes nothing. Other samplers draw per path below.
+    buf.numbers.clear();
+    let batched = batch_numbers
+        && buf.live.iter().all(|&i| {
+            let lane = &lanes[i as usize];
+            buf.numbers.push(&lane.sampler, lane.state.vertex())
+        });
+    if batched {
+        buf.numbers.draw();
+    }
+    for (j, (&i, hit)) in buf.live.iter().zip(&buf.hits).enumerate() {
         let lane = &mut lanes[i as usize];
         let Some(hit) = hit else {
             escaped(scene, &mut lane.state);
@@ -241,10 +304,15 @@ fn step<A: Accel, B: MaterialModel>(
         if !within_depth(scene, &lane.state) {
             continue;
         }
-        if let Some(q) = next_event(scene, &lane.state, &v, &mut lane.sampler) {
+        let u = if batched {
+            buf.numbers.get(j)
+        } else {
+            lane.sampler.vertex(lane.state.vertex())
+        };
+        if let Some(q) = next_event(scene, &lane.state, &v, &u) {
             buf.shadows.push((i, q));
         }
-        if scatter(scene, &mut lane.state, &v, &mut lane.sampler) {
+        if scatter(scene, &mut lane.state, &v, &u) {
             buf.next_live.push(i);
         }
     }

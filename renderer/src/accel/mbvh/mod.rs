@@ -665,6 +665,21 @@ impl MotionBvh {
         intersect_per_isa(self, meshes, ray, time, t_max, seed)
     }
 
+    /// The body of [`MotionBvh::intersect`], in whatever instruction set its caller has.
+    #[inline(always)]
+    fn intersect_body(
+        &self,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+        seed: u32,
+    ) -> Option<(f32, u32, u32, f32, f32)> {
+        let mut leaf = TriangleLeaf::<false>::new(meshes, ray, time, seed);
+        self.traverse::<false>(ray, time, t_max, &mut leaf);
+        leaf.best
+    }
+
     /// Whether anything is hit with `t < t_max` (`seed`: as for [`MotionBvh::intersect`]).
     #[inline(never)]
     pub fn occluded(
@@ -679,6 +694,21 @@ impl MotionBvh {
             return false;
         }
         occluded_per_isa(self, meshes, ray, time, t_max, seed)
+    }
+
+    /// The body of [`MotionBvh::occluded`], in whatever instruction set its caller has.
+    #[inline(always)]
+    fn occluded_body(
+        &self,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+        seed: u32,
+    ) -> bool {
+        let mut leaf = TriangleLeaf::<true>::new(meshes, ray, time, seed);
+        self.traverse::<true>(ray, time, t_max, &mut leaf);
+        leaf.best.is_some()
     }
 }
 
@@ -754,32 +784,12 @@ impl<const ANY_HIT: bool> LeafVisitor for TriangleLeaf<'_, ANY_HIT> {
     }
 }
 
-/// The traversal of [`MotionBvh::intersect`] (`ANY_HIT` false: the closest hit) and
-/// [`MotionBvh::occluded`] (`ANY_HIT` true: the first hit found), in whatever instruction
-/// set its caller has ([`intersect_per_isa`], [`occluded_per_isa`]).
-#[inline(always)]
-fn trace<const ANY_HIT: bool>(
-    bvh: &MotionBvh,
-    meshes: &[TriangleMesh],
-    ray: &Ray,
-    time: f32,
-    t_max: f32,
-    seed: u32,
-) -> Option<(f32, u32, u32, f32, f32)> {
-    let mut leaf = TriangleLeaf::<ANY_HIT>::new(meshes, ray, time, seed);
-    bvh.traverse::<ANY_HIT>(ray, time, t_max, &mut leaf);
-    leaf.best
-}
-
-/// [`trace`] for closest hits, compiled once per instruction set ([`multiversion`], the
-/// same targets as the wavefront kernels, [`crate::integrator::kernel_isa`]): the widest
-/// the CPU has is chosen at run time. No arithmetic is fused or reordered, so every
-/// version finds the same hits bit for bit.
+/// [`MotionBvh::intersect`]'s traversal compiled once per instruction set
+/// ([`multiversion`], the same targets as the wavefront kernels,
+/// [`crate::integrator::kernel_isa`]): the widest the CPU has is chosen at run time. No
+/// arithmetic is fused or reordered, so every version finds the same hits bit for bit.
 // Why: Embree runs its AVX-512 kernels on such CPUs; baseline code spends more
-// instructions on the same slab and triangle tests (moves, no three-operand forms), and
-// the 8-wide box test needs AVX's 256-bit registers to be one operation per step. Why two
-// functions rather than one generic over `ANY_HIT`: multiversion's dispatch of generic
-// functions cost 2.5 % more instructions on the killeroo's rays.
+// instructions on the same slab and triangle tests (moves, no three-operand forms).
 #[multiversion::multiversion(targets(
     "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
     "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
@@ -792,10 +802,11 @@ fn intersect_per_isa(
     t_max: f32,
     seed: u32,
 ) -> Option<(f32, u32, u32, f32, f32)> {
-    trace::<false>(bvh, meshes, ray, time, t_max, seed)
+    bvh.intersect_body(meshes, ray, time, t_max, seed)
 }
 
-/// [`trace`] for occlusion, compiled as [`intersect_per_isa`].
+/// [`MotionBvh::occluded`]'s traversal compiled once per instruction set, as
+/// [`intersect_per_isa`].
 #[multiversion::multiversion(targets(
     "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
     "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
@@ -808,7 +819,7 @@ fn occluded_per_isa(
     t_max: f32,
     seed: u32,
 ) -> bool {
-    trace::<true>(bvh, meshes, ray, time, t_max, seed).is_some()
+    bvh.occluded_body(meshes, ray, time, t_max, seed)
 }
 
 /// Whether a hit on triangle `p` of mesh `m` survives the mesh's alpha cut-out, if any.

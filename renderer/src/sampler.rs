@@ -96,11 +96,6 @@ impl PixelSampler {
         }
     }
 
-    /// Which sequence the sampler draws from.
-    pub fn kind(&self) -> SamplerKind {
-        self.kind
-    }
-
     /// The two uniform numbers of dimensions `d` and `d + 1`.
     #[inline(always)]
     pub fn get_2d(&mut self, d: u32) -> Vec2 {

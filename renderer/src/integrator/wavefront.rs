@@ -20,7 +20,7 @@ use crate::engine::{Engine, SampleResult, Tile, TileSamples};
 use crate::geometry::{Hit, Ray};
 use crate::integrator::camera_ray;
 use crate::material::MaterialModel;
-use crate::sampler::{PixelSampler, VertexBatch};
+use crate::sampler::{PixelSampler, SamplerKind, VertexBatch};
 use crate::scene::Scene;
 
 /// Traces a batch of paths breadth first.
@@ -231,6 +231,9 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
     let samples = out.samples();
     let jobs = tile.pixels() * samples.len();
     let batch = batch.max(1);
+    // Only the independent sampler's numbers are drawn across paths (once per tile: the
+    // sampler is the scene's).
+    let batch_numbers = batch_numbers && s.sampler == SamplerKind::Independent;
     let mut buf = Buffers::default();
     buf.numbers.reserve(batch.min(jobs));
     let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));

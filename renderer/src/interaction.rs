@@ -3,8 +3,28 @@
 //! ray's time. Materials evaluate their parameters at it, lights sample from it.
 
 use crate::geometry::Ray;
-use crate::spawn::SurfacePoint;
+use crate::spawn::{gamma, SurfacePoint};
 use glam::{Vec2, Vec3};
+
+/// The point at barycentrics `(b1, b2)` of the triangle `corners` and its conservative
+/// error bound per coordinate (pbrt-v4 §6.8.6: γ(7) times the sum of the terms' absolute
+/// values). Plain float arithmetic: the lane kernels run it across lanes.
+#[inline(always)]
+pub fn hit_point(corners: [Vec3; 3], b1: f32, b2: f32) -> (Vec3, Vec3) {
+    let [p0, p1, p2] = corners;
+    let b0 = 1.0 - b1 - b2;
+    let p = b0 * p0 + b1 * p1 + b2 * p2;
+    let p_error = gamma(7) * ((b0 * p0).abs() + (b1 * p1).abs() + (b2 * p2).abs());
+    (p, p_error)
+}
+
+/// The unit normal of the triangle `corners` by winding (`(p1 − p0) × (p2 − p0)`), zero
+/// for a degenerate one.
+#[inline(always)]
+pub fn winding_normal(corners: [Vec3; 3]) -> Vec3 {
+    let [p0, p1, p2] = corners;
+    (p1 - p0).cross(p2 - p0).normalize_or_zero()
+}
 
 /// A surface point reconstructed from a hit, in world space at the ray's time.
 #[derive(Clone, Copy, Debug)]

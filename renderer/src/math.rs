@@ -5,7 +5,7 @@
 //! sphere), so that each has a matching `*_pdf`.
 
 use glam::{Vec2, Vec3};
-use std::f32::consts::{FRAC_1_PI, FRAC_PI_2, FRAC_PI_4, PI};
+use std::f32::consts::{FRAC_1_PI, FRAC_PI_4, PI};
 
 /// The largest `f32` below 1: clamps sample positions into `[0, 1)`.
 pub const BELOW_ONE: f32 = f32::from_bits(0x3f7f_ffff);
@@ -53,17 +53,37 @@ impl Frame {
 }
 
 /// Uniform point on the unit disk (concentric mapping, Shirley–Chiu); density `1/π` per area.
+///
+/// The angle is kept in `[-π/4, π/4]` (the second wedge's `π/2 − φ` is written as swapped
+/// sine and cosine of `φ`), where [`sin_cos_quarter`] needs no range reduction: plain
+/// float arithmetic, so the SIMD lane kernels compute the same bits as this scalar code
+/// (a libm call would neither vectorise nor match a vector polynomial).
+#[inline(always)]
 pub fn sample_disk_concentric(u: Vec2) -> Vec2 {
     let o = 2.0 * u - Vec2::ONE;
     if o == Vec2::ZERO {
         return Vec2::ZERO;
     }
-    let (r, theta) = if o.x.abs() > o.y.abs() {
-        (o.x, FRAC_PI_4 * (o.y / o.x))
+    let wide_x = o.x.abs() > o.y.abs();
+    let (r, ratio) = if wide_x {
+        (o.x, o.y / o.x)
     } else {
-        (o.y, FRAC_PI_2 - FRAC_PI_4 * (o.x / o.y))
+        (o.y, o.x / o.y)
     };
-    r * Vec2::new(theta.cos(), theta.sin())
+    let (sin, cos) = sin_cos_quarter(FRAC_PI_4 * ratio);
+    let (c, s) = if wide_x { (cos, sin) } else { (sin, cos) };
+    r * Vec2::new(c, s)
+}
+
+/// `(sin x, cos x)` for `|x| ≤ π/4`, by Cephes' single-precision minimax polynomials
+/// (`sinf.c`, `cosf.c`: within 2 ulp there). No branches, no calls, no fused operations,
+/// so every instruction set gives the same bits.
+#[inline(always)]
+pub fn sin_cos_quarter(x: f32) -> (f32, f32) {
+    let z = x * x;
+    let sin = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * x + x;
+    let cos = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
+    (sin, cos)
 }
 
 /// Cosine-weighted direction on the +z hemisphere (Malley); see [`cosine_hemisphere_pdf`].
@@ -324,6 +344,36 @@ impl PiecewiseConstant2D {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Ulps between two finite floats of the same sign region (as ordered integers).
+    fn ulps(a: f32, b: f32) -> u32 {
+        let key = |v: f32| {
+            let i = v.to_bits() as i32;
+            if i < 0 {
+                i32::MIN - i
+            } else {
+                i
+            }
+        };
+        key(a).abs_diff(key(b))
+    }
+
+    #[test]
+    fn sin_cos_quarter_is_within_two_ulp_on_its_range() {
+        let n = 200_000;
+        let (mut worst_sin, mut worst_cos) = (0, 0);
+        for i in 0..=n {
+            let x = FRAC_PI_4 * (2.0 * i as f32 / n as f32 - 1.0);
+            let (s, c) = sin_cos_quarter(x);
+            let (s64, c64) = (x as f64).sin_cos();
+            worst_sin = worst_sin.max(ulps(s, s64 as f32));
+            worst_cos = worst_cos.max(ulps(c, c64 as f32));
+        }
+        assert!(
+            worst_sin <= 2 && worst_cos <= 2,
+            "sin {worst_sin} ulp, cos {worst_cos} ulp"
+        );
+    }
 
     #[test]
     fn frame_is_orthonormal() {

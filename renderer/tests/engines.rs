@@ -279,3 +279,73 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
         }
     }
 }
+
+/// The lane kernel (a step's shading across SIMD lanes, `integrator::LaneScene`) against
+/// the per-path shading of the same kernel: the same estimator functions lane by lane,
+/// so the same image bit for bit, with each integrator, in the baseline and the
+/// dispatched instruction sets, with the vertex numbers drawn per path and across paths,
+/// on both backends. Batches of 37 paths leave chunks part full; roulette from the
+/// second segment and a depth limit end paths at every step; a camera shutter gives
+/// every lane its own time, and rays escape past the open box.
+#[test]
+fn the_lane_kernel_makes_the_per_path_image() {
+    use renderer::scene::IntegratorKind;
+    let mut scene = common::scene(
+        r#"
+        version = 1
+        [render]
+        resolution = [24, 16]
+        spp = 4
+        max_depth = 6
+        [camera]
+        look_from = [0, 1, 5.5]
+        look_at = [0, 1, 0]
+        fov = 45
+        shutter = [0, 1]
+        [[shapes]]
+        type = "mesh"
+        file = "cornell-box/CornellBox-Original.obj"
+        "#,
+    );
+    scene.settings.roulette_depth = 2;
+    assert!(
+        renderer::integrator::LaneScene::new(&scene).is_some(),
+        "the scene must exercise the lane kernel"
+    );
+    for kind in AccelKind::ALL {
+        let backend =
+            Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0).expect("backend");
+        for integrator in [
+            IntegratorKind::Bsdf,
+            IntegratorKind::Nee,
+            IntegratorKind::Mis,
+        ] {
+            scene.settings.integrator = integrator;
+            for (dispatch, numbers) in [
+                (false, VertexNumbers::PerPath),
+                (true, VertexNumbers::AcrossPaths),
+                (true, VertexNumbers::PerPath),
+            ] {
+                let engine = |lanes| WavefrontEngine {
+                    batch: 37,
+                    dispatch,
+                    vertex_numbers: numbers,
+                    lanes,
+                    ..Default::default()
+                };
+                let (a, _) = render(&scene, &backend, &engine(false));
+                let (b, _) = render(&scene, &backend, &engine(true));
+                let (ma, mb) = (a.mean(), b.mean());
+                let first = ma.iter().zip(&mb).position(|(x, y)| x != y);
+                assert!(
+                    a == b,
+                    "{kind:?}, {integrator:?}, dispatch {dispatch}, {numbers:?}: the lane \
+                     kernel's image differs (first at pixel {first:?}: {:?} against {:?})",
+                    first.map(|i| ma[i]),
+                    first.map(|i| mb[i]),
+                );
+                assert!(ImageStats::of(&b).mean() > 0.0, "{kind:?}: a black image");
+            }
+        }
+    }
+}

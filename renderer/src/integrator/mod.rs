@@ -29,10 +29,12 @@
 //! solid-angle densities.
 
 mod features;
+mod lanes;
 mod path;
 mod wavefront;
 
 pub use features::SceneFeatures;
+pub use lanes::{LaneScene, LANES};
 
 pub use path::{camera_ray, radiance, sample_pixel, PathEngine};
 pub use wavefront::{kernel_isa, VertexNumbers, WavefrontEngine};
@@ -320,15 +322,7 @@ pub fn scatter<B: ScatteringModel>(
 /// the path, true keeps it (with its throughput raised to stay unbiased).
 #[inline(always)]
 pub fn roulette(scene: &Scene, state: &mut PathState, u: f32) -> bool {
-    let s = &scene.settings;
-    if state.segment <= s.roulette_depth {
-        return true;
-    }
-    let q = match s.roulette {
-        RouletteKind::Off => 1.0,
-        RouletteKind::Fixed(p) => p,
-        RouletteKind::Throughput => state.beta.max_element().min(ROULETTE_MAX_SURVIVAL),
-    };
+    let q = survival(&scene.settings, state.segment, state.beta);
     if q < 1.0 {
         if u >= q {
             return false;
@@ -336,6 +330,57 @@ pub fn roulette(scene: &Scene, state: &mut PathState, u: f32) -> bool {
         state.beta /= q;
     }
     true
+}
+
+/// The probability that Russian roulette lets a path with `segment` segments and
+/// throughput `beta` go on (1 or more: no roulette).
+#[inline(always)]
+pub fn survival(s: &crate::scene::RenderSettings, segment: u32, beta: Rgb) -> f32 {
+    RouletteRule::of(s).survival(segment, beta)
+}
+
+/// The scene's roulette settings in a form without a switch, so that
+/// [`RouletteRule::survival`] runs across SIMD lanes with the scalar result.
+#[derive(Clone, Copy, Debug)]
+pub struct RouletteRule {
+    /// Segments before roulette starts.
+    depth: u32,
+    /// Survival driven by the throughput (else `fixed`).
+    throughput: bool,
+    /// The fixed survival probability (1 with roulette off).
+    fixed: f32,
+}
+
+impl RouletteRule {
+    /// The rule of render settings `s`.
+    #[inline(always)]
+    pub fn of(s: &crate::scene::RenderSettings) -> RouletteRule {
+        let (throughput, fixed) = match s.roulette {
+            RouletteKind::Off => (false, 1.0),
+            RouletteKind::Fixed(p) => (false, p),
+            RouletteKind::Throughput => (true, 1.0),
+        };
+        RouletteRule {
+            depth: s.roulette_depth,
+            throughput,
+            fixed,
+        }
+    }
+
+    /// The survival probability of a path with `segment` segments and throughput `beta`.
+    #[inline(always)]
+    pub fn survival(&self, segment: u32, beta: Rgb) -> f32 {
+        let q = if self.throughput {
+            beta.max_element().min(ROULETTE_MAX_SURVIVAL)
+        } else {
+            self.fixed
+        };
+        if segment <= self.depth {
+            1.0
+        } else {
+            q
+        }
+    }
 }
 
 /// Traces a [`ShadowQuery`] and adds its contribution when unoccluded.

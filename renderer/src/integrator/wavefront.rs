@@ -10,6 +10,7 @@
 //! random number comes from its fixed dimension, so the image is the path engine's
 //! wherever the backend's batched queries answer exactly as its single ones.
 
+use super::lanes::{shade_lanes, LaneScene};
 use super::{
     emission, escaped, next_event, scatter, within_depth, PathState, SceneFeatures, ShadowQuery,
     Vertex,
@@ -38,6 +39,10 @@ pub struct WavefrontEngine {
     pub dispatch: bool,
     /// How each step draws its paths' vertex numbers (the same numbers every way).
     pub vertex_numbers: VertexNumbers,
+    /// Whether scenes the lane kernel covers ([`LaneScene`]) are shaded by it,
+    /// [`super::LANES`] paths at a time in SIMD lanes; off, path by path (for tests and
+    /// measurements: the image is the same). Only with `specialise`.
+    pub lanes: bool,
 }
 
 /// How a wavefront step draws the random numbers of its live paths' vertices
@@ -61,14 +66,15 @@ impl Default for WavefrontEngine {
             specialise: true,
             dispatch: true,
             vertex_numbers: VertexNumbers::Auto,
+            lanes: true,
         }
     }
 }
 
 /// One path in flight: its state and its sampler.
-struct Lane {
-    state: PathState,
-    sampler: PixelSampler,
+pub(super) struct Lane {
+    pub(super) state: PathState,
+    pub(super) sampler: PixelSampler,
 }
 
 impl WavefrontEngine {
@@ -122,35 +128,48 @@ impl Engine for WavefrontEngine {
         let features = SceneFeatures::of(scene);
         // Specialised once per tile: a scene of diffuse materials only is shaded without
         // the switch over material kinds (README, "The two engines": 5.3 % fewer
-        // instructions on the Cornell box).
-        let (batch, numbers) = (self.batch, self.vertex_numbers);
+        // instructions on the Cornell box), and a scene the lane kernel covers is shaded
+        // in SIMD lanes.
+        let lane_scene = (self.specialise && self.lanes)
+            .then(|| LaneScene::new(scene))
+            .flatten();
+        let k = Kernel {
+            batch: self.batch,
+            features: &features,
+            lanes: lane_scene.as_ref(),
+        };
+        let numbers = self.vertex_numbers;
         match (self.specialise && features.diffuse_only, self.dispatch) {
-            (true, true) => {
-                render_tile_with::<A, Diffuse>(batch, scene, accel, &features, tile, out, numbers)
-            }
+            (true, true) => render_tile_with::<A, Diffuse>(&k, scene, accel, tile, out, numbers),
             (true, false) => render_tile_body::<A, Diffuse>(
-                batch,
+                &k,
                 scene,
                 accel,
-                &features,
                 tile,
                 out,
                 numbers == VertexNumbers::AcrossPaths,
             ),
-            (false, true) => {
-                render_tile_with::<A, Bsdf>(batch, scene, accel, &features, tile, out, numbers)
-            }
+            (false, true) => render_tile_with::<A, Bsdf>(&k, scene, accel, tile, out, numbers),
             (false, false) => render_tile_body::<A, Bsdf>(
-                batch,
+                &k,
                 scene,
                 accel,
-                &features,
                 tile,
                 out,
                 numbers == VertexNumbers::AcrossPaths,
             ),
         }
     }
+}
+
+/// What a tile's kernel is specialised on, chosen once per tile.
+struct Kernel<'a, 's> {
+    /// Most paths in flight.
+    batch: usize,
+    /// The scene's features.
+    features: &'a SceneFeatures,
+    /// The lane kernel's view of the scene, where it covers it.
+    lanes: Option<&'a LaneScene<'s>>,
 }
 
 /// The instruction set the wavefront kernels run in on this CPU: `"AVX-512"`, `"AVX2"`
@@ -192,10 +211,9 @@ pub fn kernel_isa() -> &'static str {
     "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
 ))]
 fn render_tile_with<A: Accel, B: MaterialModel>(
-    batch: usize,
+    k: &Kernel,
     scene: &Scene,
     accel: &A,
-    features: &SceneFeatures,
     tile: &Tile,
     out: &mut TileSamples,
     numbers: VertexNumbers,
@@ -211,7 +229,7 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
         VertexNumbers::PerPath => false,
         VertexNumbers::AcrossPaths => true,
     };
-    render_tile_body::<A, B>(batch, scene, accel, features, tile, out, batch_numbers)
+    render_tile_body::<A, B>(k, scene, accel, tile, out, batch_numbers)
 }
 
 /// The body of [`render_tile_with`], in whatever instruction set its caller has;
@@ -219,10 +237,9 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
 /// ([`VertexBatch`]) or per path (the same numbers).
 #[inline(always)]
 fn render_tile_body<A: Accel, B: MaterialModel>(
-    batch: usize,
+    k: &Kernel,
     scene: &Scene,
     accel: &A,
-    features: &SceneFeatures,
     tile: &Tile,
     out: &mut TileSamples,
     batch_numbers: bool,
@@ -230,14 +247,14 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
     let s = &scene.settings;
     let samples = out.samples();
     let jobs = tile.pixels() * samples.len();
-    let batch = batch.max(1);
+    let batch = k.batch.max(1);
     // Only the independent sampler's numbers are drawn across paths (once per tile: the
     // sampler is the scene's).
     let batch_numbers = batch_numbers && s.sampler == SamplerKind::Independent;
     let mut buf = Buffers::default();
     buf.numbers.reserve(batch.min(jobs));
     let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));
-    let spread = features.cone_spread;
+    let spread = k.features.cone_spread;
     for first in (0..jobs).step_by(batch) {
         let chunk = first..(first + batch).min(jobs);
         lanes.clear();
@@ -253,7 +270,15 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
         buf.live.clear();
         buf.live.extend(0..lanes.len() as u32);
         while !buf.live.is_empty() {
-            step::<A, B>(scene, accel, &mut lanes, &mut buf, out, batch_numbers);
+            step::<A, B>(
+                scene,
+                accel,
+                k.lanes,
+                &mut lanes,
+                &mut buf,
+                out,
+                batch_numbers,
+            );
         }
         for (j, lane) in chunk.zip(&lanes) {
             let (x, y, _) = job(tile, &samples, j);
@@ -267,6 +292,7 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
 fn step<A: Accel, B: MaterialModel>(
     scene: &Scene,
     accel: &A,
+    lane_scene: Option<&LaneScene>,
     lanes: &mut [Lane],
     buf: &mut Buffers,
     out: &mut TileSamples,
@@ -296,7 +322,23 @@ fn step<A: Accel, B: MaterialModel>(
     if batched {
         buf.numbers.draw();
     }
-    for (j, (&i, hit)) in buf.live.iter().zip(&buf.hits).enumerate() {
+    if let Some(ls) = lane_scene {
+        shade_lanes(
+            ls,
+            lanes,
+            &buf.live,
+            &buf.hits,
+            batched.then_some(&buf.numbers),
+            &mut buf.shadows,
+            &mut buf.next_live,
+        );
+    }
+    let per_path = if lane_scene.is_some() {
+        0
+    } else {
+        buf.live.len()
+    };
+    for (j, (&i, hit)) in buf.live[..per_path].iter().zip(&buf.hits).enumerate() {
         let lane = &mut lanes[i as usize];
         let Some(hit) = hit else {
             escaped(scene, &mut lane.state);

@@ -22,7 +22,7 @@ pub use envmap::{
     read_latlong, EnvMapError, EnvMapSource, EnvSampling, EnvironmentMap, LatLongImage,
 };
 pub use sampler::{LightSampler, PowerLightSampler};
-pub use triangle::{TriangleLight, TriangleShape};
+pub use triangle::{solid_angle_pdf, TriangleLight, TriangleShape};
 
 use crate::accel::SceneGeometry;
 use crate::interaction::Interaction;
@@ -162,12 +162,35 @@ impl Lights {
         uc: f32,
         u: Vec2,
     ) -> Option<LightSample> {
-        let (i, pmf) = self.sampler.sample(&it.sp, uc)?;
+        let (i, pmf) = self.choose(&it.sp, uc)?;
         let s = match &self.lights[i as usize] {
             Light::Triangle(t) => t.sample(geometry, it, pmf, u)?,
             Light::Environment(e) => e.sample(pmf, u),
         };
         (s.pdf > 0.0 && s.pdf.is_finite()).then_some(s)
+    }
+
+    /// The light [`Lights::sample`] picks for `receiver` with the choice number `u`, and
+    /// the probability of that choice; None when no light has power.
+    #[inline(always)]
+    pub fn choose(&self, receiver: &SurfacePoint, u: f32) -> Option<(u32, f32)> {
+        self.sampler.sample(receiver, u)
+    }
+
+    /// The probability that [`Lights::choose`] picks `light` for `receiver`.
+    #[inline(always)]
+    pub fn choice_pmf(&self, receiver: &SurfacePoint, light: u32) -> f32 {
+        self.sampler.pmf(receiver, light)
+    }
+
+    /// Light `i`, if there is one.
+    pub fn get(&self, i: u32) -> Option<&Light> {
+        self.lights.get(i as usize)
+    }
+
+    /// All lights, in index order.
+    pub fn all(&self) -> &[Light] {
+        &self.lights
     }
 
     /// Solid-angle density with which [`Lights::sample`] from `from` would have produced

@@ -31,6 +31,55 @@ impl TriangleShape {
             area: 0.5 * cross.length(),
         }
     }
+
+    /// A point uniform by area seen from `receiver`, from the numbers `u`, with the
+    /// choice probability `pmf`: the point (error bound, the shape's normal), the unit
+    /// direction to it and its solid-angle density. None where nothing can be lit
+    /// (degenerate shape, the receiver on it, its back face when only the front emits).
+    /// Plain float arithmetic without calls: the lane kernels run it across lanes.
+    #[inline(always)]
+    pub fn sample_from(
+        &self,
+        receiver: Vec3,
+        u: Vec2,
+        pmf: f32,
+        two_sided: bool,
+    ) -> Option<(SurfacePoint, Vec3, f32)> {
+        let TriangleShape { corners, n, area } = *self;
+        let [p0, p1, p2] = corners;
+        let b = sample_uniform_triangle(u);
+        let p = b.x * p0 + b.y * p1 + b.z * p2;
+        let p_error = gamma(6) * ((b.x * p0).abs() + (b.y * p1).abs() + (b.z * p2).abs());
+        if area <= 0.0 || n == Vec3::ZERO {
+            return None;
+        }
+        let to = p - receiver;
+        let dist2 = to.length_squared();
+        if dist2 <= 0.0 {
+            return None;
+        }
+        let wi = to / dist2.sqrt();
+        let cos_l = n.dot(-wi);
+        if !(two_sided || cos_l > 0.0) {
+            return None;
+        }
+        let pdf = pmf * dist2 / (cos_l.abs() * area);
+        Some((SurfacePoint { p, p_error, n }, wi, pdf))
+    }
+}
+
+/// Solid-angle density at `from` of a point `p` (normal `n`) sampled uniformly on an
+/// emitter of area `area` chosen with probability `pmf`; 0 for a degenerate emitter or a
+/// grazing direction.
+#[inline(always)]
+pub fn solid_angle_pdf(pmf: f32, area: f32, from: Vec3, p: Vec3, n: Vec3) -> f32 {
+    let to = p - from;
+    let dist2 = to.length_squared();
+    let cos_l = n.dot(to / dist2.sqrt()).abs();
+    if area <= 0.0 || cos_l <= 0.0 {
+        return 0.0;
+    }
+    pmf * dist2 / (cos_l * area)
 }
 
 /// One emissive triangle of a mesh.
@@ -106,29 +155,14 @@ impl TriangleLight {
         if !geometry.meshes[self.mesh as usize].exists_at(it.time) {
             return None;
         }
-        let TriangleShape { corners, n, area } = self.shape(geometry, it.time);
-        let [p0, p1, p2] = corners;
-        let b = sample_uniform_triangle(u);
-        let p = b.x * p0 + b.y * p1 + b.z * p2;
-        let p_error = gamma(6) * ((b.x * p0).abs() + (b.y * p1).abs() + (b.z * p2).abs());
-        if area <= 0.0 || n == Vec3::ZERO {
-            return None;
-        }
-        let to = p - it.sp.p;
-        let dist2 = to.length_squared();
-        if dist2 <= 0.0 {
-            return None;
-        }
-        let wi = to / dist2.sqrt();
-        let cos_l = n.dot(-wi);
-        if !(self.two_sided || cos_l > 0.0) {
-            return None;
-        }
+        let (point, wi, pdf) =
+            self.shape(geometry, it.time)
+                .sample_from(it.sp.p, u, pmf, self.two_sided)?;
         Some(LightSample {
             le: self.radiance,
             wi,
-            pdf: pmf * dist2 / (cos_l.abs() * area),
-            point: LightPoint::Surface(SurfacePoint { p, p_error, n }),
+            pdf,
+            point: LightPoint::Surface(point),
         })
     }
 
@@ -142,12 +176,6 @@ impl TriangleLight {
         pmf: f32,
     ) -> f32 {
         let area = self.shape(geometry, it.time).area;
-        let to = it.sp.p - from.p;
-        let dist2 = to.length_squared();
-        let cos_l = it.sp.n.dot(to / dist2.sqrt()).abs();
-        if area <= 0.0 || cos_l <= 0.0 {
-            return 0.0;
-        }
-        pmf * dist2 / (cos_l * area)
+        solid_angle_pdf(pmf, area, from.p, it.sp.p, it.sp.n)
     }
 }

@@ -18,6 +18,7 @@ use crate::accel::SceneGeometry;
 use crate::bsdf::Bsdf;
 use crate::camera::Camera;
 use crate::geometry::{vertex_at, Hit, Ray};
+use crate::interaction::{hit_point, winding_normal};
 use crate::light::Lights;
 use crate::material::{Material, SurfaceMaps};
 use crate::math::Rgb;
@@ -209,9 +210,8 @@ impl Scene {
         let [p0, p1, p2] = mesh.triangle_at(hit.prim, time);
         let (b1, b2) = (hit.b1, hit.b2);
         let b0 = 1.0 - b1 - b2;
-        let mut p = b0 * p0 + b1 * p1 + b2 * p2;
-        let mut p_error = gamma(7) * ((b0 * p0).abs() + (b1 * p1).abs() + (b2 * p2).abs());
-        let mut ng = (p1 - p0).cross(p2 - p0).normalize_or_zero();
+        let (mut p, mut p_error) = hit_point([p0, p1, p2], b1, b2);
+        let mut ng = winding_normal([p0, p1, p2]);
         let idx = mesh.indices[hit.prim as usize];
         let mut ns = match &shading.normals {
             Some(keys) => {

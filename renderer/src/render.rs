@@ -239,11 +239,16 @@ pub enum EngineKind {
     /// "The two engines"); both make the same image.
     #[default]
     Wavefront,
+    /// The wavefront engine with its lane kernel off: every path shaded on its own, as
+    /// for the scenes the lane kernel does not cover ([`crate::integrator::LaneScene`]).
+    /// For measuring what the lanes buy; the same image.
+    WavefrontPerPath,
 }
 
 crate::names::named_enum!(EngineKind, "engine", {
     Path => "path",
     Wavefront => "wavefront",
+    WavefrontPerPath => "wavefront-per-path",
 });
 
 impl EngineKind {
@@ -252,7 +257,9 @@ impl EngineKind {
     pub fn state_bytes(self) -> usize {
         match self {
             EngineKind::Path => 0,
-            EngineKind::Wavefront => WavefrontEngine::default().state_bytes(),
+            EngineKind::Wavefront | EngineKind::WavefrontPerPath => {
+                WavefrontEngine::default().state_bytes()
+            }
         }
     }
 }
@@ -293,6 +300,17 @@ pub fn render_job<A: Accel>(
             scene,
             accel,
             &WavefrontEngine::default(),
+            control,
+            job,
+            film,
+        ),
+        EngineKind::WavefrontPerPath => continue_with(
+            scene,
+            accel,
+            &WavefrontEngine {
+                lanes: false,
+                ..WavefrontEngine::default()
+            },
             control,
             job,
             film,

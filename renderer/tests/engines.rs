@@ -284,13 +284,16 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
 /// the per-path shading of the same kernel: the same estimator functions lane by lane,
 /// so the same image bit for bit, with each integrator, in the baseline and the
 /// dispatched instruction sets, with the vertex numbers drawn per path and across paths,
-/// on both backends. Batches of 37 paths leave chunks part full; roulette from the
-/// second segment and a depth limit end paths at every step; a camera shutter gives
-/// every lane its own time, and rays escape past the open box.
+/// on both backends. Two scenes: the Cornell box (area light, flat triangles, rays
+/// escaping past the open front) and spheres with shading normals on a floor under the
+/// environment map, beside a small area light (both kinds of light chosen at one vertex
+/// across lanes; escaped rays gathering the map). Batches of 37 paths leave chunks part
+/// full; roulette from the second segment and a depth limit end paths at every step; a
+/// camera shutter gives every lane its own time.
 #[test]
 fn the_lane_kernel_makes_the_per_path_image() {
     use renderer::scene::IntegratorKind;
-    let mut scene = common::scene(
+    let scenes = [
         r#"
         version = 1
         [render]
@@ -306,45 +309,92 @@ fn the_lane_kernel_makes_the_per_path_image() {
         type = "mesh"
         file = "cornell-box/CornellBox-Original.obj"
         "#,
-    );
-    scene.settings.roulette_depth = 2;
-    assert!(
-        renderer::integrator::LaneScene::new(&scene).is_some(),
-        "the scene must exercise the lane kernel"
-    );
-    for kind in AccelKind::ALL {
-        let backend =
-            Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0).expect("backend");
-        for integrator in [
-            IntegratorKind::Bsdf,
-            IntegratorKind::Nee,
-            IntegratorKind::Mis,
-        ] {
-            scene.settings.integrator = integrator;
-            for (dispatch, numbers) in [
-                (false, VertexNumbers::PerPath),
-                (true, VertexNumbers::AcrossPaths),
-                (true, VertexNumbers::PerPath),
+        r#"
+        version = 1
+        [render]
+        resolution = [24, 16]
+        spp = 4
+        max_depth = 6
+        [camera]
+        look_from = [0, 1.4, 6]
+        look_at = [0, 0.7, 0]
+        fov = 40
+        shutter = [0, 1]
+        [environment]
+        map = "envmaps/quarry_01_1k.hdr"
+        rotate = -60
+        [materials.grey]
+        type = "diffuse"
+        reflectance = 0.6
+        [materials.lamp]
+        type = "diffuse"
+        reflectance = 0
+        [[shapes]]
+        type = "quad"
+        corners = [[-6, 0, 6], [6, 0, 6], [6, 0, -6], [-6, 0, -6]]
+        material = "grey"
+        [[shapes]]
+        type = "sphere"
+        center = [-0.8, 0.7, 0]
+        radius = 0.7
+        material = "grey"
+        [[shapes]]
+        type = "sphere"
+        center = [0.9, 0.5, 0.3]
+        radius = 0.5
+        material = "grey"
+        [[shapes]]
+        type = "quad"
+        corners = [[-0.5, 2.5, -0.5], [0.5, 2.5, -0.5], [0.5, 2.5, 0.5], [-0.5, 2.5, 0.5]]
+        material = "lamp"
+        emission = [30, 30, 30]
+        "#,
+    ];
+    for (s, text) in scenes.iter().enumerate() {
+        let mut scene = common::scene(text);
+        scene.settings.roulette_depth = 2;
+        assert!(
+            renderer::integrator::LaneScene::new(&scene).is_some(),
+            "scene {s} must exercise the lane kernel"
+        );
+        for kind in AccelKind::ALL {
+            let backend = Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0)
+                .expect("backend");
+            for integrator in [
+                IntegratorKind::Bsdf,
+                IntegratorKind::Nee,
+                IntegratorKind::Mis,
             ] {
-                let engine = |lanes| WavefrontEngine {
-                    batch: 37,
-                    dispatch,
-                    vertex_numbers: numbers,
-                    lanes,
-                    ..Default::default()
-                };
-                let (a, _) = render(&scene, &backend, &engine(false));
-                let (b, _) = render(&scene, &backend, &engine(true));
-                let (ma, mb) = (a.mean(), b.mean());
-                let first = ma.iter().zip(&mb).position(|(x, y)| x != y);
-                assert!(
-                    a == b,
-                    "{kind:?}, {integrator:?}, dispatch {dispatch}, {numbers:?}: the lane \
-                     kernel's image differs (first at pixel {first:?}: {:?} against {:?})",
-                    first.map(|i| ma[i]),
-                    first.map(|i| mb[i]),
-                );
-                assert!(ImageStats::of(&b).mean() > 0.0, "{kind:?}: a black image");
+                scene.settings.integrator = integrator;
+                for (dispatch, numbers) in [
+                    (false, VertexNumbers::PerPath),
+                    (true, VertexNumbers::AcrossPaths),
+                    (true, VertexNumbers::PerPath),
+                ] {
+                    let engine = |lanes| WavefrontEngine {
+                        batch: 37,
+                        dispatch,
+                        vertex_numbers: numbers,
+                        lanes,
+                        ..Default::default()
+                    };
+                    let (a, _) = render(&scene, &backend, &engine(false));
+                    let (b, _) = render(&scene, &backend, &engine(true));
+                    let (ma, mb) = (a.mean(), b.mean());
+                    let first = ma.iter().zip(&mb).position(|(x, y)| x != y);
+                    assert!(
+                        a == b,
+                        "scene {s}, {kind:?}, {integrator:?}, dispatch {dispatch}, {numbers:?}: \
+                         the lane kernel's image differs (first at pixel {first:?}: {:?} \
+                         against {:?})",
+                        first.map(|i| ma[i]),
+                        first.map(|i| mb[i]),
+                    );
+                    assert!(
+                        ImageStats::of(&b).mean() > 0.0,
+                        "scene {s}, {kind:?}: a black image"
+                    );
+                }
             }
         }
     }

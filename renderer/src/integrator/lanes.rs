@@ -1,6 +1,7 @@
 //! The lane kernel: the shading of one wavefront step, [`LANES`] paths at a time in SIMD
-//! lanes, for the scenes it covers ([`LaneScene`]: meshes that never move, constant
-//! Lambertian materials, fixed area lights, no environment, no textures).
+//! lanes, for the scenes it covers ([`LaneScene`]: meshes that never move, with or without
+//! shading normals, constant Lambertian materials, fixed area lights and any
+//! environment).
 //!
 //! A step's live paths are shaded in chunks of [`LANES`]. Each chunk is gathered into
 //! structure-of-arrays form (one array per coordinate: the hit triangles' corners, the
@@ -72,6 +73,8 @@ impl V3s {
 struct LaneMesh<'s> {
     indices: &'s [[u32; 3]],
     positions: &'s [Vec3],
+    /// Per-vertex shading normals, if the mesh has them.
+    normals: Option<&'s [Vec3]>,
     reflectance: Rgb,
     /// Emitted radiance (zero where the mesh does not emit).
     emission: Rgb,
@@ -90,16 +93,16 @@ pub struct LaneScene<'s> {
 impl<'s> LaneScene<'s> {
     /// The lane kernel's view of `scene`, or None when the scene uses something the kernel
     /// does not model (then the per-path shading runs): a material other than constant
-    /// Lambertian, a normal map, shading normals, moving, instanced or part-time meshes,
-    /// an environment, an emitter whose shape changes over the shutter.
+    /// Lambertian, a normal map, moving, instanced or part-time meshes, an emitter whose
+    /// shape changes over the shutter.
     pub fn new(scene: &'s Scene) -> Option<LaneScene<'s>> {
         let g = &scene.geometry;
-        if !g.instances.is_empty() || scene.lights.environment().is_some() {
+        if !g.instances.is_empty() {
             return None;
         }
         let fixed_lights = scene.lights.all().iter().all(|l| match l {
             Light::Triangle(t) => t.fixed.is_some(),
-            Light::Environment(_) => false,
+            Light::Environment(_) => true,
         });
         if !fixed_lights || scene.surface_maps.iter().any(|m| m.normal.is_some()) {
             return None;
@@ -108,7 +111,12 @@ impl<'s> LaneScene<'s> {
         for (mesh, shading) in g.meshes.iter().zip(&scene.shading) {
             let static_always =
                 mesh.keys.len() == 1 && mesh.time_range.0 <= 0.0 && mesh.time_range.1 >= 1.0;
-            if !static_always || shading.normals.is_some() {
+            let normals = match &shading.normals {
+                Some(keys) if keys.len() == 1 => Some(keys[0].as_slice()),
+                Some(_) => return None,
+                None => None,
+            };
+            if !static_always {
                 return None;
             }
             let reflectance = match &scene.materials[shading.material as usize] {
@@ -121,6 +129,7 @@ impl<'s> LaneScene<'s> {
             meshes.push(LaneMesh {
                 indices: &mesh.indices,
                 positions: &mesh.keys[0],
+                normals,
                 reflectance,
                 emission: shading.emission.unwrap_or(Rgb::ZERO),
                 emits: shading.emission.is_some(),
@@ -149,6 +158,11 @@ struct Gathered {
     p0: V3s,
     p1: V3s,
     p2: V3s,
+    /// The hit triangle's vertex normals, where its mesh has them.
+    has_normals: Lanes<bool>,
+    n0: V3s,
+    n1: V3s,
+    n2: V3s,
     beta: V3s,
     reflectance: V3s,
     emission: V3s,
@@ -189,10 +203,14 @@ struct Surfaces {
     emitted_any: Lanes<bool>,
 }
 
-/// The light each lane samples: its shape and radiance (`chosen` false: none).
+/// The light each lane samples: its shape and radiance (`chosen` false: none), or for
+/// the environment (`infinite`), its direction `wi` and density `pdf`, sampled already.
 #[derive(Default)]
 struct Chosen {
     chosen: Lanes<bool>,
+    infinite: Lanes<bool>,
+    wi: V3s,
+    pdf: Lanes<f32>,
     c0: V3s,
     c1: V3s,
     c2: V3s,
@@ -209,6 +227,7 @@ struct Shaded {
     shadow: Lanes<bool>,
     shadow_o: V3s,
     shadow_d: V3s,
+    shadow_t_max: Lanes<f32>,
     contribution: V3s,
     /// The path goes on with the ray `next_o`, `next_d` and throughput `beta`.
     alive: Lanes<bool>,
@@ -237,12 +256,16 @@ pub(super) fn shade_lanes(
     next_live: &mut Vec<u32>,
 ) {
     let settings = &ls.scene.settings;
+    // Made once per step, not per chunk (zeroing them per chunk measured 2 % of a
+    // Cornell render): every chunk writes each field its first `n` lanes read, and
+    // nothing reads the lanes past `n`.
+    let mut g = Gathered::default();
+    let mut sf = Surfaces::default();
+    let mut ch = Chosen::default();
+    let mut out = Shaded::default();
     for base in (0..live.len()).step_by(LANES) {
         let n = (live.len() - base).min(LANES);
-        let mut g = Gathered {
-            n,
-            ..Gathered::default()
-        };
+        g.n = n;
         gather(
             ls,
             paths,
@@ -267,17 +290,18 @@ pub(super) fn shade_lanes(
                 g.u_bsdf[1][k] = u.bsdf_direction.y;
             }
         }
-        let mut sf = Surfaces::default();
         reconstruct(settings, &g, &mut sf);
-        let mut ch = Chosen::default();
         if settings.integrator != IntegratorKind::Bsdf {
             choose(ls, &g, &sf, &mut ch);
         }
-        let mut out = Shaded::default();
         shade(settings, &g, &sf, &ch, &mut out);
         for k in 0..n {
             let i = live[base + k];
             let state = &mut paths[i as usize].state;
+            if !g.hit[k] {
+                super::escaped(ls.scene, state);
+                continue;
+            }
             if sf.emitted_any[k] {
                 state.l += sf.emitted.get(k);
             }
@@ -286,7 +310,7 @@ pub(super) fn shade_lanes(
                     i,
                     ShadowQuery {
                         ray: Ray::new(out.shadow_o.get(k), out.shadow_d.get(k), g.time[k]),
-                        t_max: 1.0 - SHADOW_EPSILON,
+                        t_max: out.shadow_t_max[k],
                         contribution: out.contribution.get(k),
                     },
                 ));
@@ -320,8 +344,12 @@ fn gather(ls: &LaneScene, paths: &[Lane], live: &[u32], hits: &[Option<Hit>], g:
     let lights = &ls.scene.lights;
     for (k, (&i, hit)) in live.iter().zip(hits).enumerate() {
         let state = &paths[i as usize].state;
-        // A ray that escapes ends its path: the kernel's scenes have no environment.
-        let Some(hit) = hit else { continue };
+        // A ray that escapes ends its path (the environment's light is added on write-back).
+        let Some(hit) = hit else {
+            g.hit[k] = false;
+            g.deep[k] = false;
+            continue;
+        };
         let mesh = &ls.meshes[hit.mesh as usize];
         let idx = mesh.indices[hit.prim as usize];
         g.hit[k] = true;
@@ -334,6 +362,12 @@ fn gather(ls: &LaneScene, paths: &[Lane], live: &[u32], hits: &[Option<Hit>], g:
         g.p0.set(k, mesh.positions[idx[0] as usize]);
         g.p1.set(k, mesh.positions[idx[1] as usize]);
         g.p2.set(k, mesh.positions[idx[2] as usize]);
+        g.has_normals[k] = mesh.normals.is_some();
+        if let Some(normals) = mesh.normals {
+            g.n0.set(k, normals[idx[0] as usize]);
+            g.n1.set(k, normals[idx[1] as usize]);
+            g.n2.set(k, normals[idx[2] as usize]);
+        }
         g.beta.set(k, state.beta);
         g.reflectance.set(k, mesh.reflectance);
         g.emission.set(k, mesh.emission);
@@ -342,8 +376,10 @@ fn gather(ls: &LaneScene, paths: &[Lane], live: &[u32], hits: &[Option<Hit>], g:
         g.prev_specular[k] = state.prev_specular;
         g.prev_pdf[k] = state.prev_pdf;
         g.segment[k] = state.segment;
+        g.has_prev[k] = state.prev_sp.is_some();
+        g.own_area[k] = 0.0;
+        g.own_pmf[k] = 0.0;
         if let Some(from) = &state.prev_sp {
-            g.has_prev[k] = true;
             g.prev_p.set(k, from.p);
             // The light this triangle is, for the MIS weight of its emission.
             if let (true, Some(first)) = (mesh.emits, mesh.first_light) {
@@ -370,13 +406,26 @@ fn reconstruct(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
         let d = g.d.get(k);
         let (p, p_error) = hit_point(corners, g.b1[k], g.b2[k]);
         let ng0 = winding_normal(corners);
+        let (b1, b2) = (g.b1[k], g.b2[k]);
+        let b0 = 1.0 - b1 - b2;
+        let ns0 = (b0 * g.n0.get(k) + b1 * g.n1.get(k) + b2 * g.n2.get(k)).normalize_or_zero();
+        let ns0 = if g.has_normals[k] { ns0 } else { Vec3::ZERO };
         let wo = -d.normalize();
         // A sliver too thin for its normal to be computed: face the ray.
         let ng = if ng0 == Vec3::ZERO { wo } else { ng0 };
-        // Lambertian surfaces are shaded on the side the path arrives from; without
-        // shading normals the frame's normal is the geometric one.
-        let ng_side = if wo.dot(ng) < 0.0 { -ng } else { ng };
-        let frame = Frame::from_normal(ng_side);
+        // The shading normal on the geometric normal's side (the geometric normal where
+        // there is none).
+        let ns = if ns0 == Vec3::ZERO || !ns0.is_finite() {
+            ng
+        } else if ng.dot(ns0) < 0.0 {
+            -ns0
+        } else {
+            ns0
+        };
+        // Lambertian surfaces are shaded on the side the path arrives from.
+        let flip = wo.dot(ng) < 0.0;
+        let ng_side = if flip { -ng } else { ng };
+        let frame = Frame::from_normal(if flip { -ns } else { ns });
         sf.p.set(k, p);
         sf.p_error.set(k, p_error);
         sf.ng.set(k, ng);
@@ -410,6 +459,8 @@ fn reconstruct(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
 fn choose(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut Chosen) {
     let lights = &ls.scene.lights;
     for k in 0..g.n {
+        ch.chosen[k] = false;
+        ch.infinite[k] = false;
         if !g.deep[k] {
             continue;
         }
@@ -421,14 +472,27 @@ fn choose(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut Chosen) {
         let Some((i, pmf)) = lights.choose(&receiver, g.u_choice[k]) else {
             continue;
         };
-        // Every light of the kernel's scenes is a triangle of fixed shape.
-        let Some(Light::Triangle(t)) = lights.get(i) else {
-            continue;
+        let t = match lights.get(i) {
+            Some(Light::Triangle(t)) => t,
+            Some(Light::Environment(e)) => {
+                // Sampled here, per lane: a map's sampling searches its distribution.
+                let u = Vec2::new(g.u_light[0][k], g.u_light[1][k]);
+                let s = e.sample(pmf, u);
+                ch.chosen[k] = s.pdf > 0.0 && s.pdf.is_finite();
+                ch.infinite[k] = true;
+                ch.wi.set(k, s.wi);
+                ch.pdf[k] = s.pdf;
+                ch.le.set(k, s.le);
+                continue;
+            }
+            None => continue,
         };
+        // Every triangle light of the kernel's scenes has a fixed shape.
         let Some(TriangleShape { corners, n, area }) = t.fixed else {
             continue;
         };
         ch.chosen[k] = true;
+        ch.infinite[k] = false;
         ch.c0.set(k, corners[0]);
         ch.c1.set(k, corners[1]);
         ch.c2.set(k, corners[2]);
@@ -476,13 +540,20 @@ fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, ou
         };
         let u_light = Vec2::new(g.u_light[0][k], g.u_light[1][k]);
         let sample = shape.sample_from(sp.p, u_light, ch.pmf[k], ch.two_sided[k]);
-        let sampled_light = sample.is_some();
+        let infinite = ch.infinite[k];
+        let sampled_light = sample.is_some() || infinite;
         let (lp, wi, pdf) = sample.unwrap_or((nowhere, Vec3::ZERO, 0.0));
+        let (wi, pdf) = if infinite {
+            (ch.wi.get(k), ch.pdf[k])
+        } else {
+            (wi, pdf)
+        };
         let wi_local = frame.to_local(wi);
         let lit = wo_local.z > 0.0 && wi_local.z > 0.0;
         let valid = wi.dot(ng_side) * wo_ng > 0.0;
+        // The shadow ray: to the light's point, or towards the environment.
         let to = lp.offset_origin(sp.p - lp.p);
-        let from = sp.offset_origin(to - sp.p);
+        let from = sp.offset_origin(if infinite { wi } else { to - sp.p });
         let w = if mis {
             power_heuristic(1.0, pdf, 1.0, cosine_hemisphere_pdf(wi_local.z))
         } else {
@@ -497,7 +568,12 @@ fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, ou
             && f != Rgb::ZERO
             && valid;
         out.shadow_o.set(k, from);
-        out.shadow_d.set(k, to - from);
+        out.shadow_d.set(k, if infinite { wi } else { to - from });
+        out.shadow_t_max[k] = if infinite {
+            f32::INFINITY
+        } else {
+            1.0 - SHADOW_EPSILON
+        };
         out.contribution
             .set(k, beta * f * ch.le.get(k) * (wi_local.z.abs() * w / pdf));
         // BSDF sampling: the cosine-weighted hemisphere.

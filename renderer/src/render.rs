@@ -308,7 +308,7 @@ pub fn render_job<A: Accel>(
             scene,
             accel,
             &WavefrontEngine {
-                lanes: false,
+                lanes: crate::integrator::LaneKernel::Off,
                 ..WavefrontEngine::default()
             },
             control,

@@ -90,7 +90,30 @@ impl SurfacePoint {
         (Ray::new(from, to - from, time), 1.0 - SHADOW_EPSILON)
     }
 
+    /// [`SurfacePoint::spawn_ray_to`] `target` (`infinite` false) or
+    /// [`SurfacePoint::spawn_ray_to_infinity`] in direction `d` (`infinite` true), the same
+    /// rays, in one computation without branches for the lane kernels (which choose per
+    /// lane by a select).
+    #[inline(always)]
+    pub fn spawn_shadow_ray(
+        &self,
+        target: &SurfacePoint,
+        d: Vec3,
+        infinite: bool,
+        time: f32,
+    ) -> (Ray, f32) {
+        let to = target.offset_origin(self.p - target.p);
+        let from = self.offset_origin(if infinite { d } else { to - self.p });
+        let (dir, t_max) = if infinite {
+            (d, f32::INFINITY)
+        } else {
+            (to - from, 1.0 - SHADOW_EPSILON)
+        };
+        (Ray::new(from, dir, time), t_max)
+    }
+
     /// A shadow ray from this point in direction `d` towards infinity (environment light).
+    #[inline(always)]
     pub fn spawn_ray_to_infinity(&self, d: Vec3, time: f32) -> (Ray, f32) {
         (self.spawn_ray(d, time), f32::INFINITY)
     }

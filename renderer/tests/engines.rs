@@ -11,7 +11,7 @@ use renderer::accel::backend::{AccelKind, Backend};
 use renderer::accel::BuildOptions;
 use renderer::engine::Engine;
 use renderer::film::Film;
-use renderer::integrator::{PathEngine, VertexNumbers, WavefrontEngine};
+use renderer::integrator::{LaneKernel, PathEngine, VertexNumbers, WavefrontEngine};
 use renderer::render::RenderStats;
 use renderer::testing::ImageStats;
 
@@ -371,11 +371,15 @@ fn the_lane_kernel_makes_the_per_path_image() {
                     (true, VertexNumbers::AcrossPaths),
                     (true, VertexNumbers::PerPath),
                 ] {
-                    let engine = |lanes| WavefrontEngine {
+                    let engine = |lanes: bool| WavefrontEngine {
                         batch: 37,
                         dispatch,
                         vertex_numbers: numbers,
-                        lanes,
+                        lanes: if lanes {
+                            LaneKernel::On
+                        } else {
+                            LaneKernel::Off
+                        },
                         ..Default::default()
                     };
                     let (a, _) = render(&scene, &backend, &engine(false));

@@ -28,7 +28,7 @@ use crate::material::Material;
 use crate::math::{cosine_hemisphere_pdf, power_heuristic, sample_cosine_hemisphere, Frame, Rgb};
 use crate::sampler::VertexBatch;
 use crate::scene::{IntegratorKind, RenderSettings, Scene};
-use crate::spawn::{SurfacePoint, SHADOW_EPSILON};
+use crate::spawn::SurfacePoint;
 use glam::{Vec2, Vec3};
 use std::f32::consts::FRAC_1_PI;
 
@@ -66,6 +66,32 @@ impl V3s {
         self.x[k] = v.x;
         self.y[k] = v.y;
         self.z[k] = v.z;
+    }
+}
+
+/// A ray per lane, in parts.
+#[derive(Clone, Copy, Default)]
+struct Rays {
+    o: V3s,
+    d: V3s,
+    time: Lanes<f32>,
+}
+
+impl Rays {
+    #[inline(always)]
+    fn get(&self, k: usize) -> Ray {
+        Ray {
+            o: self.o.get(k),
+            d: self.d.get(k),
+            time: self.time[k],
+        }
+    }
+
+    #[inline(always)]
+    fn set(&mut self, k: usize, r: &Ray) {
+        self.o.set(k, r.o);
+        self.d.set(k, r.d);
+        self.time[k] = r.time;
     }
 }
 
@@ -150,7 +176,7 @@ struct Gathered {
     hit: Lanes<bool>,
     /// The path may go on past this surface (within the depth limit).
     deep: Lanes<bool>,
-    o: V3s,
+    /// The ray's direction and (clamped) time.
     d: V3s,
     time: Lanes<f32>,
     b1: Lanes<f32>,
@@ -225,18 +251,17 @@ struct Chosen {
 #[derive(Default)]
 struct Shaded {
     shadow: Lanes<bool>,
-    shadow_o: V3s,
-    shadow_d: V3s,
+    /// The shadow ray (made by [`crate::spawn`]) and its extent.
+    shadow_ray: Rays,
     shadow_t_max: Lanes<f32>,
     contribution: V3s,
-    /// The path goes on with the ray `next_o`, `next_d` and throughput `beta`.
+    /// The path goes on with the ray `next` and throughput `beta`.
     alive: Lanes<bool>,
     /// The throughput stopped being finite (the sample is discarded).
     fault: Lanes<bool>,
     beta: V3s,
     pdf: Lanes<f32>,
-    next_o: V3s,
-    next_d: V3s,
+    next: Rays,
 }
 
 /// Shades the live paths `live` (their hits `hits`; their vertex numbers from `numbers`
@@ -309,7 +334,7 @@ pub(super) fn shade_lanes(
                 shadows.push((
                     i,
                     ShadowQuery {
-                        ray: Ray::new(out.shadow_o.get(k), out.shadow_d.get(k), g.time[k]),
+                        ray: out.shadow_ray.get(k),
                         t_max: out.shadow_t_max[k],
                         contribution: out.contribution.get(k),
                     },
@@ -329,7 +354,7 @@ pub(super) fn shade_lanes(
                 });
                 state.cone_width = 0.0;
                 state.segment += 1;
-                state.ray = Ray::new(out.next_o.get(k), out.next_d.get(k), g.time[k]);
+                state.ray = out.next.get(k);
                 next_live.push(i);
             }
         }
@@ -354,7 +379,6 @@ fn gather(ls: &LaneScene, paths: &[Lane], live: &[u32], hits: &[Option<Hit>], g:
         let idx = mesh.indices[hit.prim as usize];
         g.hit[k] = true;
         g.deep[k] = state.segment < max_depth;
-        g.o.set(k, state.ray.o);
         g.d.set(k, state.ray.d);
         g.time[k] = state.ray.clamped_time();
         g.b1[k] = hit.b1;
@@ -552,8 +576,8 @@ fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, ou
         let lit = wo_local.z > 0.0 && wi_local.z > 0.0;
         let valid = wi.dot(ng_side) * wo_ng > 0.0;
         // The shadow ray: to the light's point, or towards the environment.
-        let to = lp.offset_origin(sp.p - lp.p);
-        let from = sp.offset_origin(if infinite { wi } else { to - sp.p });
+        let time = g.time[k];
+        let (shadow_ray, t_max) = sp.spawn_shadow_ray(&lp, wi, infinite, time);
         let w = if mis {
             power_heuristic(1.0, pdf, 1.0, cosine_hemisphere_pdf(wi_local.z))
         } else {
@@ -567,13 +591,8 @@ fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, ou
             && lit
             && f != Rgb::ZERO
             && valid;
-        out.shadow_o.set(k, from);
-        out.shadow_d.set(k, if infinite { wi } else { to - from });
-        out.shadow_t_max[k] = if infinite {
-            f32::INFINITY
-        } else {
-            1.0 - SHADOW_EPSILON
-        };
+        out.shadow_ray.set(k, &shadow_ray);
+        out.shadow_t_max[k] = t_max;
         out.contribution
             .set(k, beta * f * ch.le.get(k) * (wi_local.z.abs() * w / pdf));
         // BSDF sampling: the cosine-weighted hemisphere.
@@ -590,7 +609,6 @@ fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, ou
         out.alive[k] = g.deep[k] && sampled && finite && next != Rgb::ZERO && survives;
         out.beta.set(k, if q < 1.0 { next / q } else { next });
         out.pdf[k] = pdf;
-        out.next_o.set(k, sp.offset_origin(wi));
-        out.next_d.set(k, wi);
+        out.next.set(k, &sp.spawn_ray(wi, time));
     }
 }

@@ -37,7 +37,7 @@ pub use features::SceneFeatures;
 pub use lanes::{LaneScene, LANES};
 
 pub use path::{camera_ray, radiance, sample_pixel, PathEngine};
-pub use wavefront::{kernel_isa, VertexNumbers, WavefrontEngine};
+pub use wavefront::{kernel_isa, LaneKernel, VertexNumbers, WavefrontEngine};
 
 use crate::accel::Accel;
 use crate::bsdf::{Bsdf, ScatteringModel};

@@ -39,10 +39,25 @@ pub struct WavefrontEngine {
     pub dispatch: bool,
     /// How each step draws its paths' vertex numbers (the same numbers every way).
     pub vertex_numbers: VertexNumbers,
-    /// Whether scenes the lane kernel covers ([`LaneScene`]) are shaded by it,
-    /// [`super::LANES`] paths at a time in SIMD lanes; off, path by path (for tests and
-    /// measurements: the image is the same). Only with `specialise`.
-    pub lanes: bool,
+    /// Where scenes the lane kernel covers ([`LaneScene`]) are shaded by it,
+    /// [`super::LANES`] paths at a time in SIMD lanes, rather than path by path (the
+    /// same image either way). Only with `specialise`.
+    pub lanes: LaneKernel,
+}
+
+/// Where the wavefront engine shades with the lane kernel ([`LaneScene`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LaneKernel {
+    /// In the AVX-512 kernel, else path by path: LLVM vectorises the lane loops there
+    /// (0.75× the Cornell box's render time), while in the AVX2 kernel they cost 15 %
+    /// more instructions than shading path by path (README, "The lane kernel"; this
+    /// machine has no AVX2-only CPU to time).
+    #[default]
+    Auto,
+    /// Never: every path shaded on its own.
+    Off,
+    /// In every instruction set (for tests and measurements).
+    On,
 }
 
 /// How a wavefront step draws the random numbers of its live paths' vertices
@@ -66,7 +81,7 @@ impl Default for WavefrontEngine {
             specialise: true,
             dispatch: true,
             vertex_numbers: VertexNumbers::Auto,
-            lanes: true,
+            lanes: LaneKernel::Auto,
         }
     }
 }
@@ -130,19 +145,20 @@ impl Engine for WavefrontEngine {
         // the switch over material kinds (README, "The two engines": 5.3 % fewer
         // instructions on the Cornell box), and a scene the lane kernel covers is shaded
         // in SIMD lanes.
-        let lane_scene = (self.specialise && self.lanes)
+        let lane_scene = (self.specialise && self.lanes != LaneKernel::Off)
             .then(|| LaneScene::new(scene))
             .flatten();
         let k = Kernel {
             batch: self.batch,
             features: &features,
             lanes: lane_scene.as_ref(),
+            lane_kernel: self.lanes,
         };
         let numbers = self.vertex_numbers;
         match (self.specialise && features.diffuse_only, self.dispatch) {
             (true, true) => render_tile_with::<A, Diffuse>(&k, scene, accel, tile, out, numbers),
             (true, false) => render_tile_body::<A, Diffuse>(
-                &k,
+                &k.baseline(),
                 scene,
                 accel,
                 tile,
@@ -151,7 +167,7 @@ impl Engine for WavefrontEngine {
             ),
             (false, true) => render_tile_with::<A, Bsdf>(&k, scene, accel, tile, out, numbers),
             (false, false) => render_tile_body::<A, Bsdf>(
-                &k,
+                &k.baseline(),
                 scene,
                 accel,
                 tile,
@@ -163,6 +179,7 @@ impl Engine for WavefrontEngine {
 }
 
 /// What a tile's kernel is specialised on, chosen once per tile.
+#[derive(Clone, Copy)]
 struct Kernel<'a, 's> {
     /// Most paths in flight.
     batch: usize,
@@ -170,6 +187,18 @@ struct Kernel<'a, 's> {
     features: &'a SceneFeatures,
     /// The lane kernel's view of the scene, where it covers it.
     lanes: Option<&'a LaneScene<'s>>,
+    /// In which instruction sets the lane kernel runs.
+    lane_kernel: LaneKernel,
+}
+
+impl Kernel<'_, '_> {
+    /// The kernel for baseline code: the lane kernel only where forced on.
+    fn baseline(&self) -> Self {
+        Kernel {
+            lanes: self.lanes.filter(|_| self.lane_kernel == LaneKernel::On),
+            ..*self
+        }
+    }
 }
 
 /// The instruction set the wavefront kernels run in on this CPU: `"AVX-512"`, `"AVX2"`
@@ -229,7 +258,18 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
         VertexNumbers::PerPath => false,
         VertexNumbers::AcrossPaths => true,
     };
-    render_tile_body::<A, B>(k, scene, accel, tile, out, batch_numbers)
+    let lanes = match k.lane_kernel {
+        LaneKernel::Auto => {
+            multiversion::target::selected_target!().supports_feature_str("avx512f")
+        }
+        LaneKernel::Off => false,
+        LaneKernel::On => true,
+    };
+    let k = Kernel {
+        lanes: k.lanes.filter(|_| lanes),
+        ..*k
+    };
+    render_tile_body::<A, B>(&k, scene, accel, tile, out, batch_numbers)
 }
 
 /// The body of [`render_tile_with`], in whatever instruction set its caller has;

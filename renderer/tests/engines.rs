@@ -289,7 +289,9 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
 /// environment map, beside a small area light (both kinds of light chosen at one vertex
 /// across lanes; escaped rays gathering the map). Batches of 37 paths leave chunks part
 /// full; roulette from the second segment and a depth limit end paths at every step; a
-/// camera shutter gives every lane its own time.
+/// camera shutter gives every lane its own time. A third scene deforms: the killeroo
+/// pair's two keys (hit reconstruction at each lane's time), with a lamp that shines only
+/// for part of the shutter.
 #[test]
 fn the_lane_kernel_makes_the_per_path_image() {
     use renderer::scene::IntegratorKind;
@@ -348,6 +350,40 @@ fn the_lane_kernel_makes_the_per_path_image() {
         corners = [[-0.5, 2.5, -0.5], [0.5, 2.5, -0.5], [0.5, 2.5, 0.5], [-0.5, 2.5, 0.5]]
         material = "lamp"
         emission = [30, 30, 30]
+        "#,
+        r#"
+        version = 1
+        [render]
+        resolution = [24, 16]
+        spp = 4
+        max_depth = 6
+        [camera]
+        look_from = [400, 20, 30]
+        look_at = [0, 63, -110]
+        up = [-0.33485227, -0.05166127, 0.94085337]
+        fov = 39
+        shutter = [0, 1]
+        [materials.grey]
+        type = "diffuse"
+        reflectance = 0.6
+        [materials.lamp]
+        type = "diffuse"
+        reflectance = 0
+        [[shapes]]
+        type = "mesh"
+        keys = ["killeroo-moving/killeroo-moving_t0.obj", "killeroo-moving/killeroo-moving_t1.obj"]
+        material = "grey"
+        [[shapes]]
+        type = "quad"
+        corners = [[-400, -400, -140], [400, -400, -140], [400, 400, -140], [-400, 400, -140]]
+        material = "grey"
+        [[shapes]]
+        type = "quad"
+        corners = [[150, -60, 200], [250, -60, 200], [250, 60, 200], [150, 60, 200]]
+        material = "lamp"
+        emission = [4, 4, 4]
+        two_sided = true
+        time_range = [0.2, 0.7]
         "#,
     ];
     for (s, text) in scenes.iter().enumerate() {

@@ -1,7 +1,7 @@
 //! The lane kernel: the shading of one wavefront step, [`LANES`] paths at a time in SIMD
-//! lanes, for the scenes it covers ([`LaneScene`]: meshes that never move, with or without
-//! shading normals, constant Lambertian materials, fixed area lights and any
-//! environment).
+//! lanes, for the scenes it covers ([`LaneScene`]: meshes, still or deforming over the
+//! shutter, with or without shading normals; constant Lambertian materials; area lights
+//! and any environment; no instances).
 //!
 //! A step's live paths are shaded in chunks of [`LANES`]. Each chunk is gathered into
 //! structure-of-arrays form (one array per coordinate: the hit triangles' corners, the
@@ -21,7 +21,7 @@
 use super::wavefront::Lane;
 use super::{PathFault, RouletteRule, ShadowQuery};
 use crate::bsdf::Bsdf;
-use crate::geometry::{Hit, Ray};
+use crate::geometry::{vertex_at, Hit, Ray, TriangleMesh};
 use crate::interaction::{hit_point, winding_normal};
 use crate::light::{solid_angle_pdf, Light, TriangleShape};
 use crate::material::Material;
@@ -97,10 +97,9 @@ impl Rays {
 
 /// What the lane kernel reads of a mesh.
 struct LaneMesh<'s> {
-    indices: &'s [[u32; 3]],
-    positions: &'s [Vec3],
-    /// Per-vertex shading normals, if the mesh has them.
-    normals: Option<&'s [Vec3]>,
+    mesh: &'s TriangleMesh,
+    /// Per-vertex shading normals per time step, if the mesh has them.
+    normals: Option<&'s [Vec<Vec3>]>,
     reflectance: Rgb,
     /// Emitted radiance (zero where the mesh does not emit).
     emission: Rgb,
@@ -119,32 +118,18 @@ pub struct LaneScene<'s> {
 impl<'s> LaneScene<'s> {
     /// The lane kernel's view of `scene`, or None when the scene uses something the kernel
     /// does not model (then the per-path shading runs): a material other than constant
-    /// Lambertian, a normal map, moving, instanced or part-time meshes, an emitter whose
-    /// shape changes over the shutter.
+    /// Lambertian, a normal map, instances (rigid motion).
     pub fn new(scene: &'s Scene) -> Option<LaneScene<'s>> {
         let g = &scene.geometry;
         if !g.instances.is_empty() {
             return None;
         }
-        let fixed_lights = scene.lights.all().iter().all(|l| match l {
-            Light::Triangle(t) => t.fixed.is_some(),
-            Light::Environment(_) => true,
-        });
-        if !fixed_lights || scene.surface_maps.iter().any(|m| m.normal.is_some()) {
+        if scene.surface_maps.iter().any(|m| m.normal.is_some()) {
             return None;
         }
         let mut meshes = Vec::with_capacity(g.meshes.len());
         for (mesh, shading) in g.meshes.iter().zip(&scene.shading) {
-            let static_always =
-                mesh.keys.len() == 1 && mesh.time_range.0 <= 0.0 && mesh.time_range.1 >= 1.0;
-            let normals = match &shading.normals {
-                Some(keys) if keys.len() == 1 => Some(keys[0].as_slice()),
-                Some(_) => return None,
-                None => None,
-            };
-            if !static_always {
-                return None;
-            }
+            let normals = shading.normals.as_deref();
             let reflectance = match &scene.materials[shading.material as usize] {
                 m @ Material::Diffuse(_) => match m.constant_bsdf() {
                     Some(Bsdf::Diffuse(d)) => d.reflectance,
@@ -153,8 +138,7 @@ impl<'s> LaneScene<'s> {
                 _ => return None,
             };
             meshes.push(LaneMesh {
-                indices: &mesh.indices,
-                positions: &mesh.keys[0],
+                mesh,
                 normals,
                 reflectance,
                 emission: shading.emission.unwrap_or(Rgb::ZERO),
@@ -366,7 +350,7 @@ pub(super) fn shade_lanes(
 #[inline(always)]
 fn gather(ls: &LaneScene, paths: &[Lane], live: &[u32], hits: &[Option<Hit>], g: &mut Gathered) {
     let max_depth = ls.scene.settings.max_depth;
-    let lights = &ls.scene.lights;
+    let (lights, geometry) = (&ls.scene.lights, &ls.scene.geometry);
     for (k, (&i, hit)) in live.iter().zip(hits).enumerate() {
         let state = &paths[i as usize].state;
         // A ray that escapes ends its path (the environment's light is added on write-back).
@@ -376,21 +360,25 @@ fn gather(ls: &LaneScene, paths: &[Lane], live: &[u32], hits: &[Option<Hit>], g:
             continue;
         };
         let mesh = &ls.meshes[hit.mesh as usize];
-        let idx = mesh.indices[hit.prim as usize];
+        let idx = mesh.mesh.indices[hit.prim as usize];
+        let time = state.ray.clamped_time();
         g.hit[k] = true;
         g.deep[k] = state.segment < max_depth;
         g.d.set(k, state.ray.d);
-        g.time[k] = state.ray.clamped_time();
+        g.time[k] = time;
         g.b1[k] = hit.b1;
         g.b2[k] = hit.b2;
-        g.p0.set(k, mesh.positions[idx[0] as usize]);
-        g.p1.set(k, mesh.positions[idx[1] as usize]);
-        g.p2.set(k, mesh.positions[idx[2] as usize]);
+        // At the lane's time, as the scene's hit reconstruction takes them.
+        let [p0, p1, p2] = mesh.mesh.triangle_at(hit.prim, time);
+        g.p0.set(k, p0);
+        g.p1.set(k, p1);
+        g.p2.set(k, p2);
         g.has_normals[k] = mesh.normals.is_some();
-        if let Some(normals) = mesh.normals {
-            g.n0.set(k, normals[idx[0] as usize]);
-            g.n1.set(k, normals[idx[1] as usize]);
-            g.n2.set(k, normals[idx[2] as usize]);
+        if let Some(keys) = mesh.normals {
+            let key = mesh.mesh.key_at(time);
+            g.n0.set(k, vertex_at(keys, key, idx[0]));
+            g.n1.set(k, vertex_at(keys, key, idx[1]));
+            g.n2.set(k, vertex_at(keys, key, idx[2]));
         }
         g.beta.set(k, state.beta);
         g.reflectance.set(k, mesh.reflectance);
@@ -409,7 +397,7 @@ fn gather(ls: &LaneScene, paths: &[Lane], live: &[u32], hits: &[Option<Hit>], g:
             if let (true, Some(first)) = (mesh.emits, mesh.first_light) {
                 let light = first + hit.prim;
                 if let Some(Light::Triangle(t)) = lights.get(light) {
-                    g.own_area[k] = t.fixed.map_or(0.0, |s| s.area);
+                    g.own_area[k] = t.shape(geometry, time).area;
                     g.own_pmf[k] = lights.choice_pmf(from, light);
                 }
             }
@@ -481,7 +469,7 @@ fn reconstruct(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
 /// Picks each deep lane's light (scalar: the choice reads the light table).
 #[inline(always)]
 fn choose(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut Chosen) {
-    let lights = &ls.scene.lights;
+    let (lights, geometry) = (&ls.scene.lights, &ls.scene.geometry);
     for k in 0..g.n {
         ch.chosen[k] = false;
         ch.infinite[k] = false;
@@ -511,10 +499,13 @@ fn choose(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut Chosen) {
             }
             None => continue,
         };
-        // Every triangle light of the kernel's scenes has a fixed shape.
-        let Some(TriangleShape { corners, n, area }) = t.fixed else {
+        // An emitter that exists only during part of the shutter lights nothing at
+        // other times; a moving one is sampled in its shape at the lane's time.
+        let time = g.time[k];
+        if !geometry.meshes[t.mesh as usize].exists_at(time) {
             continue;
-        };
+        }
+        let TriangleShape { corners, n, area } = t.shape(geometry, time);
         ch.chosen[k] = true;
         ch.infinite[k] = false;
         ch.c0.set(k, corners[0]);

@@ -126,9 +126,9 @@ impl TriangleLight {
         area_power(self.mid_area, luminance(self.radiance)) * sides
     }
 
-    /// The shape at `time`.
+    /// The shape at `time` (the fixed one for a triangle that never moves).
     #[inline]
-    fn shape(&self, geometry: &SceneGeometry, time: f32) -> TriangleShape {
+    pub fn shape(&self, geometry: &SceneGeometry, time: f32) -> TriangleShape {
         match self.fixed {
             Some(shape) => shape,
             None => TriangleShape::new(geometry.world_triangle(

@@ -96,6 +96,11 @@ def ensure_venv():
 
 
 def ember_bin():
+    # EMBER_BIN: an ember binary (or a wrapper running one) to time instead of this
+    # checkout's release build, e.g. one built against Embree 4 (README, "Embree 4 on
+    # Debian 12").
+    if os.environ.get("EMBER_BIN"):
+        return os.environ["EMBER_BIN"]
     exe = ROOT / "target" / "release" / "ember"
     subprocess.run(["cargo", "build", "--release", "-q"], cwd=ROOT, check=True)
     return str(exe)

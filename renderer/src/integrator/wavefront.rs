@@ -346,7 +346,12 @@ fn step<A: Accel, B: MaterialModel>(
     );
     buf.hits.clear();
     buf.hits.resize(buf.rays.len(), None);
-    accel.intersect_batch(&buf.rays, &mut buf.hits);
+    // The first step traces camera rays: a pixel's samples side by side, coherent.
+    if lanes[buf.live[0] as usize].state.segment == 1 {
+        accel.intersect_batch_coherent(&buf.rays, &mut buf.hits);
+    } else {
+        accel.intersect_batch(&buf.rays, &mut buf.hits);
+    }
     out.rays.intersect += buf.rays.len() as u64;
     buf.shadows.clear();
     buf.next_live.clear();

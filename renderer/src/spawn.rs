@@ -85,9 +85,7 @@ impl SurfacePoint {
     /// `t_max = 1 - SHADOW_EPSILON`.
     #[inline(always)]
     pub fn spawn_ray_to(&self, target: &SurfacePoint, time: f32) -> (Ray, f32) {
-        let to = target.offset_origin(self.p - target.p);
-        let from = self.offset_origin(to - self.p);
-        (Ray::new(from, to - from, time), 1.0 - SHADOW_EPSILON)
+        self.spawn_shadow_ray(target, Vec3::ZERO, false, time)
     }
 
     /// [`SurfacePoint::spawn_ray_to`] `target` (`infinite` false) or

@@ -188,11 +188,6 @@ impl Lights {
         self.lights.get(i as usize)
     }
 
-    /// All lights, in index order.
-    pub fn all(&self) -> &[Light] {
-        &self.lights
-    }
-
     /// Solid-angle density with which [`Lights::sample`] from `from` would have produced
     /// the point `it` on triangle light `light` (reached from `from` by BSDF sampling).
     pub fn pdf_triangle(
@@ -203,7 +198,7 @@ impl Lights {
         it: &Interaction,
     ) -> f32 {
         match self.lights.get(light as usize) {
-            Some(Light::Triangle(t)) => t.pdf(geometry, from, it, self.sampler.pmf(from, light)),
+            Some(Light::Triangle(t)) => t.pdf(geometry, from, it, self.choice_pmf(from, light)),
             _ => 0.0,
         }
     }
@@ -220,7 +215,7 @@ impl Lights {
         match self.environment {
             Some(i) => self
                 .environment()
-                .map_or(0.0, |e| e.pdf(dir, self.sampler.pmf(from, i))),
+                .map_or(0.0, |e| e.pdf(dir, self.choice_pmf(from, i))),
             None => 0.0,
         }
     }

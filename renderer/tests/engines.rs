@@ -285,9 +285,11 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
 /// so the same image bit for bit, with each integrator, in the baseline and the
 /// dispatched instruction sets, with the vertex numbers drawn per path and across paths,
 /// on both backends. Two scenes: the Cornell box (area light, flat triangles, rays
-/// escaping past the open front) and spheres with shading normals on a floor under the
-/// environment map, beside a small area light (both kinds of light chosen at one vertex
-/// across lanes; escaped rays gathering the map). Batches of 37 paths leave chunks part
+/// escaping past the open front) and two icosahedra with smooth shading normals on a
+/// floor under the environment map, beside a small area light (both kinds of light
+/// chosen at one vertex across lanes; escaped rays gathering the map; normals tilted up
+/// to 37° from the faces, so that near silhouettes the viewer is often below the shading
+/// surface and the two-sided BSDF mirrors both directions). Batches of 37 paths leave chunks part
 /// full; roulette from the second segment and a depth limit end paths at every step; a
 /// camera shutter gives every lane its own time. A third scene deforms: the killeroo
 /// pair's two keys (hit reconstruction at each lane's time), with a lamp that shines only
@@ -314,7 +316,7 @@ fn the_lane_kernel_makes_the_per_path_image() {
         r#"
         version = 1
         [render]
-        resolution = [24, 16]
+        resolution = [48, 32]
         spp = 4
         max_depth = 6
         [camera]
@@ -340,11 +342,13 @@ fn the_lane_kernel_makes_the_per_path_image() {
         center = [-0.8, 0.7, 0]
         radius = 0.7
         material = "grey"
+        subdivisions = 0
         [[shapes]]
         type = "sphere"
         center = [0.9, 0.5, 0.3]
         radius = 0.5
         material = "grey"
+        subdivisions = 0
         [[shapes]]
         type = "quad"
         corners = [[-0.5, 2.5, -0.5], [0.5, 2.5, -0.5], [0.5, 2.5, 0.5], [-0.5, 2.5, 0.5]]

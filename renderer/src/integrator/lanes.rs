@@ -564,13 +564,21 @@ fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, ou
             (wi, pdf)
         };
         let wi_local = frame.to_local(wi);
-        let lit = wo_local.z > 0.0 && wi_local.z > 0.0;
+        // Two-sided: a `wo` below the shading surface (a shading normal tilted away from
+        // the viewer) is shaded with both directions mirrored, as the BSDFs' `upper` does.
+        let flip = wo_local.z < 0.0;
+        let (wo_z, wi_z) = if flip {
+            (-wo_local.z, -wi_local.z)
+        } else {
+            (wo_local.z, wi_local.z)
+        };
+        let lit = wo_z > 0.0 && wi_z > 0.0;
         let valid = wi.dot(ng_side) * wo_ng > 0.0;
         // The shadow ray: to the light's point, or towards the environment.
         let time = g.time[k];
         let (shadow_ray, t_max) = sp.spawn_shadow_ray(&lp, wi, infinite, time);
         let w = if mis {
-            power_heuristic(1.0, pdf, 1.0, cosine_hemisphere_pdf(wi_local.z))
+            power_heuristic(1.0, pdf, 1.0, cosine_hemisphere_pdf(wi_z))
         } else {
             1.0
         };
@@ -587,10 +595,16 @@ fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, ou
         out.contribution
             .set(k, beta * f * ch.le.get(k) * (wi_local.z.abs() * w / pdf));
         // BSDF sampling: the cosine-weighted hemisphere.
-        let wi_local = sample_cosine_hemisphere(Vec2::new(g.u_bsdf[0][k], g.u_bsdf[1][k]));
-        let pdf = cosine_hemisphere_pdf(wi_local.z);
+        // (in the mirrored frame where `wo` is below, as `upper` does).
+        let wi_up = sample_cosine_hemisphere(Vec2::new(g.u_bsdf[0][k], g.u_bsdf[1][k]));
+        let pdf = cosine_hemisphere_pdf(wi_up.z);
+        let wi_local = if flip {
+            Vec3::new(wi_up.x, wi_up.y, -wi_up.z)
+        } else {
+            wi_up
+        };
         let wi = frame.from_local(wi_local);
-        let sampled = pdf > 0.0 && wo_local.z > 0.0 && wi.dot(ng_side) * wo_ng > 0.0;
+        let sampled = pdf > 0.0 && wo_z > 0.0 && wi.dot(ng_side) * wo_ng > 0.0;
         let next = beta * (f * (wi_local.z.abs() / pdf));
         let finite = next.is_finite();
         // Roulette, on the segment count the path goes on with.

@@ -319,29 +319,6 @@ fn alpha_cut_outs_agree_between_backends() {
         );
         assert_eq!(occ[i], embree.occluded(r, *t), "ray {i}");
     }
-    // Traced as coherent (how the wavefront engine traces camera rays), the answers are
-    // the same bit for bit: the random rays above, and a fan from one point (coherent).
-    let fan: Vec<(Ray, f32)> = (0..4096)
-        .map(|i| {
-            let (x, y) = ((i % 64) as f32 / 64.0 - 0.5, (i / 64) as f32 / 64.0 - 0.5);
-            let ray = Ray::new(Vec3::new(0.0, 0.0, -3.0), Vec3::new(x, y, 1.0), 0.0);
-            (ray, f32::INFINITY)
-        })
-        .collect();
-    for (name, rays) in [("random", &rays), ("fan", &fan)] {
-        let (mut plain, mut coherent) = (vec![None; rays.len()], vec![None; rays.len()]);
-        embree.intersect_batch(rays, &mut plain);
-        embree.intersect_batch_coherent(rays, &mut coherent);
-        let hit = plain.iter().filter(|h| h.is_some()).count();
-        assert!(hit > rays.len() / 10, "{name}: only {hit} hits");
-        let first = plain.iter().zip(&coherent).position(|(a, b)| a != b);
-        assert!(
-            first.is_none(),
-            "{name}: ray {first:?} answered {:?} traced as coherent, {:?} otherwise",
-            first.map(|i| coherent[i]),
-            first.map(|i| plain[i]),
-        );
-    }
 }
 
 #[test]

@@ -443,3 +443,35 @@ fn the_lane_kernel_makes_the_per_path_image() {
         }
     }
 }
+
+/// On a large scene the wavefront engine (packets of the CPU's width) makes the path
+/// engine's image bit for bit, at any thread count: the LBNL conference room (331 179
+/// triangles, glossy materials; in ../shared, skipped when absent) at its 320×240, 16 spp. Small scenes did not show it, but here Embree 3.13.5's
+/// coherent packet traversal, once used for camera rays, answered differently from run
+/// to run (1 to 13 pixels of 76 800 changed between two renders).
+#[test]
+fn the_wavefront_engine_makes_the_path_engines_image_on_the_conference_room() {
+    use common::{render_threads, AccelKind, EngineKind};
+    let obj = common::scenes_dir().join("../../shared/scenes/conference/conference.obj");
+    if !obj.is_file() {
+        eprintln!("skipping: {} is not present", obj.display());
+        return;
+    }
+    let file = common::scenes_dir().join("shared/conference-lights.toml");
+    let mut scene = renderer::scene::load_scene(&file).expect("the conference room");
+    scene.settings.spp = 16;
+    let (path, _) = render_threads(&scene, EngineKind::Path, AccelKind::Embree, 2);
+    for threads in [1, 2] {
+        let (wavefront, _) =
+            render_threads(&scene, EngineKind::Wavefront, AccelKind::Embree, threads);
+        let (a, b) = (path.mean(), wavefront.mean());
+        let differ: Vec<usize> = (0..a.len()).filter(|&i| a[i] != b[i]).collect();
+        assert!(
+            differ.is_empty(),
+            "{threads} thread(s): {} of {} pixels differ from the path engine's, the first {:?}",
+            differ.len(),
+            a.len(),
+            differ.first().map(|&i| (i, a[i], b[i])),
+        );
+    }
+}

@@ -34,13 +34,6 @@ pub trait Accel: Send + Sync {
         }
     }
 
-    /// [`Accel::intersect_batch`] for rays known to be coherent (neighbouring origins and
-    /// directions, as a pixel's camera rays are): the same answers, which a backend may
-    /// find with a traversal made for such rays. The default is `intersect_batch`.
-    fn intersect_batch_coherent(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
-        self.intersect_batch(rays, out);
-    }
-
     /// Occlusion of a batch: `out[i]` answers `rays[i]` exactly as [`Accel::occluded`]
     /// would.
     fn occluded_batch(&self, rays: &[(Ray, f32)], out: &mut [bool]) {

@@ -346,12 +346,10 @@ fn step<A: Accel, B: MaterialModel>(
     );
     buf.hits.clear();
     buf.hits.resize(buf.rays.len(), None);
-    // The first step traces camera rays: a pixel's samples side by side, coherent.
-    if lanes[buf.live[0] as usize].state.segment == 1 {
-        accel.intersect_batch_coherent(&buf.rays, &mut buf.hits);
-    } else {
-        accel.intersect_batch(&buf.rays, &mut buf.hits);
-    }
+    // Camera rays too are traced as incoherent: Embree 3.13.5's coherent packet traversal
+    // answered the same packet differently from run to run on the conference room
+    // (README, "Coherent camera packets, withdrawn").
+    accel.intersect_batch(&buf.rays, &mut buf.hits);
     out.rays.intersect += buf.rays.len() as u64;
     buf.shadows.clear();
     buf.next_live.clear();

@@ -269,11 +269,15 @@ impl Accel for EmbreeAccel {
     }
 
     fn intersect_batch(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
-        self.intersect_packets(rays, out, false);
-    }
-
-    fn intersect_batch_coherent(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
-        self.intersect_packets(rays, out, true);
+        match self.packets {
+            PacketWidth::Sixteen => self.intersect16(rays, out),
+            PacketWidth::Eight => self.intersect8(rays, out),
+            PacketWidth::Single | PacketWidth::Auto => {
+                for (o, (ray, t_max)) in out.iter_mut().zip(rays) {
+                    *o = self.intersect(ray, *t_max);
+                }
+            }
+        }
     }
 
     fn occluded_batch(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
@@ -283,22 +287,6 @@ impl Accel for EmbreeAccel {
             PacketWidth::Single | PacketWidth::Auto => {
                 for (o, (ray, t_max)) in out.iter_mut().zip(rays) {
                     *o = self.occluded(ray, *t_max);
-                }
-            }
-        }
-    }
-}
-
-impl EmbreeAccel {
-    /// [`Accel::intersect_batch`] in packets of the chosen width; `coherent`: the rays
-    /// are coherent (camera rays), and Embree is told so (its coherent packet traversal).
-    fn intersect_packets(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>], coherent: bool) {
-        match self.packets {
-            PacketWidth::Sixteen => self.intersect16(rays, out, coherent),
-            PacketWidth::Eight => self.intersect8(rays, out, coherent),
-            PacketWidth::Single | PacketWidth::Auto => {
-                for (o, (ray, t_max)) in out.iter_mut().zip(rays) {
-                    *o = self.intersect(ray, *t_max);
                 }
             }
         }
@@ -317,7 +305,7 @@ macro_rules! packet_queries {
         struct $mask([i32; $n]);
 
         impl EmbreeAccel {
-            fn $isect_fn(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>], coherent: bool) {
+            fn $isect_fn(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
                 for (rays, out) in rays.chunks($n).zip(out.chunks_mut($n)) {
                     // SAFETY: the packet struct is plain old data (floats and integers):
                     // all zeros is a valid value; every lane Embree reads is filled below or
@@ -331,10 +319,6 @@ macro_rules! packet_queries {
                     #[cfg(embree3)]
                     {
                         let mut ctx = sys::inline::rtcInitIntersectContext();
-                        if coherent {
-                            ctx.flags =
-                                sys::RTCIntersectContextFlags::RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-                        }
                         // SAFETY: committed scene; `valid`, `ctx` and `rh` are valid, aligned
                         // (the mask's and the bindings' alignment) and live for the call.
                         unsafe { sys::$isect(valid.0.as_ptr(), self.top.raw, &mut ctx, &mut rh) };
@@ -344,9 +328,6 @@ macro_rules! packet_queries {
                         let mut ctx = sys::inline::rtcInitRayQueryContext();
                         let mut args = sys::inline::rtcInitIntersectArguments();
                         args.context = &mut ctx;
-                        if coherent {
-                            args.flags = sys::RTCRayQueryFlags::RTC_RAY_QUERY_FLAG_COHERENT;
-                        }
                         // SAFETY: committed scene; `valid`, `args`, `ctx` and `rh` are valid,
                         // aligned and live for the call.
                         unsafe { sys::$isect(valid.0.as_ptr(), self.top.raw, &mut rh, &mut args) };

@@ -293,11 +293,16 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
 /// full; roulette from the second segment and a depth limit end paths at every step; a
 /// camera shutter gives every lane its own time. A third scene deforms: the killeroo
 /// pair's two keys (hit reconstruction at each lane's time), with a lamp that shines only
-/// for part of the shutter.
+/// for part of the shutter. A fourth mixes every BSDF the lanes model (diffuse, glossy on
+/// an icosahedron, rough conductor, mirror) in one chunk with hits they leave to the
+/// per-path shading (glass, a moving instance); the fifth is the shipped cut-outs scene
+/// (a textured floor and a normal-mapped sphere shaded path by path, with MIP ray cones,
+/// beside a glossy fence with an alpha mask in the lanes), at a resolution whose ray
+/// cones are narrow enough for the MIP level to depend on the width the lanes carry.
 #[test]
 fn the_lane_kernel_makes_the_per_path_image() {
     use renderer::scene::IntegratorKind;
-    let scenes = [
+    let texts = [
         r#"
         version = 1
         [render]
@@ -389,14 +394,95 @@ fn the_lane_kernel_makes_the_per_path_image() {
         two_sided = true
         time_range = [0.2, 0.7]
         "#,
+        r#"
+        version = 1
+        [render]
+        resolution = [32, 24]
+        spp = 4
+        max_depth = 6
+        [camera]
+        look_from = [0, 1.5, 5]
+        look_at = [0, 0.6, 0]
+        fov = 45
+        shutter = [0, 1]
+        [environment]
+        radiance = [0.2, 0.25, 0.3]
+        [materials.floor]
+        type = "diffuse"
+        reflectance = 0.6
+        [materials.plastic]
+        type = "glossy"
+        diffuse = [0.5, 0.2, 0.1]
+        specular = 0.04
+        roughness = 0.2
+        [materials.metal]
+        type = "conductor"
+        f0 = [0.95, 0.64, 0.54]
+        roughness = 0.3
+        [materials.mirror]
+        type = "mirror"
+        [materials.glass]
+        type = "dielectric"
+        eta = 1.5
+        [materials.lamp]
+        type = "diffuse"
+        reflectance = 0
+        [[shapes]]
+        type = "quad"
+        corners = [[-4, 0, 4], [4, 0, 4], [4, 0, -4], [-4, 0, -4]]
+        material = "floor"
+        [[shapes]]
+        type = "quad"
+        corners = [[-4, 0, -1.5], [4, 0, -1.5], [4, 3, -1.5], [-4, 3, -1.5]]
+        material = "mirror"
+        [[shapes]]
+        type = "sphere"
+        center = [-1.1, 0.5, 0]
+        radius = 0.5
+        subdivisions = 0
+        material = "plastic"
+        [[shapes]]
+        type = "sphere"
+        center = [0.1, 0.45, 0.5]
+        radius = 0.45
+        subdivisions = 1
+        material = "metal"
+        [[shapes]]
+        type = "sphere"
+        center = [1.2, 0.4, 0]
+        radius = 0.4
+        material = "glass"
+        [[shapes]]
+        type = "sphere"
+        center = [0, 0, 0]
+        radius = 0.3
+        material = "plastic"
+        motion = [{ translate = [-0.5, 1.6, 0.3] }, { translate = [0.5, 1.6, 0.3] }]
+        [[shapes]]
+        type = "quad"
+        corners = [[-0.5, 2.8, -0.5], [0.5, 2.8, -0.5], [0.5, 2.8, 0.5], [-0.5, 2.8, 0.5]]
+        material = "lamp"
+        emission = [20, 20, 20]
+        "#,
     ];
-    for (s, text) in scenes.iter().enumerate() {
-        let mut scene = common::scene(text);
+    let mut scenes: Vec<_> = texts.iter().map(|t| common::scene(t)).collect();
+    let mut cut_outs =
+        renderer::scene::load_scene(&common::scenes_dir().join("cut-outs/cut-outs.toml"))
+            .expect("cut-outs scene");
+    (
+        cut_outs.settings.width,
+        cut_outs.settings.height,
+        cut_outs.settings.spp,
+    ) = (128, 96, 2);
+    scenes.push(cut_outs);
+    for (s, scene) in scenes.iter_mut().enumerate() {
         scene.settings.roulette_depth = 2;
-        assert!(
-            renderer::integrator::LaneScene::new(&scene).is_some(),
-            "scene {s} must exercise the lane kernel"
-        );
+        let lanes = renderer::integrator::LaneScene::new(scene)
+            .unwrap_or_else(|| panic!("scene {s} must exercise the lane kernel"));
+        let covered = (0..scene.geometry.meshes.len() as u32).filter(|&m| lanes.covers_mesh(m));
+        let partly = covered.count() < scene.geometry.meshes.len();
+        assert_eq!(partly, s >= 3, "scene {s}: which meshes the lanes shade");
+        drop(lanes);
         for kind in AccelKind::ALL {
             let backend = Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0)
                 .expect("backend");
@@ -422,8 +508,8 @@ fn the_lane_kernel_makes_the_per_path_image() {
                         },
                         ..Default::default()
                     };
-                    let (a, _) = render(&scene, &backend, &engine(false));
-                    let (b, _) = render(&scene, &backend, &engine(true));
+                    let (a, _) = render(scene, &backend, &engine(false));
+                    let (b, _) = render(scene, &backend, &engine(true));
                     let (ma, mb) = (a.mean(), b.mean());
                     let first = ma.iter().zip(&mb).position(|(x, y)| x != y);
                     assert!(
@@ -444,11 +530,12 @@ fn the_lane_kernel_makes_the_per_path_image() {
     }
 }
 
-/// On a large scene the wavefront engine (packets of the CPU's width) makes the path
-/// engine's image bit for bit, at any thread count: the LBNL conference room (331 179
-/// triangles, glossy materials; in ../shared, skipped when absent) at its 320×240, 16 spp. Small scenes did not show it, but here Embree 3.13.5's
-/// coherent packet traversal, once used for camera rays, answered differently from run
-/// to run (1 to 13 pixels of 76 800 changed between two renders).
+/// On a large scene the wavefront engine (its lane kernel shading glossy materials,
+/// packets of the CPU's width) makes the path engine's image bit for bit, at any thread
+/// count: the LBNL conference room (331 179 triangles, glossy materials; in ../shared,
+/// skipped when absent) at its 320×240, 16 spp. Small scenes did not show it, but here
+/// Embree 3.13.5's coherent packet traversal, once used for camera rays, answered
+/// differently from run to run (1 to 13 pixels of 76 800 changed between two renders).
 #[test]
 fn the_wavefront_engine_makes_the_path_engines_image_on_the_conference_room() {
     use common::{render_threads, AccelKind, EngineKind};

@@ -31,6 +31,7 @@ pub struct RoughConductor {
 
 impl RoughConductor {
     /// Microfacet normal distribution `D(wm)`.
+    #[inline(always)]
     fn d(&self, wm: Vec3) -> f32 {
         let cos2 = wm.z * wm.z;
         if cos2 <= 0.0 {
@@ -43,6 +44,7 @@ impl RoughConductor {
     }
 
     /// Smith's `Λ(w)`.
+    #[inline(always)]
     fn lambda(&self, w: Vec3) -> f32 {
         let cos2 = w.z * w.z;
         if cos2 <= 0.0 {
@@ -52,16 +54,19 @@ impl RoughConductor {
         ((1.0 + self.alpha * self.alpha * tan2).sqrt() - 1.0) / 2.0
     }
 
+    #[inline(always)]
     fn g1(&self, w: Vec3) -> f32 {
         1.0 / (1.0 + self.lambda(w))
     }
 
     /// Height-correlated masking-shadowing `G(wo, wi)`.
+    #[inline(always)]
     fn g(&self, wo: Vec3, wi: Vec3) -> f32 {
         1.0 / (1.0 + self.lambda(wo) + self.lambda(wi))
     }
 
     /// `f = D·G·F / (4 cos θo cos θi)` for both directions above the surface.
+    #[inline(always)]
     pub fn eval(&self, wo: Vec3, wi: Vec3) -> Rgb {
         if wo.z <= 0.0 || wi.z <= 0.0 {
             return Rgb::ZERO;
@@ -76,6 +81,7 @@ impl RoughConductor {
     }
 
     /// Density of visible-normal sampling: `D_wo(wm) / (4 |wo·wm|)`.
+    #[inline(always)]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         if wo.z <= 0.0 || wi.z <= 0.0 {
             return 0.0;
@@ -90,6 +96,7 @@ impl RoughConductor {
     }
 
     /// Samples a visible microfacet normal and reflects `wo` about it.
+    #[inline(always)]
     pub fn sample(&self, wo: Vec3, u: Vec2) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;

@@ -23,6 +23,7 @@ pub fn dielectric(cos_i: f32, eta: f32) -> f32 {
 }
 
 /// Schlick's approximation with normal-incidence reflectance `f0`.
+#[inline(always)]
 pub fn schlick(f0: Rgb, cos_i: f32) -> Rgb {
     let m = (1.0 - cos_i.clamp(0.0, 1.0)).powi(5);
     f0 + (Rgb::ONE - f0) * m

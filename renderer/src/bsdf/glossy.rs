@@ -25,7 +25,7 @@ pub struct Glossy {
 
 impl Glossy {
     /// Probability of sampling the specular lobe.
-    fn p_specular(&self) -> f32 {
+    pub fn p_specular(&self) -> f32 {
         let s = luminance(self.specular.f0);
         let d = luminance(self.diffuse.reflectance);
         if s + d <= 0.0 {

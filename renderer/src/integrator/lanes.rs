@@ -1,36 +1,40 @@
 //! The lane kernel: the shading of one wavefront step, [`LANES`] paths at a time in SIMD
-//! lanes, for the scenes it covers ([`LaneScene`]: meshes, still or deforming over the
-//! shutter, with or without shading normals; constant Lambertian materials; area lights
-//! and any environment; no instances).
+//! lanes, for the hits it covers ([`LaneScene`]: meshes, still or deforming over the
+//! shutter, with or without shading normals, reached without an instance; constant
+//! Lambertian, glossy (Lambert + GGX), rough conductor and mirror materials without a
+//! normal map; area lights and any environment). The step's other hits (dielectrics,
+//! textured materials, normal maps, instances) are shaded path by path beside it.
 //!
-//! A step's live paths are shaded in chunks of [`LANES`]. Each chunk is gathered into
+//! A step's covered hits are shaded in chunks of [`LANES`]. Each chunk is gathered into
 //! structure-of-arrays form (one array per coordinate: the hit triangles' corners, the
 //! rays, the throughputs, the vertex numbers), shaded by loops over lanes whose bodies are
 //! the scalar estimator's own functions (hit reconstruction, the light's point sampling,
-//! the cosine warp, the ray offsets, MIS, roulette), and scattered back into the paths.
-//! Those bodies are plain float arithmetic without calls or data-dependent loads, so LLVM
-//! vectorises the loops in whichever instruction set the wavefront kernel was compiled
-//! for (16 lanes: one AVX-512 register, two AVX2 ones), and every lane computes the bits
-//! the per-path code computes: the image is the path engine's. Branches become masks;
-//! only the loads that depend on a lane's data (the triangle, the chosen light) are
-//! gathered in scalar loops.
+//! the BSDF lobes' eval, pdf and sampling, the ray offsets, MIS, roulette), and scattered
+//! back into the paths. Those bodies are plain float arithmetic without calls or
+//! data-dependent loads, so LLVM vectorises the loops in whichever instruction set the
+//! wavefront kernel was compiled for (16 lanes: one AVX-512 register, two AVX2 ones), and
+//! every lane computes the bits the per-path code computes: the image is the path
+//! engine's. Branches become masks. Hits are grouped by material kind: Lambertian hits
+//! fill chunks shaded with the diffuse lobe alone, the others (glossy, conductor, mirror)
+//! chunks that compute every lobe in every lane and select. Only the loads that depend on
+//! a lane's data (the triangle, the chosen light) are gathered in scalar loops.
 //!
-//! Conventions are the estimator's ([`super`]): world-space directions, `_local` in the
-//! shading frame, solid-angle pdfs.
+//! Conventions are the estimator's ([`super`]) and the BSDFs' ([`crate::bsdf`]):
+//! world-space directions, `_local` in the shading frame, solid-angle pdfs; reflective
+//! BSDFs are two-sided by mirroring both directions when `wo` is below the shading
+//! surface (`_up`: in that mirrored frame).
 
 use super::wavefront::Lane;
 use super::{PathFault, RouletteRule, ShadowQuery};
-use crate::bsdf::Bsdf;
+use crate::bsdf::{Bsdf, BsdfSample, Diffuse, RoughConductor};
 use crate::geometry::{vertex_at, Hit, Ray, TriangleMesh};
 use crate::interaction::{hit_point, winding_normal};
 use crate::light::{solid_angle_pdf, Light, TriangleShape};
-use crate::material::Material;
-use crate::math::{cosine_hemisphere_pdf, power_heuristic, sample_cosine_hemisphere, Frame, Rgb};
+use crate::math::{power_heuristic, Frame, Rgb};
 use crate::sampler::VertexBatch;
 use crate::scene::{IntegratorKind, RenderSettings, Scene};
 use crate::spawn::SurfacePoint;
 use glam::{Vec2, Vec3};
-use std::f32::consts::FRAC_1_PI;
 
 /// Paths shaded together: one AVX-512 register of `f32` (two AVX2 ones, four SSE ones).
 pub const LANES: usize = 16;
@@ -95,12 +99,68 @@ impl Rays {
     }
 }
 
+/// The BSDF kinds the lane kernel models.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum LaneBsdfKind {
+    Diffuse,
+    Glossy,
+    Conductor,
+    Mirror,
+}
+
+/// A constant BSDF as the lane kernel reads it: the [`Bsdf`] variant's parameters.
+#[derive(Clone, Copy, Debug)]
+struct LaneBsdf {
+    kind: LaneBsdfKind,
+    /// The Lambertian albedo (diffuse, and glossy's base) or the mirror's reflectance.
+    reflectance: Rgb,
+    /// The GGX lobe's (glossy, conductor).
+    f0: Rgb,
+    alpha: f32,
+    /// Glossy's probability of sampling its GGX lobe.
+    p_specular: f32,
+}
+
+impl LaneBsdf {
+    /// The lane kernel's form of `bsdf`; None for a kind it does not model.
+    fn of(bsdf: &Bsdf) -> Option<LaneBsdf> {
+        let mut b = LaneBsdf {
+            kind: LaneBsdfKind::Diffuse,
+            reflectance: Rgb::ZERO,
+            f0: Rgb::ZERO,
+            alpha: 1.0,
+            p_specular: 0.0,
+        };
+        match bsdf {
+            Bsdf::Diffuse(d) => b.reflectance = d.reflectance,
+            Bsdf::Glossy(g) => {
+                b.kind = LaneBsdfKind::Glossy;
+                b.reflectance = g.diffuse.reflectance;
+                b.f0 = g.specular.f0;
+                b.alpha = g.specular.alpha;
+                b.p_specular = g.p_specular();
+            }
+            Bsdf::Conductor(c) => {
+                b.kind = LaneBsdfKind::Conductor;
+                b.f0 = c.f0;
+                b.alpha = c.alpha;
+            }
+            Bsdf::Mirror(r) => {
+                b.kind = LaneBsdfKind::Mirror;
+                b.reflectance = *r;
+            }
+            Bsdf::Dielectric(_) => return None,
+        }
+        Some(b)
+    }
+}
+
 /// What the lane kernel reads of a mesh.
 struct LaneMesh<'s> {
     mesh: &'s TriangleMesh,
     /// Per-vertex shading normals per time step, if the mesh has them.
     normals: Option<&'s [Vec<Vec3>]>,
-    reflectance: Rgb,
+    bsdf: LaneBsdf,
     /// Emitted radiance (zero where the mesh does not emit).
     emission: Rgb,
     emits: bool,
@@ -112,42 +172,59 @@ struct LaneMesh<'s> {
 /// A scene as the lane kernel shades it; [`LaneScene::new`] says whether it can.
 pub struct LaneScene<'s> {
     scene: &'s Scene,
-    meshes: Vec<LaneMesh<'s>>,
+    /// Per scene mesh: how the lanes shade it, None where its hits are shaded path by path.
+    meshes: Vec<Option<LaneMesh<'s>>>,
 }
 
 impl<'s> LaneScene<'s> {
-    /// The lane kernel's view of `scene`, or None when the scene uses something the kernel
-    /// does not model (then the per-path shading runs): a material other than constant
-    /// Lambertian, a normal map, instances (rigid motion).
+    /// The lane kernel's view of `scene`, or None when it covers none of the scene's
+    /// meshes. A mesh is covered when its material is constant and diffuse, glossy, a
+    /// rough conductor or a mirror, without a normal map; hits of the others (and hits
+    /// through instances) are shaded path by path in the same step.
     pub fn new(scene: &'s Scene) -> Option<LaneScene<'s>> {
         let g = &scene.geometry;
-        if !g.instances.is_empty() {
+        let meshes: Vec<_> = g
+            .meshes
+            .iter()
+            .zip(&scene.shading)
+            .map(|(mesh, shading)| {
+                let m = shading.material as usize;
+                if scene.surface_maps[m].normal.is_some() {
+                    return None;
+                }
+                let bsdf = LaneBsdf::of(&scene.materials[m].constant_bsdf()?)?;
+                Some(LaneMesh {
+                    mesh,
+                    normals: shading.normals.as_deref(),
+                    bsdf,
+                    emission: shading.emission.unwrap_or(Rgb::ZERO),
+                    emits: shading.emission.is_some(),
+                    two_sided: shading.two_sided,
+                    first_light: shading.light_offset,
+                })
+            })
+            .collect();
+        if meshes.iter().all(Option::is_none) {
             return None;
-        }
-        if scene.surface_maps.iter().any(|m| m.normal.is_some()) {
-            return None;
-        }
-        let mut meshes = Vec::with_capacity(g.meshes.len());
-        for (mesh, shading) in g.meshes.iter().zip(&scene.shading) {
-            let normals = shading.normals.as_deref();
-            let reflectance = match &scene.materials[shading.material as usize] {
-                m @ Material::Diffuse(_) => match m.constant_bsdf() {
-                    Some(Bsdf::Diffuse(d)) => d.reflectance,
-                    _ => return None,
-                },
-                _ => return None,
-            };
-            meshes.push(LaneMesh {
-                mesh,
-                normals,
-                reflectance,
-                emission: shading.emission.unwrap_or(Rgb::ZERO),
-                emits: shading.emission.is_some(),
-                two_sided: shading.two_sided,
-                first_light: shading.light_offset,
-            });
         }
         Some(LaneScene { scene, meshes })
+    }
+
+    /// Whether the lanes shade the hits on scene mesh `mesh` that are not reached through
+    /// an instance.
+    pub fn covers_mesh(&self, mesh: u32) -> bool {
+        self.meshes.get(mesh as usize).is_some_and(Option::is_some)
+    }
+
+    /// How the lanes shade `hit`: None when they leave it to the per-path shading, else
+    /// whether its BSDF is other than Lambertian (a chunk of all lobes).
+    #[inline(always)]
+    fn lane_kind(&self, hit: &Hit) -> Option<bool> {
+        if hit.instance.is_some() {
+            return None;
+        }
+        let m = self.meshes[hit.mesh as usize].as_ref()?;
+        Some(m.bsdf.kind != LaneBsdfKind::Diffuse)
     }
 }
 
@@ -156,8 +233,6 @@ impl<'s> LaneScene<'s> {
 struct Gathered {
     /// Lanes in use (the rest are padding).
     n: usize,
-    /// The lane's ray hit a surface.
-    hit: Lanes<bool>,
     /// The path may go on past this surface (within the depth limit).
     deep: Lanes<bool>,
     /// The ray's direction and (clamped) time.
@@ -174,7 +249,14 @@ struct Gathered {
     n1: V3s,
     n2: V3s,
     beta: V3s,
+    /// The BSDF ([`LaneBsdf`]; the kind flags all false: Lambertian).
     reflectance: V3s,
+    glossy: Lanes<bool>,
+    conductor: Lanes<bool>,
+    mirror: Lanes<bool>,
+    f0: V3s,
+    alpha: Lanes<f32>,
+    p_specular: Lanes<f32>,
     emission: V3s,
     emits: Lanes<bool>,
     two_sided: Lanes<bool>,
@@ -187,10 +269,13 @@ struct Gathered {
     has_prev: Lanes<bool>,
     prev_p: V3s,
     segment: Lanes<u32>,
+    /// The ray cone's width at the hit (0 without MIP-mapping).
+    cone_width: Lanes<f32>,
     u_light: [Lanes<f32>; 2],
     u_choice: Lanes<f32>,
     u_roulette: Lanes<f32>,
     u_bsdf: [Lanes<f32>; 2],
+    u_lobe: Lanes<f32>,
 }
 
 /// The surface points and frames of a chunk's hits (the scalar [`super::Vertex`] per lane).
@@ -239,22 +324,36 @@ struct Shaded {
     shadow_ray: Rays,
     shadow_t_max: Lanes<f32>,
     contribution: V3s,
-    /// The path goes on with the ray `next` and throughput `beta`.
+    /// The path goes on with the ray `next`, throughput `beta`, and the sampled lobe's
+    /// pdf and kind (`specular`: a delta lobe).
     alive: Lanes<bool>,
     /// The throughput stopped being finite (the sample is discarded).
     fault: Lanes<bool>,
     beta: V3s,
     pdf: Lanes<f32>,
+    specular: Lanes<bool>,
     next: Rays,
 }
 
+/// The chunk state [`shade_lanes`] reuses from chunk to chunk.
+#[derive(Default)]
+struct Chunk {
+    g: Gathered,
+    sf: Surfaces,
+    ch: Chosen,
+    out: Shaded,
+}
+
 /// Shades the live paths `live` (their hits `hits`; their vertex numbers from `numbers`
-/// when it has them, else drawn per path) of one step in chunks of [`LANES`]: adds
-/// emission to the paths, queues the NEE shadow rays in `shadows`, and pushes the paths
-/// that go on to `next_live` with their next ray. The same state changes as the
-/// per-path steps ([`super::emission`], [`super::next_event`], [`super::scatter`]) make,
-/// bit for bit.
+/// when it has them, else drawn per path) of one step: escaped paths gather the
+/// environment, and the hits the lanes cover ([`LaneScene`]) are shaded in chunks of
+/// [`LANES`]: emission is added to the paths, the NEE shadow rays are queued in
+/// `shadows`, and the paths that go on are pushed to `next_live` with their next ray.
+/// The same state changes as the per-path steps ([`super::escaped`], [`super::emission`],
+/// [`super::next_event`], [`super::scatter`]) make, bit for bit. The positions in `live`
+/// of the hits left to shade path by path go to `deferred`.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub(super) fn shade_lanes(
     ls: &LaneScene,
     paths: &mut [Lane],
@@ -263,106 +362,163 @@ pub(super) fn shade_lanes(
     numbers: Option<&VertexBatch>,
     shadows: &mut Vec<(u32, ShadowQuery)>,
     next_live: &mut Vec<u32>,
+    deferred: &mut Vec<u32>,
+) {
+    deferred.clear();
+    // Made once per step, not per chunk (zeroing it per chunk measured 2 % of a Cornell
+    // render): every chunk writes each field its first `n` lanes read, and nothing reads
+    // the lanes past `n`.
+    let mut c = Chunk::default();
+    // The positions of the hits waiting for a chunk: Lambertian ones, and the others.
+    let mut chunks = [[0u32; LANES]; 2];
+    let mut filled = [0usize; 2];
+    for (j, hit) in hits.iter().enumerate() {
+        let Some(hit) = hit else {
+            // A ray that escapes ends its path, gathering the environment's light.
+            super::escaped(ls.scene, &mut paths[live[j] as usize].state);
+            continue;
+        };
+        let Some(mixed) = ls.lane_kind(hit) else {
+            deferred.push(j as u32);
+            continue;
+        };
+        let (chunk, n) = (&mut chunks[mixed as usize], &mut filled[mixed as usize]);
+        chunk[*n] = j as u32;
+        *n += 1;
+        if *n == LANES {
+            if mixed {
+                shade_chunk::<true>(ls, paths, live, hits, numbers, chunk, &mut c);
+            } else {
+                shade_chunk::<false>(ls, paths, live, hits, numbers, chunk, &mut c);
+            }
+            write_back(paths, live, chunk, &c, shadows, next_live);
+            *n = 0;
+        }
+    }
+    for (mixed, (chunk, &n)) in chunks.iter().zip(&filled).enumerate() {
+        if n > 0 {
+            let chunk = &chunk[..n];
+            if mixed == 1 {
+                shade_chunk::<true>(ls, paths, live, hits, numbers, chunk, &mut c);
+            } else {
+                shade_chunk::<false>(ls, paths, live, hits, numbers, chunk, &mut c);
+            }
+            write_back(paths, live, chunk, &c, shadows, next_live);
+        }
+    }
+}
+
+/// Shades the chunk of hits at positions `chunk` of `live` into `c`; `MIXED`: with every
+/// lobe the lanes model (else the chunk's BSDFs are all Lambertian).
+#[inline(always)]
+fn shade_chunk<const MIXED: bool>(
+    ls: &LaneScene,
+    paths: &mut [Lane],
+    live: &[u32],
+    hits: &[Option<Hit>],
+    numbers: Option<&VertexBatch>,
+    chunk: &[u32],
+    c: &mut Chunk,
 ) {
     let settings = &ls.scene.settings;
-    // Made once per step, not per chunk (zeroing them per chunk measured 2 % of a
-    // Cornell render): every chunk writes each field its first `n` lanes read, and
-    // nothing reads the lanes past `n`.
-    let mut g = Gathered::default();
-    let mut sf = Surfaces::default();
-    let mut ch = Chosen::default();
-    let mut out = Shaded::default();
-    for base in (0..live.len()).step_by(LANES) {
-        let n = (live.len() - base).min(LANES);
-        g.n = n;
-        gather(
-            ls,
-            paths,
-            &live[base..base + n],
-            &hits[base..base + n],
-            &mut g,
-        );
-        for k in 0..n {
-            if g.deep[k] {
-                let u = match numbers {
-                    Some(batch) => batch.get(base + k),
-                    None => {
-                        let lane = &mut paths[live[base + k] as usize];
-                        lane.sampler.vertex(lane.state.vertex())
-                    }
-                };
-                g.u_light[0][k] = u.light_point.x;
-                g.u_light[1][k] = u.light_point.y;
-                g.u_choice[k] = u.light_choice;
-                g.u_roulette[k] = u.roulette;
-                g.u_bsdf[0][k] = u.bsdf_direction.x;
-                g.u_bsdf[1][k] = u.bsdf_direction.y;
-            }
+    let g = &mut c.g;
+    g.n = chunk.len();
+    gather::<MIXED>(ls, paths, live, hits, chunk, g);
+    for (k, &j) in chunk.iter().enumerate() {
+        if g.deep[k] {
+            let u = match numbers {
+                Some(batch) => batch.get(j as usize),
+                None => {
+                    let lane = &mut paths[live[j as usize] as usize];
+                    lane.sampler.vertex(lane.state.vertex())
+                }
+            };
+            g.u_light[0][k] = u.light_point.x;
+            g.u_light[1][k] = u.light_point.y;
+            g.u_choice[k] = u.light_choice;
+            g.u_roulette[k] = u.roulette;
+            g.u_bsdf[0][k] = u.bsdf_direction.x;
+            g.u_bsdf[1][k] = u.bsdf_direction.y;
+            g.u_lobe[k] = u.bsdf_lobe;
         }
-        reconstruct(settings, &g, &mut sf);
-        if settings.integrator != IntegratorKind::Bsdf {
-            choose(ls, &g, &sf, &mut ch);
+    }
+    reconstruct(settings, &c.g, &mut c.sf);
+    if settings.integrator != IntegratorKind::Bsdf {
+        choose::<MIXED>(ls, &c.g, &c.sf, &mut c.ch);
+    }
+    shade::<MIXED>(settings, &c.g, &c.sf, &c.ch, &mut c.out);
+}
+
+/// Writes a shaded chunk's decisions (`c`, for the hits at positions `chunk` of `live`)
+/// into the paths, the shadow queue and the next step's live list.
+#[inline(always)]
+fn write_back(
+    paths: &mut [Lane],
+    live: &[u32],
+    chunk: &[u32],
+    c: &Chunk,
+    shadows: &mut Vec<(u32, ShadowQuery)>,
+    next_live: &mut Vec<u32>,
+) {
+    let (g, sf, out) = (&c.g, &c.sf, &c.out);
+    for (k, &j) in chunk.iter().enumerate() {
+        let i = live[j as usize];
+        let state = &mut paths[i as usize].state;
+        if sf.emitted_any[k] {
+            state.l += sf.emitted.get(k);
         }
-        shade(settings, &g, &sf, &ch, &mut out);
-        for k in 0..n {
-            let i = live[base + k];
-            let state = &mut paths[i as usize].state;
-            if !g.hit[k] {
-                super::escaped(ls.scene, state);
-                continue;
-            }
-            if sf.emitted_any[k] {
-                state.l += sf.emitted.get(k);
-            }
-            if out.shadow[k] {
-                shadows.push((
-                    i,
-                    ShadowQuery {
-                        ray: out.shadow_ray.get(k),
-                        t_max: out.shadow_t_max[k],
-                        contribution: out.contribution.get(k),
-                    },
-                ));
-            }
-            if out.fault[k] {
-                state.fault = Some(PathFault::NonFiniteThroughput);
-            }
-            if out.alive[k] {
-                state.beta = out.beta.get(k);
-                state.prev_specular = false;
-                state.prev_pdf = out.pdf[k];
-                state.prev_sp = Some(SurfacePoint {
-                    p: sf.p.get(k),
-                    p_error: sf.p_error.get(k),
-                    n: sf.ng.get(k),
-                });
-                state.cone_width = 0.0;
-                state.segment += 1;
-                state.ray = out.next.get(k);
-                next_live.push(i);
-            }
+        if out.shadow[k] {
+            shadows.push((
+                i,
+                ShadowQuery {
+                    ray: out.shadow_ray.get(k),
+                    t_max: out.shadow_t_max[k],
+                    contribution: out.contribution.get(k),
+                },
+            ));
+        }
+        if out.fault[k] {
+            state.fault = Some(PathFault::NonFiniteThroughput);
+        }
+        if out.alive[k] {
+            state.beta = out.beta.get(k);
+            state.prev_specular = out.specular[k];
+            state.prev_pdf = out.pdf[k];
+            state.prev_sp = Some(SurfacePoint {
+                p: sf.p.get(k),
+                p_error: sf.p_error.get(k),
+                n: sf.ng.get(k),
+            });
+            state.cone_width = g.cone_width[k];
+            state.segment += 1;
+            state.ray = out.next.get(k);
+            next_live.push(i);
         }
     }
 }
 
 /// Loads a chunk's paths, hits and hit triangles into `g` (scalar: the loads depend on
-/// each lane's data).
+/// each lane's data); `MIXED`: the BSDF parameters beyond the Lambertian albedo too.
 #[inline(always)]
-fn gather(ls: &LaneScene, paths: &[Lane], live: &[u32], hits: &[Option<Hit>], g: &mut Gathered) {
+fn gather<const MIXED: bool>(
+    ls: &LaneScene,
+    paths: &[Lane],
+    live: &[u32],
+    hits: &[Option<Hit>],
+    chunk: &[u32],
+    g: &mut Gathered,
+) {
     let max_depth = ls.scene.settings.max_depth;
     let (lights, geometry) = (&ls.scene.lights, &ls.scene.geometry);
-    for (k, (&i, hit)) in live.iter().zip(hits).enumerate() {
-        let state = &paths[i as usize].state;
-        // A ray that escapes ends its path (the environment's light is added on write-back).
-        let Some(hit) = hit else {
-            g.hit[k] = false;
-            g.deep[k] = false;
-            continue;
-        };
-        let mesh = &ls.meshes[hit.mesh as usize];
+    for (k, &j) in chunk.iter().enumerate() {
+        let state = &paths[live[j as usize] as usize].state;
+        // `shade_lanes` puts covered hits only into a chunk.
+        let hit = hits[j as usize].as_ref().expect("a chunk's rays hit");
+        let mesh = ls.meshes[hit.mesh as usize]
+            .as_ref()
+            .expect("a chunk's meshes are covered");
         let idx = mesh.mesh.indices[hit.prim as usize];
         let time = state.ray.clamped_time();
-        g.hit[k] = true;
         g.deep[k] = state.segment < max_depth;
         g.d.set(k, state.ray.d);
         g.time[k] = time;
@@ -381,13 +537,27 @@ fn gather(ls: &LaneScene, paths: &[Lane], live: &[u32], hits: &[Option<Hit>], g:
             g.n2.set(k, vertex_at(keys, key, idx[2]));
         }
         g.beta.set(k, state.beta);
-        g.reflectance.set(k, mesh.reflectance);
+        g.reflectance.set(k, mesh.bsdf.reflectance);
+        if MIXED {
+            g.glossy[k] = mesh.bsdf.kind == LaneBsdfKind::Glossy;
+            g.conductor[k] = mesh.bsdf.kind == LaneBsdfKind::Conductor;
+            g.mirror[k] = mesh.bsdf.kind == LaneBsdfKind::Mirror;
+            g.f0.set(k, mesh.bsdf.f0);
+            g.alpha[k] = mesh.bsdf.alpha;
+            g.p_specular[k] = mesh.bsdf.p_specular;
+        }
         g.emission.set(k, mesh.emission);
         g.emits[k] = mesh.emits;
         g.two_sided[k] = mesh.two_sided;
         g.prev_specular[k] = state.prev_specular;
         g.prev_pdf[k] = state.prev_pdf;
         g.segment[k] = state.segment;
+        // The cone carried to the hit, as `Vertex::new` does.
+        g.cone_width[k] = if state.cone_spread > 0.0 {
+            state.cone_width + state.cone_spread * hit.t * state.ray.d.length()
+        } else {
+            0.0
+        };
         g.has_prev[k] = state.prev_sp.is_some();
         g.own_area[k] = 0.0;
         g.own_pmf[k] = 0.0;
@@ -407,8 +577,8 @@ fn gather(ls: &LaneScene, paths: &[Lane], live: &[u32], hits: &[Option<Hit>], g:
 
 /// Hit reconstruction, the side shaded, the shading frame and emission, across lanes
 /// ([`crate::scene::Scene::interaction`], [`super::Vertex::new`], [`super::emission`] for
-/// this kernel's scenes). No switch and no conditional store in the loop: LLVM
-/// vectorises only loops whose branches become selects.
+/// this kernel's surfaces, all reflective). No switch and no conditional store in the
+/// loop: LLVM vectorises only loops whose branches become selects.
 #[inline(always)]
 fn reconstruct(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
     let mode = settings.integrator;
@@ -434,7 +604,7 @@ fn reconstruct(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
         } else {
             ns0
         };
-        // Lambertian surfaces are shaded on the side the path arrives from.
+        // Reflective surfaces are shaded on the side the path arrives from.
         let flip = wo.dot(ng) < 0.0;
         let ng_side = if flip { -ng } else { ng };
         let frame = Frame::from_normal(if flip { -ns } else { ns });
@@ -449,7 +619,7 @@ fn reconstruct(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
         sf.wo_ng[k] = wo.dot(ng_side);
         // Emission, weighted against light sampling.
         let le = g.emission.get(k);
-        let lit = g.hit[k] && g.emits[k] && (g.two_sided[k] || wo.dot(ng) > 0.0);
+        let lit = g.emits[k] && (g.two_sided[k] || wo.dot(ng) > 0.0);
         let light_pdf = solid_angle_pdf(g.own_pmf[k], g.own_area[k], g.prev_p.get(k), p, ng);
         let mis_w = power_heuristic(1.0, g.prev_pdf[k], 1.0, light_pdf);
         let w = if g.prev_specular[k] || bsdf_only {
@@ -466,14 +636,15 @@ fn reconstruct(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
     }
 }
 
-/// Picks each deep lane's light (scalar: the choice reads the light table).
+/// Picks each deep lane's light (scalar: the choice reads the light table). Mirror lanes
+/// sample no light (a delta BSDF is not lit by light sampling).
 #[inline(always)]
-fn choose(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut Chosen) {
+fn choose<const MIXED: bool>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut Chosen) {
     let (lights, geometry) = (&ls.scene.lights, &ls.scene.geometry);
     for k in 0..g.n {
         ch.chosen[k] = false;
         ch.infinite[k] = false;
-        if !g.deep[k] {
+        if !g.deep[k] || (MIXED && g.mirror[k]) {
             continue;
         }
         let receiver = SurfacePoint {
@@ -519,18 +690,114 @@ fn choose(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut Chosen) {
     }
 }
 
-/// Next-event estimation, BSDF sampling and roulette across lanes ([`super::next_event`]
-/// and [`super::scatter`] with [`crate::bsdf::Diffuse`]). Every lane computes every
-/// value and the masks say which count, so the loop has no branch LLVM cannot turn
-/// into a select.
+/// `v` with its `z` negated where `flip` (into or out of the mirrored frame).
 #[inline(always)]
-fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, out: &mut Shaded) {
+fn flip_z(v: Vec3, flip: bool) -> Vec3 {
+    if flip {
+        Vec3::new(v.x, v.y, -v.z)
+    } else {
+        v
+    }
+}
+
+/// A lane's BSDF: `f` and pdf at (`wo_up`, `wi_up`), both in the mirrored frame where
+/// `wo_up.z ≥ 0` ([`Bsdf::eval`], [`Bsdf::pdf`] after their `upper`); `MIXED` false: the
+/// Lambertian lobe alone.
+#[inline(always)]
+fn eval_pdf<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3, wi_up: Vec3) -> (Rgb, f32) {
+    let diffuse = Diffuse {
+        reflectance: g.reflectance.get(k),
+    };
+    let (f_d, pdf_d) = (diffuse.eval(wo_up, wi_up), diffuse.pdf(wo_up, wi_up));
+    if !MIXED {
+        return (f_d, pdf_d);
+    }
+    let ggx = RoughConductor {
+        f0: g.f0.get(k),
+        alpha: g.alpha[k],
+    };
+    let (f_s, pdf_s) = (ggx.eval(wo_up, wi_up), ggx.pdf(wo_up, wi_up));
+    let ps = g.p_specular[k];
+    if g.glossy[k] {
+        (f_d + f_s, ps * pdf_s + (1.0 - ps) * pdf_d)
+    } else if g.conductor[k] {
+        (f_s, pdf_s)
+    } else if g.mirror[k] {
+        (Rgb::ZERO, 0.0)
+    } else {
+        (f_d, pdf_d)
+    }
+}
+
+/// A lane's BSDF sample in the mirrored frame ([`Bsdf::sample`] between its flips), or
+/// None; `MIXED` false: the Lambertian lobe alone. Every lobe is sampled in every lane
+/// and the lane's own is selected.
+#[inline(always)]
+fn bsdf_sample<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3) -> Option<BsdfSample> {
+    let u = Vec2::new(g.u_bsdf[0][k], g.u_bsdf[1][k]);
+    let diffuse = Diffuse {
+        reflectance: g.reflectance.get(k),
+    };
+    let s_d = diffuse.sample(wo_up, u);
+    if !MIXED {
+        return s_d;
+    }
+    let ggx = RoughConductor {
+        f0: g.f0.get(k),
+        alpha: g.alpha[k],
+    };
+    let s_s = ggx.sample(wo_up, u);
+    // Glossy: one lobe chosen by the lobe number, weighted by the mixture
+    // (`Glossy::sample`).
+    let ps = g.p_specular[k];
+    let s_g = if g.u_lobe[k] < ps { s_s } else { s_d }.and_then(|s| {
+        let (f, pdf) = eval_pdf::<true>(g, k, wo_up, s.wi);
+        (pdf > 0.0).then_some(BsdfSample { f, pdf, ..s })
+    });
+    let wi_m = Vec3::new(-wo_up.x, -wo_up.y, wo_up.z);
+    let s_m = Some(BsdfSample {
+        f: g.reflectance.get(k) / wi_m.z,
+        wi: wi_m,
+        pdf: 1.0,
+        specular: true,
+        transmission: false,
+    });
+    if g.glossy[k] {
+        s_g
+    } else if g.conductor[k] {
+        s_s
+    } else if g.mirror[k] {
+        s_m
+    } else {
+        s_d
+    }
+}
+
+/// Next-event estimation, BSDF sampling and roulette across lanes ([`super::next_event`]
+/// and [`super::scatter`] with the lanes' BSDFs; `MIXED` false: Lambertian only). Every
+/// lane computes every value and the masks say which count, so the loop has no branch
+/// LLVM cannot turn into a select.
+#[inline(always)]
+fn shade<const MIXED: bool>(
+    settings: &RenderSettings,
+    g: &Gathered,
+    sf: &Surfaces,
+    ch: &Chosen,
+    out: &mut Shaded,
+) {
     let mis = settings.integrator == IntegratorKind::Mis;
     let roulette = RouletteRule::of(settings);
     let nowhere = SurfacePoint {
         p: Vec3::ZERO,
         p_error: Vec3::ZERO,
         n: Vec3::ZERO,
+    };
+    let no_sample = BsdfSample {
+        f: Rgb::ZERO,
+        wi: Vec3::Z,
+        pdf: 0.0,
+        specular: false,
+        transmission: false,
     };
     for k in 0..LANES {
         let frame = Frame {
@@ -545,8 +812,11 @@ fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, ou
         };
         let wo_local = sf.wo_local.get(k);
         let (ng_side, wo_ng) = (sf.ng_side.get(k), sf.wo_ng[k]);
-        let f = g.reflectance.get(k) * FRAC_1_PI;
         let beta = g.beta.get(k);
+        // Two-sided: a `wo` below the shading surface (a shading normal tilted away from
+        // the viewer) is shaded with both directions mirrored, as the BSDFs' `upper` does.
+        let flip = wo_local.z < 0.0;
+        let wo_up = flip_z(wo_local, flip);
         // Next-event estimation.
         let shape = TriangleShape {
             corners: [ch.c0.get(k), ch.c1.get(k), ch.c2.get(k)],
@@ -564,21 +834,13 @@ fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, ou
             (wi, pdf)
         };
         let wi_local = frame.to_local(wi);
-        // Two-sided: a `wo` below the shading surface (a shading normal tilted away from
-        // the viewer) is shaded with both directions mirrored, as the BSDFs' `upper` does.
-        let flip = wo_local.z < 0.0;
-        let (wo_z, wi_z) = if flip {
-            (-wo_local.z, -wi_local.z)
-        } else {
-            (wo_local.z, wi_local.z)
-        };
-        let lit = wo_z > 0.0 && wi_z > 0.0;
+        let (f, bsdf_pdf) = eval_pdf::<MIXED>(g, k, wo_up, flip_z(wi_local, flip));
         let valid = wi.dot(ng_side) * wo_ng > 0.0;
         // The shadow ray: to the light's point, or towards the environment.
         let time = g.time[k];
         let (shadow_ray, t_max) = sp.spawn_shadow_ray(&lp, wi, infinite, time);
         let w = if mis {
-            power_heuristic(1.0, pdf, 1.0, cosine_hemisphere_pdf(wi_z))
+            power_heuristic(1.0, pdf, 1.0, bsdf_pdf)
         } else {
             1.0
         };
@@ -587,25 +849,19 @@ fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, ou
             && sampled_light
             && pdf > 0.0
             && pdf.is_finite()
-            && lit
             && f != Rgb::ZERO
             && valid;
         out.shadow_ray.set(k, &shadow_ray);
         out.shadow_t_max[k] = t_max;
         out.contribution
             .set(k, beta * f * ch.le.get(k) * (wi_local.z.abs() * w / pdf));
-        // BSDF sampling: the cosine-weighted hemisphere.
-        // (in the mirrored frame where `wo` is below, as `upper` does).
-        let wi_up = sample_cosine_hemisphere(Vec2::new(g.u_bsdf[0][k], g.u_bsdf[1][k]));
-        let pdf = cosine_hemisphere_pdf(wi_up.z);
-        let wi_local = if flip {
-            Vec3::new(wi_up.x, wi_up.y, -wi_up.z)
-        } else {
-            wi_up
-        };
-        let wi = frame.from_local(wi_local);
-        let sampled = pdf > 0.0 && wo_z > 0.0 && wi.dot(ng_side) * wo_ng > 0.0;
-        let next = beta * (f * (wi_local.z.abs() / pdf));
+        // BSDF sampling (none for a `wo` in the shading plane, as `Bsdf::sample`).
+        let bs = bsdf_sample::<MIXED>(g, k, wo_up);
+        let sampled = bs.is_some() && wo_local.z != 0.0;
+        let bs = bs.unwrap_or(no_sample);
+        let wi = frame.from_local(flip_z(bs.wi, flip));
+        let sampled = sampled && wi.dot(ng_side) * wo_ng > 0.0;
+        let next = beta * bs.weight();
         let finite = next.is_finite();
         // Roulette, on the segment count the path goes on with.
         let q = roulette.survival(g.segment[k] + 1, next);
@@ -613,7 +869,8 @@ fn shade(settings: &RenderSettings, g: &Gathered, sf: &Surfaces, ch: &Chosen, ou
         out.fault[k] = g.deep[k] && sampled && !finite;
         out.alive[k] = g.deep[k] && sampled && finite && next != Rgb::ZERO && survives;
         out.beta.set(k, if q < 1.0 { next / q } else { next });
-        out.pdf[k] = pdf;
+        out.pdf[k] = bs.pdf;
+        out.specular[k] = bs.specular;
         out.next.set(k, &sp.spawn_ray(wi, time));
     }
 }

@@ -134,6 +134,8 @@ struct Buffers {
     shadows: Vec<(u32, ShadowQuery)>,
     shadow_rays: Vec<(Ray, f32)>,
     occluded: Vec<bool>,
+    /// Positions in `live` of the hits the lane kernel leaves to per-path shading.
+    deferred: Vec<u32>,
     /// The live paths' vertex numbers, structure of arrays.
     numbers: VertexBatch,
 }
@@ -365,43 +367,46 @@ fn step<A: Accel, B: MaterialModel>(
     if batched {
         buf.numbers.draw();
     }
-    if let Some(ls) = lane_scene {
-        shade_lanes(
-            ls,
-            lanes,
-            &buf.live,
-            &buf.hits,
-            batched.then_some(&buf.numbers),
-            &mut buf.shadows,
-            &mut buf.next_live,
-        );
-    }
-    let per_path = if lane_scene.is_some() {
-        0
-    } else {
-        buf.live.len()
-    };
-    for (j, (&i, hit)) in buf.live[..per_path].iter().zip(&buf.hits).enumerate() {
-        let lane = &mut lanes[i as usize];
-        let Some(hit) = hit else {
-            escaped(scene, &mut lane.state);
-            continue;
-        };
-        let v = Vertex::<B>::new(scene, &lane.state, hit);
-        emission(scene, &mut lane.state, &v);
-        if !within_depth(scene, &lane.state) {
-            continue;
+    let numbers = batched.then_some(&buf.numbers);
+    match lane_scene {
+        // The lanes shade the hits they cover; the rest, path by path.
+        Some(ls) => {
+            shade_lanes(
+                ls,
+                lanes,
+                &buf.live,
+                &buf.hits,
+                numbers,
+                &mut buf.shadows,
+                &mut buf.next_live,
+                &mut buf.deferred,
+            );
+            for &j in &buf.deferred {
+                shade_path::<B>(
+                    scene,
+                    lanes,
+                    buf.live[j as usize],
+                    &buf.hits[j as usize],
+                    numbers,
+                    j as usize,
+                    &mut buf.shadows,
+                    &mut buf.next_live,
+                );
+            }
         }
-        let u = if batched {
-            buf.numbers.get(j)
-        } else {
-            lane.sampler.vertex(lane.state.vertex())
-        };
-        if let Some(q) = next_event(scene, &lane.state, &v, &u) {
-            buf.shadows.push((i, q));
-        }
-        if scatter(scene, &mut lane.state, &v, &u) {
-            buf.next_live.push(i);
+        None => {
+            for (j, (&i, hit)) in buf.live.iter().zip(&buf.hits).enumerate() {
+                shade_path::<B>(
+                    scene,
+                    lanes,
+                    i,
+                    hit,
+                    numbers,
+                    j,
+                    &mut buf.shadows,
+                    &mut buf.next_live,
+                );
+            }
         }
     }
     // Shadow contributions were computed before scattering; adding them now keeps each
@@ -419,4 +424,42 @@ fn step<A: Accel, B: MaterialModel>(
         }
     }
     std::mem::swap(&mut buf.live, &mut buf.next_live);
+}
+
+/// Shades path `i` (at position `j` of the live list; its ray's hit `hit`; its vertex
+/// numbers from `numbers` when drawn across paths, else drawn here) on its own: the
+/// estimator's steps, queueing its shadow ray in `shadows` and pushing it to `next_live`
+/// if it goes on.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn shade_path<B: MaterialModel>(
+    scene: &Scene,
+    lanes: &mut [Lane],
+    i: u32,
+    hit: &Option<Hit>,
+    numbers: Option<&VertexBatch>,
+    j: usize,
+    shadows: &mut Vec<(u32, ShadowQuery)>,
+    next_live: &mut Vec<u32>,
+) {
+    let lane = &mut lanes[i as usize];
+    let Some(hit) = hit else {
+        escaped(scene, &mut lane.state);
+        return;
+    };
+    let v = Vertex::<B>::new(scene, &lane.state, hit);
+    emission(scene, &mut lane.state, &v);
+    if !within_depth(scene, &lane.state) {
+        return;
+    }
+    let u = match numbers {
+        Some(batch) => batch.get(j),
+        None => lane.sampler.vertex(lane.state.vertex()),
+    };
+    if let Some(q) = next_event(scene, &lane.state, &v, &u) {
+        shadows.push((i, q));
+    }
+    if scatter(scene, &mut lane.state, &v, &u) {
+        next_live.push(i);
+    }
 }

@@ -335,6 +335,9 @@ struct Shaded {
     next: Rays,
 }
 
+/// Bytes of the chunk scratch one step of [`shade_lanes`] holds (on the stack).
+pub(super) const CHUNK_BYTES: usize = std::mem::size_of::<Chunk>();
+
 /// The chunk state [`shade_lanes`] reuses from chunk to chunk.
 #[derive(Default)]
 struct Chunk {
@@ -386,26 +389,55 @@ pub(super) fn shade_lanes(
         chunk[*n] = j as u32;
         *n += 1;
         if *n == LANES {
-            if mixed {
-                shade_chunk::<true>(ls, paths, live, hits, numbers, chunk, &mut c);
-            } else {
-                shade_chunk::<false>(ls, paths, live, hits, numbers, chunk, &mut c);
-            }
-            write_back(paths, live, chunk, &c, shadows, next_live);
+            flush(
+                ls, paths, live, hits, numbers, mixed, chunk, &mut c, shadows, next_live,
+            );
             *n = 0;
         }
     }
     for (mixed, (chunk, &n)) in chunks.iter().zip(&filled).enumerate() {
         if n > 0 {
             let chunk = &chunk[..n];
-            if mixed == 1 {
-                shade_chunk::<true>(ls, paths, live, hits, numbers, chunk, &mut c);
-            } else {
-                shade_chunk::<false>(ls, paths, live, hits, numbers, chunk, &mut c);
-            }
-            write_back(paths, live, chunk, &c, shadows, next_live);
+            flush(
+                ls,
+                paths,
+                live,
+                hits,
+                numbers,
+                mixed == 1,
+                chunk,
+                &mut c,
+                shadows,
+                next_live,
+            );
         }
     }
+}
+
+/// Shades a full or final chunk (`mixed`: of the kinds other than Lambertian) with its
+/// kind's kernel and writes it back. A function, not a closure: a closure is compiled on
+/// its own, without the instruction set of the per-ISA kernel that calls it, and as one
+/// the lane loops ran in baseline code (the bunny took 1.46× as long).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn flush(
+    ls: &LaneScene,
+    paths: &mut [Lane],
+    live: &[u32],
+    hits: &[Option<Hit>],
+    numbers: Option<&VertexBatch>,
+    mixed: bool,
+    chunk: &[u32],
+    c: &mut Chunk,
+    shadows: &mut Vec<(u32, ShadowQuery)>,
+    next_live: &mut Vec<u32>,
+) {
+    if mixed {
+        shade_chunk::<true>(ls, paths, live, hits, numbers, chunk, c);
+    } else {
+        shade_chunk::<false>(ls, paths, live, hits, numbers, chunk, c);
+    }
+    write_back(paths, live, chunk, c, shadows, next_live);
 }
 
 /// Shades the chunk of hits at positions `chunk` of `live` into `c`; `MIXED`: with every

@@ -96,18 +96,19 @@ impl WavefrontEngine {
     /// The default batch: a few thousand paths stay in a core's L2 cache.
     pub const DEFAULT_BATCH: usize = 1024;
 
-    /// Bytes of batch state one thread holds: the lanes, the ray and hit lists, and the
-    /// shadow queries.
+    /// Bytes of batch state one thread holds: the lanes, the ray and hit lists, the
+    /// shadow queries, and the lane kernel's chunk scratch.
     pub fn state_bytes(&self) -> usize {
         use std::mem::size_of;
-        self.batch
-            * (size_of::<Lane>()
-                + size_of::<u32>() * 2
-                + size_of::<(Ray, f32)>() * 2
-                + size_of::<Option<Hit>>()
-                + size_of::<(u32, ShadowQuery)>()
-                + size_of::<bool>()
-                + VertexBatch::BYTES_PER_PATH)
+        super::lanes::CHUNK_BYTES
+            + self.batch
+                * (size_of::<Lane>()
+                    + size_of::<u32>() * 3
+                    + size_of::<(Ray, f32)>() * 2
+                    + size_of::<Option<Hit>>()
+                    + size_of::<(u32, ShadowQuery)>()
+                    + size_of::<bool>()
+                    + VertexBatch::BYTES_PER_PATH)
     }
 }
 

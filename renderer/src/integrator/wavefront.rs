@@ -39,7 +39,7 @@ pub struct WavefrontEngine {
     pub dispatch: bool,
     /// How each step draws its paths' vertex numbers (the same numbers every way).
     pub vertex_numbers: VertexNumbers,
-    /// Where scenes the lane kernel covers ([`LaneScene`]) are shaded by it,
+    /// Where the hits the lane kernel covers ([`LaneScene`]) are shaded by it,
     /// [`super::LANES`] paths at a time in SIMD lanes, rather than path by path (the
     /// same image either way). Only with `specialise`.
     pub lanes: LaneKernel,
@@ -146,7 +146,7 @@ impl Engine for WavefrontEngine {
         let features = SceneFeatures::of(scene);
         // Specialised once per tile: a scene of diffuse materials only is shaded without
         // the switch over material kinds (README, "The two engines": 5.3 % fewer
-        // instructions on the Cornell box), and a scene the lane kernel covers is shaded
+        // instructions on the Cornell box), and the hits the lane kernel covers are shaded
         // in SIMD lanes.
         let lane_scene = (self.specialise && self.lanes != LaneKernel::Off)
             .then(|| LaneScene::new(scene))

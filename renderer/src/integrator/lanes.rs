@@ -30,6 +30,7 @@ use crate::bsdf::{Bsdf, BsdfSample, Diffuse, RoughConductor};
 use crate::geometry::{vertex_at, Hit, Ray, TriangleMesh};
 use crate::interaction::{hit_point, winding_normal};
 use crate::light::{solid_angle_pdf, Light, TriangleShape};
+use crate::material::MaterialModel;
 use crate::math::{power_heuristic, Frame, Rgb};
 use crate::sampler::VertexBatch;
 use crate::scene::{IntegratorKind, RenderSettings, Scene};
@@ -357,7 +358,7 @@ struct Chunk {
 /// of the hits left to shade path by path go to `deferred`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(super) fn shade_lanes(
+pub(super) fn shade_lanes<B: MaterialModel>(
     ls: &LaneScene,
     paths: &mut [Lane],
     live: &[u32],
@@ -381,7 +382,9 @@ pub(super) fn shade_lanes(
             super::escaped(ls.scene, &mut paths[live[j] as usize].state);
             continue;
         };
-        let Some(mixed) = ls.lane_kind(hit) else {
+        // (The Lambertian-only kernel has no other kind to meet; it would shade one per
+        // path rather than compile the other lobes.)
+        let Some(mixed) = ls.lane_kind(hit).filter(|&m| !(m && B::LAMBERTIAN_ONLY)) else {
             deferred.push(j as u32);
             continue;
         };
@@ -389,7 +392,7 @@ pub(super) fn shade_lanes(
         chunk[*n] = j as u32;
         *n += 1;
         if *n == LANES {
-            flush(
+            flush::<B>(
                 ls, paths, live, hits, numbers, mixed, chunk, &mut c, shadows, next_live,
             );
             *n = 0;
@@ -398,7 +401,7 @@ pub(super) fn shade_lanes(
     for (mixed, (chunk, &n)) in chunks.iter().zip(&filled).enumerate() {
         if n > 0 {
             let chunk = &chunk[..n];
-            flush(
+            flush::<B>(
                 ls,
                 paths,
                 live,
@@ -420,7 +423,7 @@ pub(super) fn shade_lanes(
 /// the lane loops ran in baseline code (the bunny took 1.46× as long).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn flush(
+fn flush<B: MaterialModel>(
     ls: &LaneScene,
     paths: &mut [Lane],
     live: &[u32],
@@ -432,7 +435,9 @@ fn flush(
     shadows: &mut Vec<(u32, ShadowQuery)>,
     next_live: &mut Vec<u32>,
 ) {
-    if mixed {
+    // A constant after monomorphisation: the Lambertian-only kernel does not compile the
+    // chunk of all lobes (the release build of renderer and CLI: 85.3 s against 89.4 s).
+    if mixed && !B::LAMBERTIAN_ONLY {
         shade_chunk::<true>(ls, paths, live, hits, numbers, chunk, c);
     } else {
         shade_chunk::<false>(ls, paths, live, hits, numbers, chunk, c);

@@ -372,7 +372,7 @@ fn step<A: Accel, B: MaterialModel>(
     match lane_scene {
         // The lanes shade the hits they cover; the rest, path by path.
         Some(ls) => {
-            shade_lanes(
+            shade_lanes::<B>(
                 ls,
                 lanes,
                 &buf.live,

@@ -83,6 +83,9 @@ impl Material {
 /// material, or one kind alone from the materials of that kind (engines use the latter only
 /// for scenes whose materials are all of it, [`crate::integrator::SceneFeatures`]).
 pub trait MaterialModel: ScatteringModel {
+    /// Whether the model is Lambertian reflection alone (kernels then compile no other
+    /// lobe).
+    const LAMBERTIAN_ONLY: bool = false;
     /// The model of material `m` at `it`.
     fn from_material(m: &Material, it: &Interaction) -> Self;
 }
@@ -95,6 +98,7 @@ impl MaterialModel for Bsdf {
 }
 
 impl MaterialModel for Diffuse {
+    const LAMBERTIAN_ONLY: bool = true;
     /// Lambertian materials only; any other kind reads as black, which an engine never
     /// asks for (it picks this model only when every material is diffuse).
     #[inline]

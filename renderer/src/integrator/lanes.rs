@@ -420,7 +420,8 @@ pub(super) fn shade_lanes<B: MaterialModel>(
 /// Shades a full or final chunk (`mixed`: of the kinds other than Lambertian) with its
 /// kind's kernel and writes it back. A function, not a closure: a closure is compiled on
 /// its own, without the instruction set of the per-ISA kernel that calls it, and as one
-/// the lane loops ran in baseline code (the bunny took 1.46× as long).
+/// the lane loops ran in baseline code (the bunny at 32 spp, 1 thread, one alternated run:
+/// 2.04 s, against 1.97 s shading per path and 1.40 s for the previous commit).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn flush<B: MaterialModel>(

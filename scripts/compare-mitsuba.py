@@ -6,8 +6,9 @@ loaded it (every mesh in world space as binary PLY, after MTL mapping and transf
 a manifest of materials and lights); the script turns that manifest into a Mitsuba scene
 and into an Ember scene file over the same PLY files, with the camera of the original
 scene file (look_from/look_at/up, vertical fov), the same resolution, spp, maximum depth
-(path segments including the camera ray), box filter, independent sampler, Russian
-roulette depth and thread count. Materials: diffuse, mirror and dielectric map exactly (the reflective ones wrapped in
+(path segments including the camera ray), box filter, Russian roulette depth and
+thread count; the samplers are chosen (`--ember-sampler`, default independent;
+`--mitsuba-sampler`, default independent). Materials: diffuse, mirror and dielectric map exactly (the reflective ones wrapped in
 Mitsuba's `twosided`, as Ember shades them from either side);
 Ember's glossy (Lambert + Schlick GGX) has no Mitsuba equivalent and is rendered as its
 diffuse part in both (said in the output); rough conductors are refused. Shading normals
@@ -293,7 +294,7 @@ def mitsuba_param(v, folder, notes, colour):
     return {"type": "rgb", "value": v} if colour else v
 
 
-def mitsuba_scene(desc, manifest, folder, spp, max_depth, rr_depth, width, height, notes):
+def mitsuba_scene(desc, manifest, folder, spp, max_depth, rr_depth, width, height, notes, sampler="independent"):
     """The exported scene as a Mitsuba scene dict."""
     import mitsuba as mi
 
@@ -309,7 +310,7 @@ def mitsuba_scene(desc, manifest, folder, spp, max_depth, rr_depth, width, heigh
                 origin=cam["look_from"], target=cam["look_at"], up=cam.get("up", [0, 1, 0])
             ),
             "film": {"type": "hdrfilm", "width": width, "height": height, "rfilter": {"type": "box"}},
-            "sampler": {"type": "independent", "sample_count": spp},
+            "sampler": {"type": sampler, "sample_count": spp},
         },
     }
     if manifest["environment"]:
@@ -381,6 +382,10 @@ def main():
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--res", help="WxH (default: the scene's)")
     ap.add_argument("--max-depth", type=int, default=8)
+    ap.add_argument("--ember-sampler", default="independent", choices=["independent", "sobol"],
+                    help="Ember's sampler for the checked and timed renders (the reference is always independent)")
+    ap.add_argument("--mitsuba-sampler", default="independent",
+                    help="Mitsuba's sampler plugin: independent, stratified, multijitter, orthogonal or ldsampler")
     ap.add_argument("--ref-spp", type=int, default=2048)
     ap.add_argument("--check-renders", type=int, default=16,
                     help="independent Mitsuba renders for the agreement check")
@@ -407,7 +412,8 @@ def main():
         folder = pathlib.Path(a.export)
         manifest = json.loads((folder / "manifest.json").read_text())
         w, h = (int(x) for x in a.res.split("x"))
-        scene = mi.load_dict(mitsuba_scene(desc, manifest, folder, a.spp, a.max_depth, RR_DEPTH, w, h, set()))
+        scene = mi.load_dict(mitsuba_scene(desc, manifest, folder, a.spp, a.max_depth, RR_DEPTH, w, h, set(),
+                                           a.mitsuba_sampler))
         img = np.array(mi.render(scene, spp=a.spp, seed=int(seed)))  # forces evaluation
         # (mi.util.write_bitmap hangs in a fresh process here, leaving an empty file.)
         write_exr(out, img[..., :3])
@@ -424,14 +430,16 @@ def main():
     notes = set()
     ember_scene = tmp / "ember.toml"
     ember_scene.write_text(ember_toml(desc, manifest, folder, notes, w, h, a.max_depth))
-    mitsuba_dict = lambda: mitsuba_scene(desc, manifest, folder, a.spp, a.max_depth, rr_depth, w, h, notes)
-    common = ["--res", res, "--max-depth", str(a.max_depth), "--sampler", "independent", "-q"]
+    mitsuba_dict = lambda: mitsuba_scene(desc, manifest, folder, a.spp, a.max_depth, rr_depth, w, h, notes,
+                                         a.mitsuba_sampler)
+    common = ["--res", res, "--max-depth", str(a.max_depth), "-q"]
     triangles = sum(m["triangles"] for m in manifest["meshes"])
-    label = f"{scene_path.name} ({triangles} triangles) {res}, {a.spp} spp, max depth {a.max_depth}"
+    label = (f"{scene_path.name} ({triangles} triangles) {res}, {a.spp} spp, max depth {a.max_depth}, "
+             f"samplers: Ember {a.ember_sampler}, Mitsuba {a.mitsuba_sampler}")
 
-    def run_ember(spp, threads, seed, out, variance=False, wall=None):
+    def run_ember(spp, threads, seed, out, variance=False, wall=None, sampler=None):
         cmd = [ember, "render", str(ember_scene), "--spp", str(spp), "--threads", str(threads),
-               "--seed", str(seed), "-o", str(out)] + common
+               "--seed", str(seed), "--sampler", sampler or a.ember_sampler, "-o", str(out)] + common
         t = time.perf_counter()
         subprocess.run(cmd + (["--variance"] if variance else []), check=True)
         if wall is not None:
@@ -459,13 +467,14 @@ def main():
         Dr.Jit's on-disk kernel cache as earlier runs left it)."""
         child = [sys.executable, __file__, "--child", variant, str(threads), str(seed), str(tmp / "m.exr"),
                  "--scene", a.scene, "--spp", str(a.spp), "--res", res, "--max-depth", str(a.max_depth),
-                 "--export", str(folder)]
+                 "--mitsuba-sampler", a.mitsuba_sampler, "--export", str(folder)]
         t = time.perf_counter()
         subprocess.run(child, check=True)
         return time.perf_counter() - t
 
     print(f"reference: Ember, {res}, {a.ref_spp} spp", file=sys.stderr)
-    ref, ref_var, _ = run_ember(a.ref_spp, 2, 12345, tmp / "ref.exr", variance=True)
+    # The reference: independent samples, whose per-pixel variances are unbiased.
+    ref, ref_var, _ = run_ember(a.ref_spp, 2, 12345, tmp / "ref.exr", variance=True, sampler="independent")
 
     def render_mitsuba(variant, threads, seed, scene=None):
         """One render (and its time); `scene`: a scene already loaded in this variant."""
@@ -532,10 +541,28 @@ def main():
                 "block_excess": float(np.sqrt(max(0.0, (d**2).mean() - var.mean()))) / scale}
 
     checks = {}
-    e_img, e_var, _ = run_ember(a.spp, 2, 1, tmp / "e.exr", variance=True)
-    checks["ember"] = {"mean": float(e_img.mean()), "z": z_mean(e_img, e_var), "relmse": relmse(e_img)}
-    checks["ember"].update(block_check(blocks(e_img.mean(-1)) - ref_b, blocks(e_var.mean(-1)) / bs**2 + ref_b_var))
     ref_se = np.sqrt(ref_var.mean(-1).sum()) / ref[..., 0].size
+
+    def spread_check(imgs):
+        """The checks of independent renders' mean, its variance from their spread."""
+        means = np.array([i.mean() for i in imgs])
+        se = np.sqrt(means.var(ddof=1) / len(means) + ref_se**2)
+        c = {"mean": float(means.mean()), "z": float((means.mean() - ref.mean()) / se),
+             "relmse": relmse(imgs[0]), "renders": len(imgs)}
+        b = np.stack([blocks(i.mean(-1)) for i in imgs])
+        c.update(block_check(b.mean(0) - ref_b, b.var(0, ddof=1) / len(imgs) + ref_b_var, len(imgs) - 1))
+        return c
+
+    if a.ember_sampler == "independent":
+        e_img, e_var, _ = run_ember(a.spp, 2, 1, tmp / "e.exr", variance=True)
+        checks["ember"] = {"mean": float(e_img.mean()), "z": z_mean(e_img, e_var), "relmse": relmse(e_img)}
+        checks["ember"].update(block_check(blocks(e_img.mean(-1)) - ref_b, blocks(e_var.mean(-1)) / bs**2 + ref_b_var))
+    else:
+        # A low-discrepancy sampler's per-pixel sample variance overstates the error of
+        # its mean: the variance comes from the spread of independent renders instead.
+        e_imgs = [run_ember(a.spp, 2, 1 + s, tmp / "e.exr")[0] for s in range(a.check_renders)]
+        checks["ember"] = spread_check(e_imgs)
+        e_img = e_imgs[0]
     for v in a.variants.split(","):
         # Mitsuba gives no per-pixel variance: the variance of its image mean comes from
         # the means of independent renders (per-pixel variances from a few renders would
@@ -543,12 +570,7 @@ def main():
         mi.set_variant(v)
         scene = mi.load_dict(mitsuba_dict())  # once: loading dominates on large scenes
         imgs = [render_mitsuba(v, 2, s, scene)[0] for s in range(a.check_renders)]
-        means = np.array([i.mean() for i in imgs])
-        se = np.sqrt(means.var(ddof=1) / len(means) + ref_se**2)
-        checks[v] = {"mean": float(means.mean()), "z": float((means.mean() - ref.mean()) / se),
-                     "relmse": relmse(imgs[0]), "renders": len(imgs)}
-        b = np.stack([blocks(i.mean(-1)) for i in imgs])
-        checks[v].update(block_check(b.mean(0) - ref_b, b.var(0, ddof=1) / len(imgs) + ref_b_var, len(imgs) - 1))
+        checks[v] = spread_check(imgs)
         if a.save_images:
             write_exr(pathlib.Path(a.save_images) / f"{v}.exr", np.mean(imgs, 0))
     if a.save_images:

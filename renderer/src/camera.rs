@@ -135,6 +135,11 @@ impl Camera {
         Trs::at_time(&self.poses, time)
     }
 
+    /// Whether the lens has a radius, so that [`Camera::generate_ray`] reads lens numbers.
+    pub fn has_lens(&self) -> bool {
+        self.lens_radius > 0.0
+    }
+
     /// The primary ray through raster point `p_film` at `time`. `u_lens` is only read when
     /// the lens has a radius, so a zero radius is exactly the pinhole camera.
     pub fn generate_ray(&self, p_film: Vec2, u_lens: impl FnOnce() -> Vec2, time: f32) -> Ray {

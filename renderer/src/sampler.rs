@@ -6,7 +6,7 @@
 //! [`sample_dims`](crate::sample_dims).
 
 use crate::sample_dims;
-use crate::sobol::{hash_u64s, mix_word, SobolPad};
+use crate::sobol::{hash_u64s, mix_word, pad_coords, pad_seed, sobol_seed};
 use glam::Vec2;
 
 /// Which sequence a [`PixelSampler`] draws from.
@@ -44,21 +44,32 @@ pub struct PixelSampler {
     index: u32,
     /// The next dimension of the stream interface ([`PixelSampler::next_1d`]).
     cursor: u32,
-    /// The Sobol pad of the last dimension drawn (dimensions come in runs within a pad).
-    pad: Option<SobolPad>,
+    /// The Sobol pad of the last dimension drawn (dimensions come in runs within a pad),
+    /// `u32::MAX` before the first, and its four numbers.
+    pad: u32,
+    pad_numbers: [f32; 4],
 }
 
 impl PixelSampler {
     /// The sampler of sample `index` of pixel `(x, y)` under `seed`.
+    #[inline(always)]
     pub fn new(kind: SamplerKind, seed: u64, x: u32, y: u32, index: u32) -> PixelSampler {
-        let pixel_seed = hash_u64s(&[seed, x as u64, y as u64]);
+        Self::of_pixel(kind, pixel_seed(seed, x, y), index)
+    }
+
+    /// The sampler of sample `index` of the pixel whose seed is `pixel_seed`
+    /// ([`pixel_seed`]): the same as [`PixelSampler::new`], for callers that take many
+    /// samples of one pixel and hash its seed once.
+    #[inline(always)]
+    pub fn of_pixel(kind: SamplerKind, pixel_seed: u64, index: u32) -> PixelSampler {
         PixelSampler {
             kind,
             pixel_seed,
             sample_seed: mix_word(pixel_seed, index as u64),
             index,
             cursor: 0,
-            pad: None,
+            pad: u32::MAX,
+            pad_numbers: [0.0; 4],
         }
     }
 
@@ -68,16 +79,15 @@ impl PixelSampler {
         match self.kind {
             SamplerKind::Sobol => {
                 let pad = d / 4;
-                let p = match self.pad {
-                    Some(p) if p.pad() == pad => p,
-                    _ => {
-                        // Dimensions come in runs within a pad: keep the last one.
-                        let p = SobolPad::new(self.index, pad, self.pixel_seed);
-                        self.pad = Some(p);
-                        p
-                    }
-                };
-                p.coordinate(d % 4)
+                if pad != self.pad {
+                    // Dimensions come in runs within a pad: keep the last one's numbers.
+                    self.pad = pad;
+                    self.pad_numbers = pad_coords(
+                        self.index.reverse_bits(),
+                        pad_seed(sobol_seed(self.pixel_seed), pad),
+                    );
+                }
+                self.pad_numbers[(d % 4) as usize]
             }
             SamplerKind::Independent => independent(self.sample_seed, d),
         }
@@ -118,6 +128,13 @@ impl PixelSampler {
     }
 }
 
+/// The seed of pixel `(x, y)` under the render's `seed`, from which every sampler draws
+/// the pixel's numbers.
+#[inline(always)]
+pub fn pixel_seed(seed: u64, x: u32, y: u32) -> u64 {
+    hash_u64s(&[seed, x as u64, y as u64])
+}
+
 /// Number `d` of the independent sampler's sample with seed `sample_seed`: a hash of the
 /// two, its top 24 bits as a fraction (exact in f32 and strictly below 1). Integer
 /// arithmetic and an exact conversion, so every instruction set, scalar or across lanes
@@ -145,16 +162,216 @@ pub struct VertexSamples {
     pub bsdf_lobe: f32,
 }
 
-/// The vertex numbers of many independent-sampler paths at once, in structure-of-arrays
-/// form (one list per input and per dimension of [`VertexSamples`]), so that the hashing
-/// runs across paths in SIMD lanes: one loop over paths without branches, which LLVM
-/// vectorises in whatever instruction set the caller is compiled for. Entry `j` is
-/// exactly what [`PixelSampler::vertex`] returns for the `j`-th path pushed (integer
-/// hashing and an exact conversion: the same bits in every instruction set).
+/// Appends the per-path inputs of `sampler`'s numbers to a batch's lists: its sample seed
+/// (the independent sampler) or its Sobol seed and bit-reversed index (Sobol), zeros in
+/// the lists its sampler does not read.
+#[inline(always)]
+fn push_seeds(
+    sampler: &PixelSampler,
+    seeds: &mut Vec<u64>,
+    sobol_seeds: &mut Vec<u32>,
+    reversed_indices: &mut Vec<u32>,
+) {
+    let (seed, sobol, r) = match sampler.kind {
+        SamplerKind::Independent => (sampler.sample_seed, 0, 0),
+        SamplerKind::Sobol => (
+            0,
+            sobol_seed(sampler.pixel_seed),
+            sampler.index.reverse_bits(),
+        ),
+    };
+    seeds.push(seed);
+    sobol_seeds.push(sobol);
+    reversed_indices.push(r);
+}
+
+/// The random numbers of one camera sample ([`sample_dims`]: film, lens, time).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraSamples {
+    /// Position in the pixel, in [0, 1)².
+    pub film: Vec2,
+    /// Point on the lens, in [0, 1)²; drawn only for a lens with a radius (else 0).
+    pub lens: Vec2,
+    /// Time within the shutter, in [0, 1).
+    pub time: f32,
+}
+
+impl PixelSampler {
+    /// The camera numbers of this sample; `lens`: whether the lens numbers are drawn.
+    #[inline(always)]
+    pub fn camera(&mut self, lens: bool) -> CameraSamples {
+        CameraSamples {
+            film: self.get_2d(sample_dims::FILM),
+            lens: if lens {
+                self.get_2d(sample_dims::LENS)
+            } else {
+                Vec2::ZERO
+            },
+            time: self.get_1d(sample_dims::TIME),
+        }
+    }
+}
+
+/// The layout [`CameraBatch`]'s Sobol draw assumes: film and lens are the four
+/// coordinates of pad 0, time the first of pad 1.
+const _: () = assert!(
+    sample_dims::FILM == 0 && sample_dims::LENS == 2 && sample_dims::TIME == 4,
+    "CameraBatch::draw reads the pads of this layout"
+);
+
+/// The camera numbers of many samples at once, structure of arrays, as [`VertexBatch`]
+/// draws vertex numbers: entry `j` is exactly [`PixelSampler::camera`] of the `j`-th
+/// sampler pushed. A batch holds samples of one sampler kind, the first one pushed.
+#[derive(Clone, Debug, Default)]
+pub struct CameraBatch {
+    kind: SamplerKind,
+    /// Per sample: its sample seed (independent; 0 for Sobol).
+    seeds: Vec<u64>,
+    /// Per sample: its Sobol seed ([`sobol_seed`]; 0 for the independent sampler).
+    sobol_seeds: Vec<u32>,
+    /// Per sample: its index, bit-reversed (Sobol; 0 for the independent sampler).
+    reversed_indices: Vec<u32>,
+    /// Per dimension (film x, y, lens x, y, time): per sample, the number.
+    u: [Vec<f32>; 5],
+}
+
+impl CameraBatch {
+    /// Bytes the batch holds per sample (seeds, index, five numbers).
+    pub const BYTES_PER_SAMPLE: usize = 8 + 4 + 4 + 5 * 4;
+
+    /// Empties the batch (keeping its memory).
+    pub fn clear(&mut self) {
+        self.seeds.clear();
+        self.sobol_seeds.clear();
+        self.reversed_indices.clear();
+    }
+
+    /// Adds sample `sampler`; false (nothing added) when the batch holds samples of
+    /// another sampler kind.
+    #[inline(always)]
+    pub fn push(&mut self, sampler: &PixelSampler) -> bool {
+        if self.seeds.is_empty() {
+            self.kind = sampler.kind;
+        } else if sampler.kind != self.kind {
+            return false;
+        }
+        push_seeds(
+            sampler,
+            &mut self.seeds,
+            &mut self.sobol_seeds,
+            &mut self.reversed_indices,
+        );
+        true
+    }
+
+    /// Samples in the batch.
+    pub fn len(&self) -> usize {
+        self.seeds.len()
+    }
+
+    /// Whether the batch is empty.
+    pub fn is_empty(&self) -> bool {
+        self.seeds.is_empty()
+    }
+
+    /// Computes the numbers of every sample pushed (the lens numbers only if `lens`), one
+    /// loop across samples.
+    #[inline(always)]
+    pub fn draw(&mut self, lens: bool) {
+        let n = self.seeds.len();
+        for u in &mut self.u {
+            if u.len() < n {
+                u.resize(n, 0.0);
+            }
+        }
+        let seeds = &self.seeds[..n];
+        let (sobol_seeds, reversed_indices) = (&self.sobol_seeds[..n], &self.reversed_indices[..n]);
+        let [fx, fy, lx, ly, t] = &mut self.u;
+        let (fx, fy, lx, ly, t) = (
+            &mut fx[..n],
+            &mut fy[..n],
+            &mut lx[..n],
+            &mut ly[..n],
+            &mut t[..n],
+        );
+        use sample_dims::{FILM, LENS, TIME};
+        match (self.kind, lens) {
+            (SamplerKind::Independent, _) => {
+                for j in 0..n {
+                    fx[j] = independent(seeds[j], FILM);
+                    fy[j] = independent(seeds[j], FILM + 1);
+                    t[j] = independent(seeds[j], TIME);
+                }
+                if lens {
+                    for j in 0..n {
+                        lx[j] = independent(seeds[j], LENS);
+                        ly[j] = independent(seeds[j], LENS + 1);
+                    }
+                }
+            }
+            (SamplerKind::Sobol, false) => {
+                for j in 0..n {
+                    let (seed, r) = (sobol_seeds[j], reversed_indices[j]);
+                    let [x, y]: [f32; 2] = pad_coords(r, pad_seed(seed, FILM / 4));
+                    (fx[j], fy[j]) = (x, y);
+                    [t[j]] = pad_coords(r, pad_seed(seed, TIME / 4));
+                }
+            }
+            (SamplerKind::Sobol, true) => {
+                for j in 0..n {
+                    let (seed, r) = (sobol_seeds[j], reversed_indices[j]);
+                    let [x, y, a, b]: [f32; 4] = pad_coords(r, pad_seed(seed, FILM / 4));
+                    (fx[j], fy[j], lx[j], ly[j]) = (x, y, a, b);
+                    [t[j]] = pad_coords(r, pad_seed(seed, TIME / 4));
+                }
+            }
+        }
+        if !lens {
+            lx.fill(0.0);
+            ly.fill(0.0);
+        }
+    }
+
+    /// The numbers of the `j`-th sample pushed (after [`CameraBatch::draw`]).
+    #[inline(always)]
+    pub fn get(&self, j: usize) -> CameraSamples {
+        let u = &self.u;
+        CameraSamples {
+            film: Vec2::new(u[0][j], u[1][j]),
+            lens: Vec2::new(u[2][j], u[3][j]),
+            time: u[4][j],
+        }
+    }
+}
+
+/// The layout [`VertexBatch`]'s Sobol draw assumes: a vertex's light numbers are the four
+/// coordinates of one Sobol pad and its BSDF numbers the first three of the next, at every
+/// vertex (the table's stride is whole pads).
+const _: () = {
+    let (v0, v1) = (sample_dims::vertex(0), sample_dims::vertex(1));
+    let light = v0.light_point;
+    assert!(light % 4 == 0 && (v1.light_point - light) % 4 == 0);
+    assert!(v0.light_choice == light + 2 && v0.roulette == light + 3);
+    assert!(v0.bsdf_direction == light + 4 && v0.bsdf_lobe == light + 6);
+};
+
+/// The vertex numbers of many paths at once, in structure-of-arrays form (one list per
+/// input and per dimension of [`VertexSamples`]), so that the hashing runs across paths in
+/// SIMD lanes: one loop over paths without branches, which LLVM vectorises in whatever
+/// instruction set the caller is compiled for. Entry `j` is exactly what
+/// [`PixelSampler::vertex`] returns for the `j`-th path pushed (integer hashing and an
+/// exact conversion: the same bits in every instruction set). A batch holds paths of one
+/// sampler kind, the first one pushed.
 #[derive(Clone, Debug, Default)]
 pub struct VertexBatch {
-    /// Per path: its sample seed.
+    /// The sampler of every path in the batch.
+    kind: SamplerKind,
+    /// Per path: its sample seed (independent; 0 for Sobol).
     seeds: Vec<u64>,
+    /// Per path: its Sobol seed ([`sobol_seed`]; 0 for the independent sampler).
+    sobol_seeds: Vec<u32>,
+    /// Per path: its sample index, bit-reversed (Sobol; 0 for the independent sampler).
+    reversed_indices: Vec<u32>,
     /// Per path: its vertex index.
     vertices: Vec<u32>,
     /// Per dimension of [`VertexSamples`], in field order (light point x, y, light
@@ -163,12 +380,14 @@ pub struct VertexBatch {
 }
 
 impl VertexBatch {
-    /// Bytes the batch holds per path (seed, vertex index, seven numbers).
-    pub const BYTES_PER_PATH: usize = 8 + 4 + 7 * 4;
+    /// Bytes the batch holds per path (seeds, index, vertex index, seven numbers).
+    pub const BYTES_PER_PATH: usize = 8 + 4 + 4 + 4 + 7 * 4;
 
     /// Room for `n` paths without reallocating.
     pub fn reserve(&mut self, n: usize) {
         self.seeds.reserve(n);
+        self.sobol_seeds.reserve(n);
+        self.reversed_indices.reserve(n);
         self.vertices.reserve(n);
         for u in &mut self.u {
             u.reserve(n);
@@ -179,17 +398,26 @@ impl VertexBatch {
     #[inline(always)]
     pub fn clear(&mut self) {
         self.seeds.clear();
+        self.sobol_seeds.clear();
+        self.reversed_indices.clear();
         self.vertices.clear();
     }
 
-    /// Adds path `sampler` at vertex `k`; false (nothing added) when its sampler is not
-    /// the independent one, whose numbers this batch computes.
+    /// Adds path `sampler` at vertex `k`; false (nothing added) when the batch holds paths
+    /// of another sampler kind.
     #[inline(always)]
     pub fn push(&mut self, sampler: &PixelSampler, k: u32) -> bool {
-        if sampler.kind != SamplerKind::Independent {
+        if self.seeds.is_empty() {
+            self.kind = sampler.kind;
+        } else if sampler.kind != self.kind {
             return false;
         }
-        self.seeds.push(sampler.sample_seed);
+        push_seeds(
+            sampler,
+            &mut self.seeds,
+            &mut self.sobol_seeds,
+            &mut self.reversed_indices,
+        );
         self.vertices.push(k);
         true
     }
@@ -205,42 +433,63 @@ impl VertexBatch {
     }
 
     /// Computes the numbers of every path pushed: one loop across paths, each lane's
-    /// seven hashes independent of the other lanes'.
+    /// numbers independent of the other lanes'.
     #[inline(always)]
     pub fn draw(&mut self) {
         let n = self.seeds.len();
-        // The dimension of each use relative to the vertex's first one (the table is
-        // affine in k, so vertex 0 gives the offsets).
-        let v0 = sample_dims::vertex(0);
-        let rel = |d: u32| d - v0.light_point;
-        let offsets = [
-            rel(v0.light_point),
-            rel(v0.light_point + 1),
-            rel(v0.light_choice),
-            rel(v0.roulette),
-            rel(v0.bsdf_direction),
-            rel(v0.bsdf_direction + 1),
-            rel(v0.bsdf_lobe),
-        ];
         for u in &mut self.u {
             if u.len() < n {
                 u.resize(n, 0.0);
             }
         }
-        // Every list sliced to `n`, so that the loop has no bounds checks.
+        // Every list sliced to `n`, so that the loops have no bounds checks.
         let (seeds, vertices) = (&self.seeds[..n], &self.vertices[..n]);
+        let (sobol_seeds, reversed_indices) = (&self.sobol_seeds[..n], &self.reversed_indices[..n]);
         let [u0, u1, u2, u3, u4, u5, u6] = &mut self.u;
         let (u0, u1, u2, u3) = (&mut u0[..n], &mut u1[..n], &mut u2[..n], &mut u3[..n]);
         let (u4, u5, u6) = (&mut u4[..n], &mut u5[..n], &mut u6[..n]);
-        for j in 0..n {
-            let (seed, first) = (seeds[j], sample_dims::vertex(vertices[j]).light_point);
-            u0[j] = independent(seed, first + offsets[0]);
-            u1[j] = independent(seed, first + offsets[1]);
-            u2[j] = independent(seed, first + offsets[2]);
-            u3[j] = independent(seed, first + offsets[3]);
-            u4[j] = independent(seed, first + offsets[4]);
-            u5[j] = independent(seed, first + offsets[5]);
-            u6[j] = independent(seed, first + offsets[6]);
+        match self.kind {
+            SamplerKind::Independent => {
+                // The dimension of each use relative to the vertex's first one (the table
+                // is affine in k, so vertex 0 gives the offsets).
+                let v0 = sample_dims::vertex(0);
+                let rel = |d: u32| d - v0.light_point;
+                let offsets = [
+                    rel(v0.light_point),
+                    rel(v0.light_point + 1),
+                    rel(v0.light_choice),
+                    rel(v0.roulette),
+                    rel(v0.bsdf_direction),
+                    rel(v0.bsdf_direction + 1),
+                    rel(v0.bsdf_lobe),
+                ];
+                for j in 0..n {
+                    let (seed, first) = (seeds[j], sample_dims::vertex(vertices[j]).light_point);
+                    u0[j] = independent(seed, first + offsets[0]);
+                    u1[j] = independent(seed, first + offsets[1]);
+                    u2[j] = independent(seed, first + offsets[2]);
+                    u3[j] = independent(seed, first + offsets[3]);
+                    u4[j] = independent(seed, first + offsets[4]);
+                    u5[j] = independent(seed, first + offsets[5]);
+                    u6[j] = independent(seed, first + offsets[6]);
+                }
+            }
+            SamplerKind::Sobol => {
+                for j in 0..n {
+                    let (seed, r) = (sobol_seeds[j], reversed_indices[j]);
+                    // The layout is checked at compile time (above).
+                    let light_pad = sample_dims::vertex(vertices[j]).light_point / 4;
+                    let light: [f32; 4] = pad_coords(r, pad_seed(seed, light_pad));
+                    let bsdf: [f32; 3] = pad_coords(r, pad_seed(seed, light_pad + 1));
+                    u0[j] = light[0];
+                    u1[j] = light[1];
+                    u2[j] = light[2];
+                    u3[j] = light[3];
+                    u4[j] = bsdf[0];
+                    u5[j] = bsdf[1];
+                    u6[j] = bsdf[2];
+                }
+            }
         }
     }
 
@@ -284,27 +533,54 @@ mod tests {
         // paths ended), more than one SIMD register's worth and not a multiple of one.
         let mut batch = VertexBatch::default();
         let mut expected = Vec::new();
-        for round in 0..2 {
+        for (round, kind) in [SamplerKind::Independent, SamplerKind::Sobol]
+            .into_iter()
+            .flat_map(|k| [(0, k), (1, k)])
+        {
             batch.clear();
             expected.clear();
             for i in 0..37u32 {
                 let (x, y, index) = ((i * 7) % 5, (i * 3) % 4, i * 11 + round);
                 let k = (i * 5 + round) % 9;
-                let mut scalar = PixelSampler::new(SamplerKind::Independent, 9, x, y, index);
+                let mut scalar = PixelSampler::new(kind, 9, x, y, index);
                 assert!(batch.push(&scalar, k));
                 expected.push(scalar.vertex(k));
             }
             batch.draw();
             assert_eq!(batch.len(), expected.len());
             for (j, e) in expected.iter().enumerate() {
-                assert_eq!(batch.get(j), *e, "path {j} of round {round}");
+                assert_eq!(batch.get(j), *e, "path {j} of round {round}, {kind:?}");
             }
         }
-        // The Sobol sampler's numbers are not the batch's to draw.
+        // A batch holds one sampler's paths.
         let sobol = PixelSampler::new(SamplerKind::Sobol, 9, 0, 0, 0);
+        let independent = PixelSampler::new(SamplerKind::Independent, 9, 0, 0, 0);
         batch.clear();
-        assert!(!batch.push(&sobol, 0));
-        assert!(batch.is_empty());
+        assert!(batch.push(&sobol, 0));
+        assert!(!batch.push(&independent, 0));
+        assert_eq!(batch.len(), 1);
+    }
+
+    #[test]
+    fn the_camera_batch_gives_each_sample_its_scalar_numbers() {
+        let mut batch = CameraBatch::default();
+        for kind in [SamplerKind::Independent, SamplerKind::Sobol] {
+            for lens in [false, true] {
+                batch.clear();
+                let mut expected = Vec::new();
+                for i in 0..37u32 {
+                    let (x, y, index) = ((i * 7) % 5, (i * 3) % 4, i * 11);
+                    let mut scalar = PixelSampler::new(kind, 9, x, y, index);
+                    assert!(batch.push(&scalar));
+                    expected.push(scalar.camera(lens));
+                }
+                batch.draw(lens);
+                assert_eq!(batch.len(), expected.len());
+                for (j, e) in expected.iter().enumerate() {
+                    assert_eq!(batch.get(j), *e, "sample {j}, {kind:?}, lens {lens}");
+                }
+            }
+        }
     }
 
     #[test]

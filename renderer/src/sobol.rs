@@ -11,6 +11,10 @@
 //!   4-D point set keeps its joint net structure;
 //! * every coordinate is then Owen-scrambled with its own seed.
 //!
+//! [`pad_coords`] computes this in the bit-reversed domain, branch free and in 32-bit
+//! words, so that it vectorises across paths ([`crate::sampler::VertexBatch`]); the
+//! tests check it against the plain definition above, bit for bit.
+//!
 //! The nested uniform scramble is `reverse_bits(laine_karras(reverse_bits(x)))`.
 //! The Laine–Karras permutation only lets bits influence *more significant*
 //! bits, so after reversing, each output bit depends only on the input bits
@@ -18,7 +22,8 @@
 //!
 //! Dimensions beyond 4 are "padded": dimension `d` uses pad `d / 4` and Sobol
 //! coordinate `d % 4`, and each pad gets an independent seed hashed from
-//! `(seed, pad)`. Coordinates inside one pad form a scrambled 4-D Sobol
+//! `(seed, pad)` ([`pad_seed`]; the index shuffle's and the four coordinates' seeds
+//! come from it, all 32-bit). Coordinates inside one pad form a scrambled 4-D Sobol
 //! point; coordinates from different pads are independently randomised
 //! (no joint stratification across pads).
 //!
@@ -28,6 +33,7 @@
 //! conversion are involved).
 
 /// Largest `f32` strictly below 1.0 (`0x1.fffffep-1` = `1 - 2^-24`).
+#[cfg(test)]
 const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
 
 /// Number of Sobol dimensions per pad.
@@ -93,7 +99,8 @@ const DIRECTIONS: [[u32; 32]; 4] = [
 ];
 
 /// Unscrambled Sobol coordinate `dim` (must be < 4) of point `index`, as a
-/// 0.32 fixed-point fraction.
+/// 0.32 fixed-point fraction (the definition the tests check the sampler against).
+#[cfg(test)]
 fn sobol(index: u32, dim: usize) -> u32 {
     let directions = &DIRECTIONS[dim];
     let mut bits = index;
@@ -105,8 +112,31 @@ fn sobol(index: u32, dim: usize) -> u32 {
     x
 }
 
+/// Index bits that reach a coordinate: 24, the precision of the `f32` result (see
+/// [`pad_coords`]).
+const INDEX_BITS: usize = 24;
+
+/// The direction numbers bit-reversed and cut to the 24 bits that survive into the
+/// result: `REVERSED_DIRECTIONS[dim][bit] = reverse_bits(DIRECTIONS[dim][bit]) & 0xff_ffff`.
+/// The sampler works on reversed coordinates, so that the Owen scramble needs one bit
+/// reversal instead of two.
+const REVERSED_DIRECTIONS: [[u32; INDEX_BITS]; 4] = {
+    let mut r = [[0u32; INDEX_BITS]; 4];
+    let mut d = 0;
+    while d < 4 {
+        let mut b = 0;
+        while b < INDEX_BITS {
+            r[d][b] = DIRECTIONS[d][b].reverse_bits() & 0xff_ffff;
+            b += 1;
+        }
+        d += 1;
+    }
+    r
+};
+
 /// Burley's Laine–Karras style hash: a bijection on `u32` in which every bit
 /// of the output depends only on the same and *less* significant input bits.
+#[inline(always)]
 fn laine_karras_permutation(mut x: u32, seed: u32) -> u32 {
     x = x.wrapping_add(seed);
     x ^= x.wrapping_mul(0x6c50_b47c);
@@ -119,11 +149,24 @@ fn laine_karras_permutation(mut x: u32, seed: u32) -> u32 {
 /// Hash-based nested uniform (Owen) scramble of a 0.32 fixed-point value:
 /// each output bit is flipped by a function of the seed and the more
 /// significant input bits only.
+#[cfg(test)]
 fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
     laine_karras_permutation(x.reverse_bits(), seed).reverse_bits()
 }
 
+/// A 32-bit integer hash (Wellons' `lowbias32`, a bijection): the per-coordinate
+/// scramble seeds, in 32-bit multiplies, which SIMD has in every instruction set.
+#[inline(always)]
+fn hash32(mut x: u32) -> u32 {
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7feb_352d);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846c_a68b);
+    x ^ (x >> 16)
+}
+
 /// splitmix64 / murmur3-style 64-bit finaliser (a bijection on `u64`).
+#[inline(always)]
 fn mix64(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
@@ -134,6 +177,7 @@ fn mix64(mut z: u64) -> u64 {
 ///
 /// The top 24 bits are kept so the conversion is exact (no rounding up to
 /// 1.0); the result is additionally clamped to [`ONE_MINUS_EPSILON`].
+#[cfg(test)]
 fn fixed_to_unit_f32(x: u32) -> f32 {
     let v = (x >> 8) as f32 * (1.0 / (1u32 << 24) as f32);
     v.min(ONE_MINUS_EPSILON)
@@ -161,64 +205,92 @@ pub fn hash_u64s(words: &[u64]) -> u64 {
 /// (0-based) of the Owen-scrambled Sobol sequence for `seed`.
 ///
 /// Conventions:
-/// * The result is in `[0, 1)` and never exactly 1.0: it is a multiple of
-///   `2^-24`, clamped to the largest `f32` below one,
-///   `1.0 - f32::EPSILON / 2` (`0x1.fffffep-1`).
+/// * The result is in `[0, 1)`: a multiple of `2^-24`, so never 1.0.
 /// * Dimension `dim` uses pad `dim / 4` and Sobol coordinate `dim % 4`.
 ///   The four coordinates of one pad (dims `4p..4p+4`) share one index
 ///   shuffle and form a scrambled 4-D Sobol point; e.g. dims `(0, 1)` and
 ///   `(4, 5)` are (0, m, 2)-nets for every power-of-two prefix. Different
 ///   pads are scrambled independently (seeds hashed from `(seed, pad)`).
-/// * For every `N = 2^k`, the first `N` indices (and every aligned block of
-///   `N` indices) are stratified in each single dimension: exactly one
-///   point per interval `[i/N, (i+1)/N)`.
+/// * For every `N = 2^k` up to `2^24`, the first `N` indices (and every aligned block
+///   of `N` indices) are stratified in each single dimension: exactly one point per
+///   interval `[i/N, (i+1)/N)`. (The result has 24 bits, so the points of
+///   `2^24` indices fill every value once; further indices repeat those values.)
 /// * Pure function of `(index, dim, seed)`: no global state. Use a distinct
 ///   `seed` per pixel, e.g. `hash_u64s(&[global_seed, pixel_x, pixel_y])`.
 pub fn sobol_owen(index: u32, dim: u32, seed: u64) -> f32 {
-    SobolPad::new(index, dim / PAD_DIMS, seed).coordinate(dim % PAD_DIMS)
+    let pad = pad_seed(sobol_seed(seed), dim / PAD_DIMS);
+    let coords: [f32; 4] = pad_coords(index.reverse_bits(), pad);
+    coords[(dim % PAD_DIMS) as usize]
 }
 
-/// The per-pad state of [`sobol_owen`]: the pad's seed and the shuffled index, shared by
-/// the pad's four coordinates, so that a sampler drawing consecutive dimensions computes
-/// them once per pad instead of once per dimension.
-#[derive(Clone, Copy, Debug)]
-pub struct SobolPad {
-    pad: u32,
-    pad_seed: u64,
-    shuffled_index: u32,
+/// The 32-bit seed the Sobol sampler draws a pixel's pads from, folded from the
+/// pixel's 64-bit seed.
+#[inline(always)]
+pub fn sobol_seed(pixel_seed: u64) -> u32 {
+    (pixel_seed ^ (pixel_seed >> 32)) as u32
 }
 
-impl SobolPad {
-    /// Pad `pad` (dimensions `4·pad .. 4·pad+3`) of point `index` for `seed`.
-    #[inline(always)]
-    pub fn new(index: u32, pad: u32, seed: u64) -> SobolPad {
-        let pad_seed = hash_u64s(&[seed, u64::from(pad)]);
-        let index_seed = (pad_seed >> 32) as u32;
-        SobolPad {
-            pad,
-            pad_seed,
-            shuffled_index: nested_uniform_scramble(index, index_seed),
+/// The seed of pad `pad` (dimensions `4·pad .. 4·pad+3`) for the sampler seed `seed`
+/// ([`sobol_seed`]); [`pad_coords`] derives the pad's scrambles from it. 32-bit words,
+/// like the rest of the sampler, so that a SIMD loop over paths keeps 16 lanes in an
+/// AVX-512 register.
+#[inline(always)]
+pub fn pad_seed(seed: u32, pad: u32) -> u32 {
+    hash32(seed.wrapping_add(pad.wrapping_mul(0x9e37_79b9)))
+}
+
+/// The scramble seed of coordinate `c` of a pad whose seed is `pad_seed` (the index
+/// shuffle's seed is `pad_seed` itself).
+#[inline(always)]
+fn coordinate_seed(pad_seed: u32, c: u32) -> u32 {
+    hash32(pad_seed ^ (c + 1).wrapping_mul(0x85eb_ca6b))
+}
+
+/// The first `N` (at most 4) coordinates of one pad of [`sobol_owen`], for the point whose
+/// index, bit-reversed, is `reversed_index` and the pad whose seed is `pad_seed`
+/// ([`pad_seed`]). Computing a pad's coordinates together shares the index shuffle, and
+/// every step is branch-free integer arithmetic on 32-bit words, so that a loop of it
+/// across paths vectorises in any instruction set and gives the same bits as one call.
+///
+/// How (Burley 2020, in the bit-reversed domain, where his nested scramble of a value
+/// `x`, `reverse(LK(reverse(x)))`, is one Laine–Karras permutation `LK`):
+/// * the index shuffle `t = LK(reverse(index))` is the reversed shuffled index;
+/// * Sobol coordinate `c` of the shuffled index is the XOR of the direction numbers of
+///   its set bits; with the directions reversed, the result is the reversed coordinate;
+/// * the coordinate's own scramble is then `LK` with its seed, and one reversal gives the
+///   value. Its top 24 bits are the `f32` result, and they depend only on the 24 low bits
+///   of the reversed coordinate, hence only on the shuffled index's 24 low bits: the
+///   loop stops there (for the first `2^24` indices, dropping the higher bits, which are
+///   the same for all of them, is a digital shift, absorbed by the scramble).
+#[inline(always)]
+pub fn pad_coords<const N: usize>(reversed_index: u32, pad_seed: u32) -> [f32; N] {
+    let t = laine_karras_permutation(reversed_index, pad_seed);
+    let mut y = [0u32; N];
+    for (c, y) in y.iter_mut().enumerate() {
+        if c == 0 {
+            // Dimension 0 is van der Corput's: its reversed coordinate is the index.
+            *y = t.reverse_bits() & 0xff_ffff;
+        } else {
+            for (b, &direction) in REVERSED_DIRECTIONS[c].iter().enumerate() {
+                // All ones where bit `b` of the shuffled index (bit 31 − b of `t`) is set.
+                let set = ((t << b) as i32 >> 31) as u32;
+                *y ^= direction & set;
+            }
         }
     }
-
-    /// Which pad this is.
-    pub fn pad(&self) -> u32 {
-        self.pad
+    let mut out = [0.0f32; N];
+    for (c, (out, &y)) in out.iter_mut().zip(&y).enumerate() {
+        let x =
+            laine_karras_permutation(y, coordinate_seed(pad_seed, c as u32)).reverse_bits() >> 8;
+        // Below 2²⁴, so exact through i32 (which SIMD converts natively).
+        *out = x as i32 as f32 * (1.0 / (1u32 << 24) as f32);
     }
-
-    /// Coordinate `coord` (0..4) of the pad, in [0, 1).
-    #[inline]
-    pub fn coordinate(&self, coord: u32) -> f32 {
-        // One mix of the pad seed per coordinate: independent seeds for the 4 scrambles.
-        let coord_seed =
-            mix64(self.pad_seed ^ u64::from(coord + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15)) as u32;
-        let x = nested_uniform_scramble(sobol(self.shuffled_index, coord as usize), coord_seed);
-        fixed_to_unit_f32(x)
-    }
+    out
 }
 
 /// One mix of a 64-bit state with a word (a bijection in `w` for fixed `h`), cheaper than
 /// [`hash_u64s`] when `h` is already well mixed.
+#[inline(always)]
 pub fn mix_word(h: u64, w: u64) -> u64 {
     mix64(h ^ w.wrapping_add(1).wrapping_mul(0x9e37_79b9_7f4a_7c15))
 }
@@ -315,6 +387,38 @@ mod tests {
             first,
             [0, 0x8000_0000, 0xc000_0000, 0x4000_0000, 0xa000_0000]
         );
+    }
+
+    /// [`sobol_owen`] by its definition: the nested scramble of the index, the Sobol
+    /// coordinate of the shuffled index (its low 24 bits), the nested scramble of that with
+    /// the coordinate's seed, the top 24 bits as a fraction.
+    fn sobol_owen_by_definition(index: u32, dim: u32, seed: u64) -> f32 {
+        let pad_seed = pad_seed(sobol_seed(seed), dim / PAD_DIMS);
+        let c = dim % PAD_DIMS;
+        let shuffled = nested_uniform_scramble(index, pad_seed) & 0xff_ffff;
+        let x = nested_uniform_scramble(sobol(shuffled, c as usize), coordinate_seed(pad_seed, c));
+        fixed_to_unit_f32(x)
+    }
+
+    #[test]
+    fn the_fast_pad_is_the_definition_bit_for_bit() {
+        let mut rng = SplitMix64(3);
+        let mut word = || (rng.next_f64() * 4_294_967_296.0) as u32;
+        for i in 0..20_000 {
+            // Small indices (the usual ones) and any 32-bit index.
+            let index = if i % 2 == 0 { word() % 4096 } else { word() };
+            let (dim, seed) = (word() % 64, u64::from(word()) << 32 | u64::from(word()));
+            assert_eq!(
+                sobol_owen(index, dim, seed).to_bits(),
+                sobol_owen_by_definition(index, dim, seed).to_bits(),
+                "index {index}, dim {dim}, seed {seed:#x}"
+            );
+        }
+        // Fewer coordinates are the first of all four.
+        let (r, s) = (12345u32.reverse_bits(), pad_seed(7, 3));
+        let four: [f32; 4] = pad_coords(r, s);
+        let two: [f32; 2] = pad_coords(r, s);
+        assert_eq!(&four[..2], &two[..]);
     }
 
     #[test]

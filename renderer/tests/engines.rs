@@ -13,6 +13,7 @@ use renderer::engine::Engine;
 use renderer::film::Film;
 use renderer::integrator::{LaneKernel, PathEngine, VertexNumbers, WavefrontEngine};
 use renderer::render::RenderStats;
+use renderer::sampler::SamplerKind;
 use renderer::testing::ImageStats;
 
 fn render<E: Engine>(
@@ -34,23 +35,40 @@ fn wavefront_engine_matches_the_path_engine_on_every_shipped_scene() {
     for (file, mut scene) in scenes {
         scene.set_resolution(24, 24);
         scene.settings.spp = 4;
-        for kind in AccelKind::ALL {
+        // The scene's own sampler, then the other one.
+        let own = scene.settings.sampler;
+        let other = match own {
+            SamplerKind::Independent => SamplerKind::Sobol,
+            SamplerKind::Sobol => SamplerKind::Independent,
+        };
+        for (kind, sampler) in AccelKind::ALL.iter().flat_map(|k| [(k, own), (k, other)]) {
+            scene.settings.sampler = sampler;
             let backend = Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0)
                 .expect("backend");
             let (a, sa) = render(&scene, &backend, &PathEngine);
             let (b, sb) = render(&scene, &backend, &wavefront);
-            assert_eq!(sa.discarded, sb.discarded, "{}", file.display());
+            assert_eq!(
+                sa.discarded,
+                sb.discarded,
+                "{}, {sampler:?}",
+                file.display()
+            );
             if a == b {
                 continue;
             }
             assert_eq!(
                 *kind,
                 AccelKind::Embree,
-                "{}: the Rust BVH's batches are its single queries, yet the images differ",
+                "{}, {sampler:?}: the Rust BVH's batches are its single queries, yet the images \
+                 differ",
                 file.display()
             );
             let z = ImageStats::of(&b).z_against(&ImageStats::of(&a));
-            assert!(z.abs() < 4.0, "{} on Embree: z = {z:.2}", file.display());
+            assert!(
+                z.abs() < 4.0,
+                "{}, {sampler:?} on Embree: z = {z:.2}",
+                file.display()
+            );
         }
     }
 }
@@ -259,7 +277,11 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
         "#,
     );
     scene.settings.roulette_depth = 1;
-    for kind in AccelKind::ALL {
+    for (kind, sampler) in AccelKind::ALL
+        .iter()
+        .flat_map(|k| [(k, SamplerKind::Independent), (k, SamplerKind::Sobol)])
+    {
+        scene.settings.sampler = sampler;
         let backend =
             Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0).expect("backend");
         for dispatch in [false, true] {
@@ -273,7 +295,8 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
             let (b, _) = render(&scene, &backend, &engine(VertexNumbers::AcrossPaths));
             assert!(
                 a == b,
-                "{kind:?}, dispatch {dispatch}: the numbers drawn across paths change the image"
+                "{kind:?}, {sampler:?}, dispatch {dispatch}: the numbers drawn across paths \
+                 change the image"
             );
             assert!(ImageStats::of(&b).mean() > 0.0, "{kind:?}: a black image");
         }
@@ -486,12 +509,16 @@ fn the_lane_kernel_makes_the_per_path_image() {
         for kind in AccelKind::ALL {
             let backend = Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0)
                 .expect("backend");
-            for integrator in [
-                IntegratorKind::Bsdf,
-                IntegratorKind::Nee,
-                IntegratorKind::Mis,
+            // Each integrator once, MIS with both samplers (the Sobol sampler's numbers
+            // drawn across paths too).
+            for (integrator, sampler) in [
+                (IntegratorKind::Bsdf, SamplerKind::Independent),
+                (IntegratorKind::Nee, SamplerKind::Sobol),
+                (IntegratorKind::Mis, SamplerKind::Independent),
+                (IntegratorKind::Mis, SamplerKind::Sobol),
             ] {
                 scene.settings.integrator = integrator;
+                scene.settings.sampler = sampler;
                 for (dispatch, numbers) in [
                     (false, VertexNumbers::PerPath),
                     (true, VertexNumbers::AcrossPaths),
@@ -514,8 +541,8 @@ fn the_lane_kernel_makes_the_per_path_image() {
                     let first = ma.iter().zip(&mb).position(|(x, y)| x != y);
                     assert!(
                         a == b,
-                        "scene {s}, {kind:?}, {integrator:?}, dispatch {dispatch}, {numbers:?}: \
-                         the lane kernel's image differs (first at pixel {first:?}: {:?} \
+                        "scene {s}, {kind:?}, {integrator:?}, {sampler:?}, dispatch {dispatch}, \
+                         {numbers:?}: the lane kernel's image differs (first at pixel {first:?}: {:?} \
                          against {:?})",
                         first.map(|i| ma[i]),
                         first.map(|i| mb[i]),

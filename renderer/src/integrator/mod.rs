@@ -36,7 +36,7 @@ mod wavefront;
 pub use features::SceneFeatures;
 pub use lanes::{LaneScene, LANES};
 
-pub use path::{camera_ray, radiance, sample_pixel, PathEngine};
+pub use path::{camera_ray, camera_ray_of, radiance, sample_pixel, PathEngine};
 pub use wavefront::{kernel_isa, LaneKernel, VertexNumbers, WavefrontEngine};
 
 use crate::accel::Accel;

@@ -9,8 +9,7 @@ use crate::bsdf::Bsdf;
 use crate::camera::Camera;
 use crate::engine::{Engine, SampleResult, Tile, TileSamples};
 use crate::geometry::Ray;
-use crate::sample_dims;
-use crate::sampler::PixelSampler;
+use crate::sampler::{CameraSamples, PixelSampler};
 use crate::scene::Scene;
 use glam::Vec2;
 
@@ -21,9 +20,15 @@ pub struct PathEngine;
 /// The camera ray of sample `sampler` of pixel `(x, y)`.
 #[inline]
 pub fn camera_ray(camera: &Camera, x: u32, y: u32, sampler: &mut PixelSampler) -> Ray {
-    let p_film = Vec2::new(x as f32, y as f32) + sampler.get_2d(sample_dims::FILM);
-    let time = camera.time(sampler.get_1d(sample_dims::TIME));
-    camera.generate_ray(p_film, || sampler.get_2d(sample_dims::LENS), time)
+    camera_ray_of(camera, x, y, &sampler.camera(camera.has_lens()))
+}
+
+/// The camera ray of pixel `(x, y)` for the camera numbers `u` (drawn per sample by
+/// [`PixelSampler::camera`] or across samples by [`crate::sampler::CameraBatch`]).
+#[inline(always)]
+pub fn camera_ray_of(camera: &Camera, x: u32, y: u32, u: &CameraSamples) -> Ray {
+    let p_film = Vec2::new(x as f32, y as f32) + u.film;
+    camera.generate_ray(p_film, || u.lens, camera.time(u.time))
 }
 
 /// The path of camera ray `ray`, whose cone spreads by `cone_spread`

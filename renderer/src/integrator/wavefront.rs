@@ -19,9 +19,9 @@ use crate::accel::Accel;
 use crate::bsdf::{Bsdf, Diffuse};
 use crate::engine::{Engine, SampleResult, Tile, TileSamples};
 use crate::geometry::{Hit, Ray};
-use crate::integrator::camera_ray;
+use crate::integrator::{camera_ray, camera_ray_of};
 use crate::material::MaterialModel;
-use crate::sampler::{PixelSampler, SamplerKind, VertexBatch};
+use crate::sampler::{pixel_seed, CameraBatch, PixelSampler, SamplerKind, VertexBatch};
 use crate::scene::Scene;
 
 /// Traces a batch of paths breadth first.
@@ -60,12 +60,14 @@ pub enum LaneKernel {
     On,
 }
 
-/// How a wavefront step draws the random numbers of its live paths' vertices
-/// ([`crate::sampler::VertexSamples`]); every way gives the same numbers, bit for bit.
+/// How a wavefront batch draws the random numbers of its camera samples and of its live
+/// paths' vertices ([`crate::sampler::CameraSamples`], [`crate::sampler::VertexSamples`]);
+/// every way gives the same numbers, bit for bit.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum VertexNumbers {
-    /// Across paths where the kernel's instruction set has a SIMD 64-bit multiply
-    /// (AVX-512), else per path: whichever measured faster there.
+    /// Across paths where that is cheaper: for the independent sampler where the
+    /// kernel's instruction set has a SIMD 64-bit multiply (AVX-512), for the Sobol
+    /// sampler from AVX2 on; else per path.
     #[default]
     Auto,
     /// Per path, as the path engine draws them.
@@ -97,7 +99,8 @@ impl WavefrontEngine {
     pub const DEFAULT_BATCH: usize = 1024;
 
     /// Bytes of batch state one thread holds: the lanes, the ray and hit lists, the
-    /// shadow queries, and the lane kernel's chunk scratch.
+    /// shadow queries, the pixels, samplers and numbers, and the lane kernel's chunk
+    /// scratch.
     pub fn state_bytes(&self) -> usize {
         use std::mem::size_of;
         super::lanes::CHUNK_BYTES
@@ -108,7 +111,10 @@ impl WavefrontEngine {
                     + size_of::<Option<Hit>>()
                     + size_of::<(u32, ShadowQuery)>()
                     + size_of::<bool>()
-                    + VertexBatch::BYTES_PER_PATH)
+                    + VertexBatch::BYTES_PER_PATH
+                    + size_of::<(u32, u32)>()
+                    + size_of::<PixelSampler>()
+                    + CameraBatch::BYTES_PER_SAMPLE)
     }
 }
 
@@ -139,6 +145,12 @@ struct Buffers {
     deferred: Vec<u32>,
     /// The live paths' vertex numbers, structure of arrays.
     numbers: VertexBatch,
+    /// The pixel of each path of the batch.
+    pixels: Vec<(u32, u32)>,
+    /// The samplers of the batch's paths, before their camera rays are made.
+    samplers: Vec<PixelSampler>,
+    /// The batch's camera numbers, structure of arrays.
+    camera: CameraBatch,
 }
 
 impl Engine for WavefrontEngine {
@@ -250,13 +262,19 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
     out: &mut TileSamples,
     numbers: VertexNumbers,
 ) {
-    // The sampler's hashes multiply 64-bit words: across lanes that pays only where
-    // SIMD has a 64-bit multiply (AVX-512DQ's `vpmullq`; AVX2 and SSE2 emulate it with
-    // three 32-bit ones, and there the vectorised draws cost 1.8 % more instructions
-    // than the scalar ones: README, "SIMD across paths"). Same numbers either way.
+    // The independent sampler's hashes multiply 64-bit words: across lanes that pays
+    // only where SIMD has a 64-bit multiply (AVX-512DQ's `vpmullq`; AVX2 and SSE2 emulate
+    // it with three 32-bit ones, and there the vectorised draws cost 1.8 % more
+    // instructions than the scalar ones: README, "SIMD across paths"). The Sobol
+    // sampler's work is in 32-bit words (one 64-bit hash per pad), which AVX2 multiplies
+    // natively. Same numbers either way.
     let batch_numbers = match numbers {
         VertexNumbers::Auto => {
-            multiversion::target::selected_target!().supports_feature_str("avx512dq")
+            let isa = multiversion::target::selected_target!();
+            match scene.settings.sampler {
+                SamplerKind::Independent => isa.supports_feature_str("avx512dq"),
+                SamplerKind::Sobol => isa.supports_feature_str("avx2"),
+            }
         }
         VertexNumbers::PerPath => false,
         VertexNumbers::AcrossPaths => true,
@@ -276,8 +294,8 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
 }
 
 /// The body of [`render_tile_with`], in whatever instruction set its caller has;
-/// `batch_numbers`: whether the vertex numbers are drawn across paths
-/// ([`VertexBatch`]) or per path (the same numbers).
+/// `batch_numbers`: whether the camera and vertex numbers are drawn across paths
+/// ([`CameraBatch`], [`VertexBatch`]) or per path (the same numbers).
 #[inline(always)]
 fn render_tile_body<A: Accel, B: MaterialModel>(
     k: &Kernel,
@@ -291,25 +309,58 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
     let samples = out.samples();
     let jobs = tile.pixels() * samples.len();
     let batch = k.batch.max(1);
-    // Only the independent sampler's numbers are drawn across paths (once per tile: the
-    // sampler is the scene's).
-    let batch_numbers = batch_numbers && s.sampler == SamplerKind::Independent;
     let mut buf = Buffers::default();
     buf.numbers.reserve(batch.min(jobs));
     let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));
     let spread = k.features.cone_spread;
     for first in (0..jobs).step_by(batch) {
         let chunk = first..(first + batch).min(jobs);
-        lanes.clear();
-        lanes.extend(chunk.clone().map(|j| {
+        // The chunk's pixels and samplers; a pixel's seed is hashed once for its
+        // consecutive samples.
+        buf.pixels.clear();
+        buf.samplers.clear();
+        let mut last: Option<((u32, u32), u64)> = None;
+        for j in chunk.clone() {
             let (x, y, index) = job(tile, &samples, j);
-            let mut sampler = PixelSampler::new(s.sampler, s.seed, x, y, index);
-            let ray = camera_ray(&scene.camera, x, y, &mut sampler);
-            Lane {
-                state: PathState::new(ray, spread),
-                sampler,
+            let seed = match last {
+                Some((p, seed)) if p == (x, y) => seed,
+                _ => pixel_seed(s.seed, x, y),
+            };
+            last = Some(((x, y), seed));
+            buf.pixels.push((x, y));
+            buf.samplers
+                .push(PixelSampler::of_pixel(s.sampler, seed, index));
+        }
+        lanes.clear();
+        if batch_numbers {
+            // The camera numbers across samples, as the vertex numbers below.
+            buf.camera.clear();
+            for sampler in &buf.samplers {
+                buf.camera.push(sampler);
             }
-        }));
+            buf.camera.draw(scene.camera.has_lens());
+            let camera = &buf.camera;
+            lanes.extend(
+                buf.pixels
+                    .iter()
+                    .zip(buf.samplers.drain(..))
+                    .enumerate()
+                    .map(|(i, (&(x, y), sampler))| Lane {
+                        state: PathState::new(
+                            camera_ray_of(&scene.camera, x, y, &camera.get(i)),
+                            spread,
+                        ),
+                        sampler,
+                    }),
+            );
+        } else {
+            lanes.extend(buf.pixels.iter().zip(buf.samplers.drain(..)).map(
+                |(&(x, y), mut sampler)| Lane {
+                    state: PathState::new(camera_ray(&scene.camera, x, y, &mut sampler), spread),
+                    sampler,
+                },
+            ));
+        }
         buf.live.clear();
         buf.live.extend(0..lanes.len() as u32);
         while !buf.live.is_empty() {
@@ -323,8 +374,7 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
                 batch_numbers,
             );
         }
-        for (j, lane) in chunk.zip(&lanes) {
-            let (x, y, _) = job(tile, &samples, j);
+        for (&(x, y), lane) in buf.pixels.iter().zip(&lanes) {
             out.add(x, y, SampleResult::of(&lane.state));
         }
     }
@@ -357,8 +407,8 @@ fn step<A: Accel, B: MaterialModel>(
     buf.shadows.clear();
     buf.next_live.clear();
     // The vertex numbers of every live path, drawn across paths (SIMD) before shading:
-    // the independent sampler's numbers are a pure hash, so drawing them for paths that
-    // escape or end here changes nothing. Other samplers draw per path below.
+    // every sampler's numbers are a pure function of (pixel, sample, dimension), so
+    // drawing them for paths that escape or end here changes nothing.
     buf.numbers.clear();
     let batched = batch_numbers
         && buf.live.iter().all(|&i| {

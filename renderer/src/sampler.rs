@@ -13,11 +13,13 @@ use glam::Vec2;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SamplerKind {
-    /// Independent uniform numbers (a hash of the sample's coordinates). The default: it
-    /// won the efficiency study on the geometric mean over the shipped scenes (README).
-    #[default]
+    /// Independent uniform numbers (a hash of the sample's coordinates): per-pixel sample
+    /// variances are unbiased estimates of the error, which the statistical tests use.
     Independent,
-    /// Owen-scrambled Sobol points (Burley 2020), scrambled per pixel.
+    /// Owen-scrambled Sobol points (Burley 2020), scrambled per pixel. The default: it won
+    /// the efficiency study on every shipped scene it was run on (1.12–1.71×, geometric
+    /// mean 1.41×; README, "Speed against error").
+    #[default]
     Sobol,
 }
 

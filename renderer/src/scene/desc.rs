@@ -163,7 +163,7 @@ pub struct RenderDesc {
     pub seed: Option<u64>,
     /// Estimator (default `mis`).
     pub integrator: Option<IntegratorKind>,
-    /// Sample sequence (default `independent`).
+    /// Sample sequence (default `sobol`).
     pub sampler: Option<crate::sampler::SamplerKind>,
     /// Russian roulette: `"off"`, `"throughput"` (default), or a survival probability.
     pub roulette: Option<RouletteKind>,

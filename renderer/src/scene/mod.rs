@@ -63,7 +63,7 @@ impl Default for RenderSettings {
             max_depth: 16,
             seed: 0,
             integrator: IntegratorKind::Mis,
-            sampler: SamplerKind::Independent,
+            sampler: SamplerKind::default(),
             roulette: RouletteKind::Throughput,
             roulette_depth: 3,
             exposure: 0.0,

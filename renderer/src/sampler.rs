@@ -164,27 +164,76 @@ pub struct VertexSamples {
     pub bsdf_lobe: f32,
 }
 
-/// Appends the per-path inputs of `sampler`'s numbers to a batch's lists: its sample seed
-/// (the independent sampler) or its Sobol seed and bit-reversed index (Sobol), zeros in
-/// the lists its sampler does not read.
+/// The per-sample inputs of a batch's numbers, structure of arrays: the sampler kind
+/// shared by every sample of the batch (the first one pushed), and per sample its sample
+/// seed (the independent sampler) or its Sobol seed and bit-reversed index (Sobol), with
+/// zeros in the lists its sampler does not read.
+#[derive(Clone, Debug, Default)]
+struct SampleInputs {
+    kind: SamplerKind,
+    /// Per sample: its sample seed (independent; 0 for Sobol).
+    seeds: Vec<u64>,
+    /// Per sample: its Sobol seed ([`sobol_seed`]; 0 for the independent sampler).
+    sobol_seeds: Vec<u32>,
+    /// Per sample: its index, bit-reversed (Sobol; 0 for the independent sampler).
+    reversed_indices: Vec<u32>,
+}
+
+impl SampleInputs {
+    /// Bytes held per sample.
+    const BYTES_PER_SAMPLE: usize = 8 + 4 + 4;
+
+    fn reserve(&mut self, n: usize) {
+        self.seeds.reserve(n);
+        self.sobol_seeds.reserve(n);
+        self.reversed_indices.reserve(n);
+    }
+
+    #[inline(always)]
+    fn clear(&mut self) {
+        self.seeds.clear();
+        self.sobol_seeds.clear();
+        self.reversed_indices.clear();
+    }
+
+    fn len(&self) -> usize {
+        self.seeds.len()
+    }
+
+    /// Adds `sampler`'s inputs; false (nothing added) when the batch holds samples of
+    /// another sampler kind.
+    #[inline(always)]
+    fn push(&mut self, sampler: &PixelSampler) -> bool {
+        if self.seeds.is_empty() {
+            self.kind = sampler.kind;
+        } else if sampler.kind != self.kind {
+            return false;
+        }
+        let (seed, sobol, r) = match sampler.kind {
+            SamplerKind::Independent => (sampler.sample_seed, 0, 0),
+            SamplerKind::Sobol => (
+                0,
+                sobol_seed(sampler.pixel_seed),
+                sampler.index.reverse_bits(),
+            ),
+        };
+        self.seeds.push(seed);
+        self.sobol_seeds.push(sobol);
+        self.reversed_indices.push(r);
+        true
+    }
+}
+
+/// Lengthens each of a batch's number lists to `n` (keeping their memory), and returns
+/// `n`.
 #[inline(always)]
-fn push_seeds(
-    sampler: &PixelSampler,
-    seeds: &mut Vec<u64>,
-    sobol_seeds: &mut Vec<u32>,
-    reversed_indices: &mut Vec<u32>,
-) {
-    let (seed, sobol, r) = match sampler.kind {
-        SamplerKind::Independent => (sampler.sample_seed, 0, 0),
-        SamplerKind::Sobol => (
-            0,
-            sobol_seed(sampler.pixel_seed),
-            sampler.index.reverse_bits(),
-        ),
-    };
-    seeds.push(seed);
-    sobol_seeds.push(sobol);
-    reversed_indices.push(r);
+fn size_lists(lists: &mut [Vec<f32>], n: usize) -> usize {
+    for u in lists {
+        if u.len() < n {
+            u.resize(n, 0.0);
+        }
+    }
+    n
 }
 
 /// The random numbers of one camera sample ([`sample_dims`]: film, lens, time).
@@ -226,68 +275,46 @@ const _: () = assert!(
 /// sampler pushed. A batch holds samples of one sampler kind, the first one pushed.
 #[derive(Clone, Debug, Default)]
 pub struct CameraBatch {
-    kind: SamplerKind,
-    /// Per sample: its sample seed (independent; 0 for Sobol).
-    seeds: Vec<u64>,
-    /// Per sample: its Sobol seed ([`sobol_seed`]; 0 for the independent sampler).
-    sobol_seeds: Vec<u32>,
-    /// Per sample: its index, bit-reversed (Sobol; 0 for the independent sampler).
-    reversed_indices: Vec<u32>,
+    inputs: SampleInputs,
     /// Per dimension (film x, y, lens x, y, time): per sample, the number.
     u: [Vec<f32>; 5],
 }
 
 impl CameraBatch {
     /// Bytes the batch holds per sample (seeds, index, five numbers).
-    pub const BYTES_PER_SAMPLE: usize = 8 + 4 + 4 + 5 * 4;
+    pub const BYTES_PER_SAMPLE: usize = SampleInputs::BYTES_PER_SAMPLE + 5 * 4;
 
     /// Empties the batch (keeping its memory).
     pub fn clear(&mut self) {
-        self.seeds.clear();
-        self.sobol_seeds.clear();
-        self.reversed_indices.clear();
+        self.inputs.clear();
     }
 
     /// Adds sample `sampler`; false (nothing added) when the batch holds samples of
     /// another sampler kind.
     #[inline(always)]
     pub fn push(&mut self, sampler: &PixelSampler) -> bool {
-        if self.seeds.is_empty() {
-            self.kind = sampler.kind;
-        } else if sampler.kind != self.kind {
-            return false;
-        }
-        push_seeds(
-            sampler,
-            &mut self.seeds,
-            &mut self.sobol_seeds,
-            &mut self.reversed_indices,
-        );
-        true
+        self.inputs.push(sampler)
     }
 
     /// Samples in the batch.
     pub fn len(&self) -> usize {
-        self.seeds.len()
+        self.inputs.len()
     }
 
     /// Whether the batch is empty.
     pub fn is_empty(&self) -> bool {
-        self.seeds.is_empty()
+        self.inputs.len() == 0
     }
 
     /// Computes the numbers of every sample pushed (the lens numbers only if `lens`), one
     /// loop across samples.
     #[inline(always)]
     pub fn draw(&mut self, lens: bool) {
-        let n = self.seeds.len();
-        for u in &mut self.u {
-            if u.len() < n {
-                u.resize(n, 0.0);
-            }
-        }
-        let seeds = &self.seeds[..n];
-        let (sobol_seeds, reversed_indices) = (&self.sobol_seeds[..n], &self.reversed_indices[..n]);
+        let n = size_lists(&mut self.u, self.inputs.len());
+        let inputs = &self.inputs;
+        let seeds = &inputs.seeds[..n];
+        let (sobol_seeds, reversed_indices) =
+            (&inputs.sobol_seeds[..n], &inputs.reversed_indices[..n]);
         let [fx, fy, lx, ly, t] = &mut self.u;
         let (fx, fy, lx, ly, t) = (
             &mut fx[..n],
@@ -297,7 +324,7 @@ impl CameraBatch {
             &mut t[..n],
         );
         use sample_dims::{FILM, LENS, TIME};
-        match (self.kind, lens) {
+        match (inputs.kind, lens) {
             (SamplerKind::Independent, _) => {
                 for j in 0..n {
                     fx[j] = independent(seeds[j], FILM);
@@ -366,14 +393,7 @@ const _: () = {
 /// sampler kind, the first one pushed.
 #[derive(Clone, Debug, Default)]
 pub struct VertexBatch {
-    /// The sampler of every path in the batch.
-    kind: SamplerKind,
-    /// Per path: its sample seed (independent; 0 for Sobol).
-    seeds: Vec<u64>,
-    /// Per path: its Sobol seed ([`sobol_seed`]; 0 for the independent sampler).
-    sobol_seeds: Vec<u32>,
-    /// Per path: its sample index, bit-reversed (Sobol; 0 for the independent sampler).
-    reversed_indices: Vec<u32>,
+    inputs: SampleInputs,
     /// Per path: its vertex index.
     vertices: Vec<u32>,
     /// Per dimension of [`VertexSamples`], in field order (light point x, y, light
@@ -383,13 +403,11 @@ pub struct VertexBatch {
 
 impl VertexBatch {
     /// Bytes the batch holds per path (seeds, index, vertex index, seven numbers).
-    pub const BYTES_PER_PATH: usize = 8 + 4 + 4 + 4 + 7 * 4;
+    pub const BYTES_PER_PATH: usize = SampleInputs::BYTES_PER_SAMPLE + 4 + 7 * 4;
 
     /// Room for `n` paths without reallocating.
     pub fn reserve(&mut self, n: usize) {
-        self.seeds.reserve(n);
-        self.sobol_seeds.reserve(n);
-        self.reversed_indices.reserve(n);
+        self.inputs.reserve(n);
         self.vertices.reserve(n);
         for u in &mut self.u {
             u.reserve(n);
@@ -399,9 +417,7 @@ impl VertexBatch {
     /// Empties the batch (keeping its memory).
     #[inline(always)]
     pub fn clear(&mut self) {
-        self.seeds.clear();
-        self.sobol_seeds.clear();
-        self.reversed_indices.clear();
+        self.inputs.clear();
         self.vertices.clear();
     }
 
@@ -409,48 +425,37 @@ impl VertexBatch {
     /// of another sampler kind.
     #[inline(always)]
     pub fn push(&mut self, sampler: &PixelSampler, k: u32) -> bool {
-        if self.seeds.is_empty() {
-            self.kind = sampler.kind;
-        } else if sampler.kind != self.kind {
+        if !self.inputs.push(sampler) {
             return false;
         }
-        push_seeds(
-            sampler,
-            &mut self.seeds,
-            &mut self.sobol_seeds,
-            &mut self.reversed_indices,
-        );
         self.vertices.push(k);
         true
     }
 
     /// Paths in the batch.
     pub fn len(&self) -> usize {
-        self.seeds.len()
+        self.inputs.len()
     }
 
     /// Whether the batch is empty.
     pub fn is_empty(&self) -> bool {
-        self.seeds.is_empty()
+        self.inputs.len() == 0
     }
 
     /// Computes the numbers of every path pushed: one loop across paths, each lane's
     /// numbers independent of the other lanes'.
     #[inline(always)]
     pub fn draw(&mut self) {
-        let n = self.seeds.len();
-        for u in &mut self.u {
-            if u.len() < n {
-                u.resize(n, 0.0);
-            }
-        }
+        let n = size_lists(&mut self.u, self.inputs.len());
+        let inputs = &self.inputs;
         // Every list sliced to `n`, so that the loops have no bounds checks.
-        let (seeds, vertices) = (&self.seeds[..n], &self.vertices[..n]);
-        let (sobol_seeds, reversed_indices) = (&self.sobol_seeds[..n], &self.reversed_indices[..n]);
+        let (seeds, vertices) = (&inputs.seeds[..n], &self.vertices[..n]);
+        let (sobol_seeds, reversed_indices) =
+            (&inputs.sobol_seeds[..n], &inputs.reversed_indices[..n]);
         let [u0, u1, u2, u3, u4, u5, u6] = &mut self.u;
         let (u0, u1, u2, u3) = (&mut u0[..n], &mut u1[..n], &mut u2[..n], &mut u3[..n]);
         let (u4, u5, u6) = (&mut u4[..n], &mut u5[..n], &mut u6[..n]);
-        match self.kind {
+        match inputs.kind {
             SamplerKind::Independent => {
                 // The dimension of each use relative to the vertex's first one (the table
                 // is affine in k, so vertex 0 gives the offsets).

@@ -266,8 +266,8 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
     // only where SIMD has a 64-bit multiply (AVX-512DQ's `vpmullq`; AVX2 and SSE2 emulate
     // it with three 32-bit ones, and there the vectorised draws cost 1.8 % more
     // instructions than the scalar ones: README, "SIMD across paths"). The Sobol
-    // sampler's work is in 32-bit words (one 64-bit hash per pad), which AVX2 multiplies
-    // natively. Same numbers either way.
+    // sampler's work is all in 32-bit words, which AVX2 multiplies natively (not timed:
+    // this machine has no AVX2-only CPU). Same numbers either way.
     let batch_numbers = match numbers {
         VertexNumbers::Auto => {
             let isa = multiversion::target::selected_target!();

@@ -41,34 +41,36 @@ fn wavefront_engine_matches_the_path_engine_on_every_shipped_scene() {
             SamplerKind::Independent => SamplerKind::Sobol,
             SamplerKind::Sobol => SamplerKind::Independent,
         };
-        for (kind, sampler) in AccelKind::ALL.iter().flat_map(|k| [(k, own), (k, other)]) {
-            scene.settings.sampler = sampler;
+        for kind in AccelKind::ALL {
             let backend = Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0)
                 .expect("backend");
-            let (a, sa) = render(&scene, &backend, &PathEngine);
-            let (b, sb) = render(&scene, &backend, &wavefront);
-            assert_eq!(
-                sa.discarded,
-                sb.discarded,
-                "{}, {sampler:?}",
-                file.display()
-            );
-            if a == b {
-                continue;
-            }
-            assert_eq!(
+            for sampler in [own, other] {
+                scene.settings.sampler = sampler;
+                let (a, sa) = render(&scene, &backend, &PathEngine);
+                let (b, sb) = render(&scene, &backend, &wavefront);
+                assert_eq!(
+                    sa.discarded,
+                    sb.discarded,
+                    "{}, {sampler:?}",
+                    file.display()
+                );
+                if a == b {
+                    continue;
+                }
+                assert_eq!(
                 *kind,
                 AccelKind::Embree,
                 "{}, {sampler:?}: the Rust BVH's batches are its single queries, yet the images \
                  differ",
                 file.display()
             );
-            let z = ImageStats::of(&b).z_against(&ImageStats::of(&a));
-            assert!(
-                z.abs() < 4.0,
-                "{}, {sampler:?} on Embree: z = {z:.2}",
-                file.display()
-            );
+                let z = ImageStats::of(&b).z_against(&ImageStats::of(&a));
+                assert!(
+                    z.abs() < 4.0,
+                    "{}, {sampler:?} on Embree: z = {z:.2}",
+                    file.display()
+                );
+            }
         }
     }
 }
@@ -277,14 +279,14 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
         "#,
     );
     scene.settings.roulette_depth = 1;
-    for (kind, sampler) in AccelKind::ALL
-        .iter()
-        .flat_map(|k| [(k, SamplerKind::Independent), (k, SamplerKind::Sobol)])
-    {
-        scene.settings.sampler = sampler;
+    for kind in AccelKind::ALL {
         let backend =
             Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0).expect("backend");
-        for dispatch in [false, true] {
+        for (sampler, dispatch) in [SamplerKind::Independent, SamplerKind::Sobol]
+            .into_iter()
+            .flat_map(|s| [(s, false), (s, true)])
+        {
+            scene.settings.sampler = sampler;
             let engine = |vertex_numbers| WavefrontEngine {
                 batch: 64,
                 dispatch,

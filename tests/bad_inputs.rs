@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-mod common;
+use crate::common;
 use common::ember;
 
 fn field<'a>(header: &'a str, key: &str) -> Option<&'a str> {

@@ -3,7 +3,7 @@
 //! SIGTERM writes a checkpoint and exits 75; a checkpoint survives `kill -9` and the
 //! resumed render equals the uninterrupted one; a checkpoint of other settings is refused.
 
-mod common;
+use crate::common;
 use common::ember;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};

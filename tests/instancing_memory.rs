@@ -6,7 +6,7 @@
 //! The prototype is a generated icosphere of 81 920 triangles (bunny-sized, so the test
 //! needs no file), and the Stanford bunny (69 451 triangles) when `../shared` has it.
 
-mod common;
+use crate::common;
 use common::ember;
 use std::path::{Path, PathBuf};
 

@@ -3,7 +3,7 @@
 
 use std::process::{Command, Stdio};
 
-mod common;
+use crate::common;
 use common::ember;
 use renderer::testing::ImageStats;
 use std::time::{Duration, Instant};

@@ -1,7 +1,7 @@
 //! `ember render --memory-limit`: the scene is refused exactly when its estimate exceeds the
 //! limit, the boundary checked to the byte.
 
-mod common;
+use crate::common;
 use common::ember;
 
 #[test]

@@ -2,7 +2,7 @@
 //! the closest primitive (ties allowed: a different primitive at the same distance) and on
 //! `t`, and occlusion must agree with closest hit, on random rays at random times.
 
-mod common;
+use crate::common;
 
 use glam::{Quat, Vec3};
 use renderer::accel::brute::BruteForce;

@@ -7,7 +7,7 @@
 //! 1 or 0: a pixel column's mean is a Bernoulli proportion whose standard error follows from
 //! the expected coverage itself, and each column is z-tested against it.
 
-mod common;
+use crate::common;
 
 use common::{AccelKind, EngineKind};
 use rstest::rstest;

@@ -4,7 +4,7 @@
 //! whose packets may take other kernels than single rays on some ISAs, they must be
 //! identical or agree within the statistical tolerance.
 
-mod common;
+use crate::common;
 
 use common::{shipped_scenes, RenderTask};
 use renderer::accel::backend::{AccelKind, Backend};

@@ -10,7 +10,7 @@
 //! of closed-form per-pixel integrals, computed here from the lat-long formula of the
 //! module header of `light/envmap.rs` (not from its code).
 
-mod common;
+use crate::common;
 
 use common::scene;
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};

@@ -1,7 +1,7 @@
 //! The estimators against each other: they must agree within the tolerance derived from
 //! their measured variances, and MIS must beat both of its strategies where each fails.
 
-mod common;
+use crate::common;
 
 use common::{AccelKind, EngineKind};
 use rstest::rstest;

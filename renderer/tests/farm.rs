@@ -2,8 +2,6 @@
 //! checkpoint is the uninterrupted render; piece files round-trip exactly; merges refuse
 //! mixed and overlapping pieces and find missing samples. Both engines, both backends.
 
-mod common;
-
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions};
 use renderer::engine::Tile;

@@ -4,7 +4,7 @@
 //! backends and render a few samples to finite values, discarding none (see
 //! [`assert_discards`] for the one legitimate exception).
 //!
-//! `PROPTEST_CASES=100000 cargo test --release -p renderer --test fuzz` fuzzes for longer.
+//! `PROPTEST_CASES=100000 cargo test --release -p renderer --test suite fuzz::` fuzzes for longer.
 
 use proptest::prelude::*;
 use renderer::accel::bvh::BvhAccel;

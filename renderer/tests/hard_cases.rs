@@ -3,7 +3,7 @@
 //! reaches the film), except the negative control at the end, which plants a NaN to show
 //! that the discard count does fire.
 
-mod common;
+use crate::common;
 
 use common::{AccelKind, EngineKind};
 use rstest::rstest;

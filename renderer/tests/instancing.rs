@@ -2,7 +2,7 @@
 //! renders as the same shapes placed directly, on both backends and both engines; bad
 //! instancing input gives clear errors with file, line and column.
 
-mod common;
+use crate::common;
 
 use common::RenderTask;
 use renderer::accel::backend::{AccelKind, Backend};

@@ -2,7 +2,7 @@
 //! Pass criteria are z-tests with the standard error measured from the render itself
 //! (independent sampler, so that per-pixel variances are unbiased estimates).
 
-mod common;
+use crate::common;
 
 use common::{AccelKind, EngineKind};
 use rstest::rstest;

@@ -1,7 +1,7 @@
 //! Motion blur end to end: analytic blur profiles, motion that should not change anything,
 //! rotations that keep their shape, shutter edge cases, time ranges, and moving lights.
 
-mod common;
+use crate::common;
 
 use common::{AccelKind, EngineKind};
 use rstest::rstest;

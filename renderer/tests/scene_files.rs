@@ -1,7 +1,7 @@
 //! Scene parsing: strict keys and types with line and column, name resolution, MTL
 //! mapping, and every shipped scene loading and rendering without a discarded sample.
 
-mod common;
+use crate::common;
 
 use common::{scenes_dir, shipped_scenes, RenderTask};
 use renderer::accel::backend::{AccelKind, Backend};

@@ -1,7 +1,7 @@
 //! Texture coordinates from OBJ `vt` and PLY `u v` / `s t` / `texture_u texture_v`,
 //! interpolated at hits on both backends, with ∂p/∂u and ∂p/∂v.
 
-mod common;
+use crate::common;
 
 use glam::Vec3;
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};

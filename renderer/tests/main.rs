@@ -1,0 +1,27 @@
+//! The renderer's integration tests, one module per suite, built as one test binary
+//! (`cargo test -p renderer --test suite`; a suite: `--test suite engines::`). One binary
+//! instantiates the generic kernels (engines × backends × instruction sets) once: as one
+//! binary per suite, each re-instantiated them, and compiling them was most of CI's time.
+
+mod common;
+
+mod accel_diff;
+mod animation;
+mod camera_motion;
+mod embree_layer;
+mod embree_version;
+mod engines;
+mod environment;
+mod estimators;
+mod farm;
+mod fuzz;
+mod hard_cases;
+mod instancing;
+mod known_answers;
+mod memory_estimate;
+mod motion;
+mod one_spawn_module;
+mod reintersection;
+mod scene_files;
+mod texture_coordinates;
+mod textures;

@@ -457,8 +457,20 @@ fn an_environment_map_scene_exports_checks_and_converges() {
         .enumerate()
         .map(|(i, s)| {
             let out = p(&format!("{i}.exr"));
+            // The manifest carries the content, not the render settings: the same
+            // maximum depth for both (the scene's 8, against a rebuilt scene's default).
             let o = run(&[
-                "render", s, "--spp", "4", "--res", "32x18", "-q", "-o", &out,
+                "render",
+                s,
+                "--spp",
+                "4",
+                "--res",
+                "32x18",
+                "--max-depth",
+                "8",
+                "-q",
+                "-o",
+                &out,
             ]);
             assert!(o.status.success(), "{}", stderr(&o));
             renderer::film::read_exr(Path::new(&out)).unwrap()

@@ -138,6 +138,9 @@ pub fn reflect(wo: Vec3, n: Vec3) -> Vec3 {
     -wo + 2.0 * wo.dot(n) * n
 }
 
+/// Largest `f32` strictly below 1.0 (`0x1.fffffep-1` = `1 - 2^-24`).
+pub const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
+
 /// Walker's alias table over non-negative weights: O(1) sampling of a discrete
 /// distribution (used for power-proportional light selection).
 #[derive(Clone, Debug, Default)]
@@ -187,6 +190,16 @@ impl AliasTable {
 
     /// An index drawn with probability [`AliasTable::pmf`], from one uniform number.
     pub fn sample(&self, u: f32) -> Option<usize> {
+        self.sample_remapped(u).map(|(i, _)| i)
+    }
+
+    /// [`AliasTable::sample`], and `u` made uniform in [0, 1) again given the index: the
+    /// part of its slot that chose the index, stretched to [0, 1) (pbrt-v4's
+    /// `AliasTable::Sample`), so one number can choose and then sample within the choice.
+    /// Equal weights make it `u · n − i`, which keeps `u`'s stratification; it loses
+    /// about log2(n) bits of `u`.
+    #[inline(always)]
+    pub fn sample_remapped(&self, u: f32) -> Option<(usize, f32)> {
         let n = self.pmf.len();
         if n == 0 {
             return None;
@@ -194,11 +207,14 @@ impl AliasTable {
         let x = u * n as f32;
         let i = (x as usize).min(n - 1);
         let up = (x - i as f32).min(1.0);
-        Some(if up < self.prob[i] {
-            i
+        let q = self.prob[i];
+        let (chosen, remapped) = if up < q {
+            (i, up / q)
         } else {
-            self.alias[i] as usize
-        })
+            (self.alias[i] as usize, (up - q) / (1.0 - q))
+        };
+        // Rounding can reach 1 (and 0/0 a NaN where `up` = `q` = 1, which `min` drops).
+        Some((chosen, remapped.min(ONE_MINUS_EPSILON)))
     }
 
     /// Probability of index `i`.
@@ -407,6 +423,50 @@ mod tests {
             assert!((t.pmf(i) - p).abs() < 1e-6);
         }
         assert!(AliasTable::new(&[0.0, 0.0]).sample(0.5).is_none());
+    }
+
+    /// Given the index it chose, the remapped number is uniform on [0, 1): a chi-square
+    /// test of its 16-bin histogram per index (random inputs); and with equal weights it
+    /// is exactly `u·n − i`, so stratified inputs stay stratified within each choice.
+    #[test]
+    fn alias_table_remaps_the_number_to_uniform_given_the_choice() {
+        use crate::testing::chi2::chi2_test_counts;
+        const BINS: usize = 16;
+        let w = [1.0, 0.0, 3.0, 6.0, 0.5];
+        let t = AliasTable::new(&w);
+        let mut counts = vec![[0u64; BINS]; w.len()];
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        for _ in 0..500_000 {
+            // splitmix64, top 24 bits.
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            let u = ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32;
+            let (i, r) = t.sample_remapped(u).unwrap();
+            assert!((0.0..1.0).contains(&r), "remapped {r} from {u}");
+            assert_eq!(Some(i), t.sample(u));
+            counts[i][(r * BINS as f32) as usize] += 1;
+        }
+        assert_eq!(counts[1], [0; BINS], "a weight of zero is never chosen");
+        let chosen: Vec<_> = counts
+            .iter()
+            .filter(|c| c.iter().sum::<u64>() > 0)
+            .collect();
+        for c in &chosen {
+            let total = c.iter().sum::<u64>() as f64;
+            let (p, passed) = chi2_test_counts(&[total / BINS as f64; BINS], &c[..], 0.01, 4);
+            assert!(
+                passed,
+                "remapped numbers not uniform: p = {p}, counts {c:?}"
+            );
+        }
+        let equal = AliasTable::new(&[2.0; 4]);
+        for j in 0..1000 {
+            let u = j as f32 / 1000.0;
+            let (i, r) = equal.sample_remapped(u).unwrap();
+            assert_eq!((i, r), (((u * 4.0) as usize), u * 4.0 - i as f32));
+        }
     }
 
     #[test]

@@ -8,12 +8,17 @@
 //! | 2, 3                  | point on the lens                     | lens radius > 0       |
 //! | 4                     | ray time within the shutter           | always                |
 //! | 5 – 7                 | unused                                |                       |
-//! | 8 + 8k, 9 + 8k        | light point, at path vertex `k`       | at every vertex       |
-//! | 10 + 8k               | light choice                          | at every vertex       |
-//! | 11 + 8k               | Russian roulette                      | at every vertex       |
+//! | 8 + 8k, 9 + 8k        | light choice and point, at vertex `k` | at every vertex       |
+//! | 10 + 8k               | Russian roulette                      | at every vertex       |
+//! | 11 + 8k               | unused                                |                       |
 //! | 12 + 8k, 13 + 8k      | BSDF direction                        | at every vertex       |
 //! | 14 + 8k               | BSDF lobe choice                      | at every vertex       |
 //! | 15 + 8k               | unused                                |                       |
+//!
+//! The light choice reuses the light point's first number (its part of [0, 1) that picks
+//! the light, stretched back to [0, 1): [`crate::math::AliasTable::sample_remapped`]), as
+//! Mitsuba 3 and pbrt-v4 do: the points sampled on a light made of several triangles (a
+//! quad) then keep the 2D stratification of the pair, which a choice of its own breaks.
 //!
 //! Alpha cut-outs draw no dimension: their random number is a hash of the traced ray
 //! (see [`crate::alpha`]), itself a function of the numbers above.
@@ -38,10 +43,9 @@ const PER_VERTEX: u32 = 8;
 /// The dimensions of one path vertex.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct VertexDims {
-    /// Light point (2D).
+    /// Light choice and point (2D): the first number chooses the light and, remapped,
+    /// is the point's first coordinate.
     pub light_point: u32,
-    /// Light choice (1D).
-    pub light_choice: u32,
     /// Russian roulette (1D).
     pub roulette: u32,
     /// BSDF direction (2D).
@@ -55,8 +59,7 @@ pub const fn vertex(k: u32) -> VertexDims {
     let base = FIRST_VERTEX + PER_VERTEX * k;
     VertexDims {
         light_point: base,
-        light_choice: base + 2,
-        roulette: base + 3,
+        roulette: base + 2,
         bsdf_direction: base + 4,
         bsdf_lobe: base + 6,
     }
@@ -80,7 +83,6 @@ mod tests {
         for k in 0..64 {
             let v = vertex(k);
             take(v.light_point, 2);
-            take(v.light_choice, 1);
             take(v.roulette, 1);
             take(v.bsdf_direction, 2);
             take(v.bsdf_lobe, 1);

@@ -101,7 +101,6 @@ impl PixelSampler {
         let dims = sample_dims::vertex(k);
         VertexSamples {
             light_point: self.get_2d(dims.light_point),
-            light_choice: self.get_1d(dims.light_choice),
             roulette: self.get_1d(dims.roulette),
             bsdf_direction: self.get_2d(dims.bsdf_direction),
             bsdf_lobe: self.get_1d(dims.bsdf_lobe),
@@ -152,10 +151,8 @@ fn independent(sample_seed: u64, d: u32) -> f32 {
 /// [`sample_dims::VertexDims`], all in [0, 1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VertexSamples {
-    /// Light point (2D).
+    /// Light choice and point (2D; [`crate::light::Lights::sample`]).
     pub light_point: Vec2,
-    /// Light choice.
-    pub light_choice: f32,
     /// Russian roulette.
     pub roulette: f32,
     /// BSDF direction (2D).
@@ -373,14 +370,14 @@ impl CameraBatch {
     }
 }
 
-/// The layout [`VertexBatch`]'s Sobol draw assumes: a vertex's light numbers are the four
-/// coordinates of one Sobol pad and its BSDF numbers the first three of the next, at every
-/// vertex (the table's stride is whole pads).
+/// The layout [`VertexBatch`]'s Sobol draw assumes: a vertex's light and roulette numbers
+/// are the first three coordinates of one Sobol pad and its BSDF numbers the first three
+/// of the next, at every vertex (the table's stride is whole pads).
 const _: () = {
     let (v0, v1) = (sample_dims::vertex(0), sample_dims::vertex(1));
     let light = v0.light_point;
     assert!(light % 4 == 0 && (v1.light_point - light) % 4 == 0);
-    assert!(v0.light_choice == light + 2 && v0.roulette == light + 3);
+    assert!(v0.roulette == light + 2);
     assert!(v0.bsdf_direction == light + 4 && v0.bsdf_lobe == light + 6);
 };
 
@@ -396,14 +393,14 @@ pub struct VertexBatch {
     inputs: SampleInputs,
     /// Per path: its vertex index.
     vertices: Vec<u32>,
-    /// Per dimension of [`VertexSamples`], in field order (light point x, y, light
-    /// choice, roulette, BSDF direction x, y, lobe): per path, the number.
-    u: [Vec<f32>; 7],
+    /// Per dimension of [`VertexSamples`], in field order (light point x, y, roulette,
+    /// BSDF direction x, y, lobe): per path, the number.
+    u: [Vec<f32>; 6],
 }
 
 impl VertexBatch {
-    /// Bytes the batch holds per path (seeds, index, vertex index, seven numbers).
-    pub const BYTES_PER_PATH: usize = SampleInputs::BYTES_PER_SAMPLE + 4 + 7 * 4;
+    /// Bytes the batch holds per path (seeds, index, vertex index, six numbers).
+    pub const BYTES_PER_PATH: usize = SampleInputs::BYTES_PER_SAMPLE + 4 + 6 * 4;
 
     /// Room for `n` paths without reallocating.
     pub fn reserve(&mut self, n: usize) {
@@ -452,9 +449,9 @@ impl VertexBatch {
         let (seeds, vertices) = (&inputs.seeds[..n], &self.vertices[..n]);
         let (sobol_seeds, reversed_indices) =
             (&inputs.sobol_seeds[..n], &inputs.reversed_indices[..n]);
-        let [u0, u1, u2, u3, u4, u5, u6] = &mut self.u;
-        let (u0, u1, u2, u3) = (&mut u0[..n], &mut u1[..n], &mut u2[..n], &mut u3[..n]);
-        let (u4, u5, u6) = (&mut u4[..n], &mut u5[..n], &mut u6[..n]);
+        let [u0, u1, u2, u3, u4, u5] = &mut self.u;
+        let (u0, u1, u2) = (&mut u0[..n], &mut u1[..n], &mut u2[..n]);
+        let (u3, u4, u5) = (&mut u3[..n], &mut u4[..n], &mut u5[..n]);
         match inputs.kind {
             SamplerKind::Independent => {
                 // The dimension of each use relative to the vertex's first one (the table
@@ -464,7 +461,6 @@ impl VertexBatch {
                 let offsets = [
                     rel(v0.light_point),
                     rel(v0.light_point + 1),
-                    rel(v0.light_choice),
                     rel(v0.roulette),
                     rel(v0.bsdf_direction),
                     rel(v0.bsdf_direction + 1),
@@ -478,7 +474,6 @@ impl VertexBatch {
                     u3[j] = independent(seed, first + offsets[3]);
                     u4[j] = independent(seed, first + offsets[4]);
                     u5[j] = independent(seed, first + offsets[5]);
-                    u6[j] = independent(seed, first + offsets[6]);
                 }
             }
             SamplerKind::Sobol => {
@@ -486,15 +481,14 @@ impl VertexBatch {
                     let (seed, r) = (sobol_seeds[j], reversed_indices[j]);
                     // The layout is checked at compile time (above).
                     let light_pad = sample_dims::vertex(vertices[j]).light_point / 4;
-                    let light: [f32; 4] = pad_coords(r, pad_seed(seed, light_pad));
+                    let light: [f32; 3] = pad_coords(r, pad_seed(seed, light_pad));
                     let bsdf: [f32; 3] = pad_coords(r, pad_seed(seed, light_pad + 1));
                     u0[j] = light[0];
                     u1[j] = light[1];
                     u2[j] = light[2];
-                    u3[j] = light[3];
-                    u4[j] = bsdf[0];
-                    u5[j] = bsdf[1];
-                    u6[j] = bsdf[2];
+                    u3[j] = bsdf[0];
+                    u4[j] = bsdf[1];
+                    u5[j] = bsdf[2];
                 }
             }
         }
@@ -506,10 +500,9 @@ impl VertexBatch {
         let u = &self.u;
         VertexSamples {
             light_point: Vec2::new(u[0][j], u[1][j]),
-            light_choice: u[2][j],
-            roulette: u[3][j],
-            bsdf_direction: Vec2::new(u[4][j], u[5][j]),
-            bsdf_lobe: u[6][j],
+            roulette: u[2][j],
+            bsdf_direction: Vec2::new(u[3][j], u[4][j]),
+            bsdf_lobe: u[5][j],
         }
     }
 }

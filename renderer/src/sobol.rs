@@ -32,9 +32,8 @@
 //! platforms (only integer arithmetic and one exact integer-to-`f32`
 //! conversion are involved).
 
-/// Largest `f32` strictly below 1.0 (`0x1.fffffep-1` = `1 - 2^-24`).
 #[cfg(test)]
-const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
+use crate::math::ONE_MINUS_EPSILON;
 
 /// Number of Sobol dimensions per pad.
 const PAD_DIMS: u32 = 4;

@@ -273,7 +273,6 @@ struct Gathered {
     /// The ray cone's width at the hit (0 without MIP-mapping).
     cone_width: Lanes<f32>,
     u_light: [Lanes<f32>; 2],
-    u_choice: Lanes<f32>,
     u_roulette: Lanes<f32>,
     u_bsdf: [Lanes<f32>; 2],
     u_lobe: Lanes<f32>,
@@ -305,6 +304,9 @@ struct Surfaces {
 struct Chosen {
     chosen: Lanes<bool>,
     infinite: Lanes<bool>,
+    /// The light point's numbers: the first one remapped after choosing the light with
+    /// it ([`crate::light::Lights::sample`]).
+    u_point: [Lanes<f32>; 2],
     wi: V3s,
     pdf: Lanes<f32>,
     c0: V3s,
@@ -473,7 +475,6 @@ fn shade_chunk<const MIXED: bool>(
             };
             g.u_light[0][k] = u.light_point.x;
             g.u_light[1][k] = u.light_point.y;
-            g.u_choice[k] = u.light_choice;
             g.u_roulette[k] = u.roulette;
             g.u_bsdf[0][k] = u.bsdf_direction.x;
             g.u_bsdf[1][k] = u.bsdf_direction.y;
@@ -690,14 +691,16 @@ fn choose<const MIXED: bool>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &m
             p_error: sf.p_error.get(k),
             n: sf.ng.get(k),
         };
-        let Some((i, pmf)) = lights.choose(&receiver, g.u_choice[k]) else {
+        let Some((i, pmf, ux)) = lights.choose(&receiver, g.u_light[0][k]) else {
             continue;
         };
+        let u = Vec2::new(ux, g.u_light[1][k]);
+        ch.u_point[0][k] = u.x;
+        ch.u_point[1][k] = u.y;
         let t = match lights.get(i) {
             Some(Light::Triangle(t)) => t,
             Some(Light::Environment(e)) => {
                 // Sampled here, per lane: a map's sampling searches its distribution.
-                let u = Vec2::new(g.u_light[0][k], g.u_light[1][k]);
                 let s = e.sample(pmf, u);
                 ch.chosen[k] = s.pdf > 0.0 && s.pdf.is_finite();
                 ch.infinite[k] = true;
@@ -861,7 +864,7 @@ fn shade<const MIXED: bool>(
             n: ch.n.get(k),
             area: ch.area[k],
         };
-        let u_light = Vec2::new(g.u_light[0][k], g.u_light[1][k]);
+        let u_light = Vec2::new(ch.u_point[0][k], ch.u_point[1][k]);
         let sample = shape.sample_from(sp.p, u_light, ch.pmf[k], ch.two_sided[k]);
         let infinite = ch.infinite[k];
         let sampled_light = sample.is_some() || infinite;

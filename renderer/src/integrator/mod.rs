@@ -249,14 +249,12 @@ pub fn next_event<B: ScatteringModel>(
     v: &Vertex<B>,
     u: &VertexSamples,
 ) -> Option<ShadowQuery> {
-    let (u_light, u_choice) = (u.light_point, u.light_choice);
+    let u_light = u.light_point;
     let mode = scene.settings.integrator;
     if mode == IntegratorKind::Bsdf || v.bsdf.is_specular() {
         return None;
     }
-    let ls = scene
-        .lights
-        .sample(&scene.geometry, &v.it, u_choice, u_light)?;
+    let ls = scene.lights.sample(&scene.geometry, &v.it, u_light)?;
     let wi_local = v.frame.to_local(ls.wi);
     let f = v.bsdf.eval(v.wo_local, wi_local);
     // Only a transmissive BSDF may light a point from the other side.

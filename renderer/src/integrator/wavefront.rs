@@ -50,8 +50,8 @@ pub struct WavefrontEngine {
 pub enum LaneKernel {
     /// In the AVX-512 kernel, else path by path: LLVM vectorises the lane loops there
     /// (0.75× the Cornell box's render time), while in the AVX2 kernel they cost 15 %
-    /// more instructions than shading path by path (README, "The lane kernel"; this
-    /// machine has no AVX2-only CPU to time).
+    /// more instructions than shading path by path and 1.08× its time on a Zen 3
+    /// (README, "The lane kernel").
     #[default]
     Auto,
     /// Never: every path shaded on its own.
@@ -265,9 +265,10 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
     // The independent sampler's hashes multiply 64-bit words: across lanes that pays
     // only where SIMD has a 64-bit multiply (AVX-512DQ's `vpmullq`; AVX2 and SSE2 emulate
     // it with three 32-bit ones, and there the vectorised draws cost 1.8 % more
-    // instructions than the scalar ones: README, "SIMD across paths"). The Sobol
-    // sampler's work is all in 32-bit words, which AVX2 multiplies natively (not timed:
-    // this machine has no AVX2-only CPU). Same numbers either way.
+    // instructions than the scalar ones, and on a Zen 3 1.05× the time: README, "SIMD
+    // across paths"). The Sobol sampler's work is all in 32-bit words, which AVX2
+    // multiplies natively (on a Zen 3, 0.88× the time of per-path draws). Same numbers
+    // either way.
     let batch_numbers = match numbers {
         VertexNumbers::Auto => {
             let isa = multiversion::target::selected_target!();

@@ -153,16 +153,19 @@ impl Lights {
         }
     }
 
-    /// Samples a light as seen from `it` (at its time) with `uc` (choice) and `u` (point).
+    /// Samples a light as seen from `it` (at its time) with the two numbers `u`: `u.x`
+    /// chooses the light ([`Lights::choose`]) and, remapped, is with `u.y` the point on
+    /// it, so that the points on a light of several triangles keep the pair's 2D
+    /// stratification.
     #[inline(always)]
     pub fn sample(
         &self,
         geometry: &SceneGeometry,
         it: &Interaction,
-        uc: f32,
         u: Vec2,
     ) -> Option<LightSample> {
-        let (i, pmf) = self.choose(&it.sp, uc)?;
+        let (i, pmf, ux) = self.choose(&it.sp, u.x)?;
+        let u = Vec2::new(ux, u.y);
         let s = match &self.lights[i as usize] {
             Light::Triangle(t) => t.sample(geometry, it, pmf, u)?,
             Light::Environment(e) => e.sample(pmf, u),
@@ -170,10 +173,11 @@ impl Lights {
         (s.pdf > 0.0 && s.pdf.is_finite()).then_some(s)
     }
 
-    /// The light [`Lights::sample`] picks for `receiver` with the choice number `u`, and
-    /// the probability of that choice; None when no light has power.
+    /// The light [`Lights::sample`] picks for `receiver` with the number `u`, the
+    /// probability of that choice, and `u` remapped to [0, 1) given the choice (the
+    /// point's first number); None when no light has power.
     #[inline(always)]
-    pub fn choose(&self, receiver: &SurfacePoint, u: f32) -> Option<(u32, f32)> {
+    pub fn choose(&self, receiver: &SurfacePoint, u: f32) -> Option<(u32, f32, f32)> {
         self.sampler.sample(receiver, u)
     }
 
@@ -320,10 +324,9 @@ mod tests {
                 ..Default::default()
             },
             CHI2_TEST_COUNT,
-            |uc, u| {
-                let s = scene
-                    .lights
-                    .sample(&scene.geometry, &it, uc, Vec2::from(u))?;
+            // One pair both chooses the light and places the point on it.
+            |_, u| {
+                let s = scene.lights.sample(&scene.geometry, &it, Vec2::from(u))?;
                 // A sampled point must not be hidden by the emitter itself (the sphere's
                 // far side): such samples carry no radiance and are not in the pdf below.
                 Some(s.wi)
@@ -459,8 +462,8 @@ mod tests {
                 prim: 0,
             };
             for _ in 0..16 {
-                let (uc, ul) = (u.next(), Vec2::new(u.next(), u.next()));
-                let Some(ls) = scene.lights.sample(&scene.geometry, &it, uc, ul) else {
+                let ul = Vec2::new(u.next(), u.next());
+                let Some(ls) = scene.lights.sample(&scene.geometry, &it, ul) else {
                     continue;
                 };
                 // (backend, pdf of reaching the point, its radiance, its light).

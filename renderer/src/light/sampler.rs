@@ -9,8 +9,10 @@ use std::f32::consts::PI;
 /// spatial (many-light) sampler can implement it; implementations must agree between
 /// `sample` and `pmf`.
 pub trait LightSampler {
-    /// A light index and its probability, from one uniform number `u`.
-    fn sample(&self, receiver: &SurfacePoint, u: f32) -> Option<(u32, f32)>;
+    /// A light index, its probability, and `u` made uniform in [0, 1) again given that
+    /// choice (so that it can also sample the point on the light), from one uniform
+    /// number `u`.
+    fn sample(&self, receiver: &SurfacePoint, u: f32) -> Option<(u32, f32, f32)>;
     /// The probability that [`LightSampler::sample`] picks `light` for `receiver`.
     fn pmf(&self, receiver: &SurfacePoint, light: u32) -> f32;
 }
@@ -45,9 +47,9 @@ impl PowerLightSampler {
 }
 
 impl LightSampler for PowerLightSampler {
-    fn sample(&self, _: &SurfacePoint, u: f32) -> Option<(u32, f32)> {
-        let i = self.table.sample(u)?;
-        Some((i as u32, self.table.pmf(i)))
+    fn sample(&self, _: &SurfacePoint, u: f32) -> Option<(u32, f32, f32)> {
+        let (i, remapped) = self.table.sample_remapped(u)?;
+        Some((i as u32, self.table.pmf(i), remapped))
     }
 
     fn pmf(&self, _: &SurfacePoint, light: u32) -> f32 {

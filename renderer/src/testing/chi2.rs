@@ -294,6 +294,30 @@ pub fn chi2_test_sphere(
     }
 }
 
+/// Pearson's chi-square test of `observed` counts against `expected` ones (same length,
+/// cells with an expected count below 5 pooled), at `significance` Šidák-corrected for
+/// `test_count` tests: the p-value, and whether it passed.
+pub fn chi2_test_counts(
+    expected: &[f64],
+    observed: &[u64],
+    significance: f64,
+    test_count: usize,
+) -> (f64, bool) {
+    assert_eq!(
+        expected.len(),
+        observed.len(),
+        "one expected count per cell"
+    );
+    let cells = expected.iter().zip(observed).map(|(&e, &o)| (e, o as f64));
+    let stats = pooled_chi2(cells.collect(), 5.0);
+    let dof = stats.cell_count.saturating_sub(1);
+    if dof == 0 {
+        return (f64::NAN, false);
+    }
+    let p_value = gamma_q(dof as f64 / 2.0, stats.chi2 / 2.0);
+    (p_value, p_value > sidak_threshold(significance, test_count))
+}
+
 /// Šidák-corrected per-test significance level.
 fn sidak_threshold(significance: f64, test_count: usize) -> f64 {
     let count = test_count.max(1) as f64;

@@ -435,14 +435,9 @@ mod tests {
         let w = [1.0, 0.0, 3.0, 6.0, 0.5];
         let t = AliasTable::new(&w);
         let mut counts = vec![[0u64; BINS]; w.len()];
-        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut random = crate::testing::Uniform(0x2545_f491_4f6c_dd1d);
         for _ in 0..500_000 {
-            // splitmix64, top 24 bits.
-            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            let u = ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32;
+            let u = random.next();
             let (i, r) = t.sample_remapped(u).unwrap();
             assert!((0.0..1.0).contains(&r), "remapped {r} from {u}");
             assert_eq!(Some(i), t.sample(u));
@@ -455,7 +450,8 @@ mod tests {
             .collect();
         for c in &chosen {
             let total = c.iter().sum::<u64>() as f64;
-            let (p, passed) = chi2_test_counts(&[total / BINS as f64; BINS], &c[..], 0.01, 4);
+            let (p, passed) =
+                chi2_test_counts(&[total / BINS as f64; BINS], &c[..], 0.01, chosen.len());
             assert!(
                 passed,
                 "remapped numbers not uniform: p = {p}, counts {c:?}"

@@ -304,9 +304,9 @@ struct Surfaces {
 struct Chosen {
     chosen: Lanes<bool>,
     infinite: Lanes<bool>,
-    /// The light point's numbers: the first one remapped after choosing the light with
-    /// it ([`crate::light::Lights::sample`]).
-    u_point: [Lanes<f32>; 2],
+    /// The light point's first number, remapped after choosing the light with it
+    /// ([`crate::light::Lights::sample`]; the second is `Gathered::u_light[1]`).
+    u_point_x: Lanes<f32>,
     wi: V3s,
     pdf: Lanes<f32>,
     c0: V3s,
@@ -694,9 +694,8 @@ fn choose<const MIXED: bool>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &m
         let Some((i, pmf, ux)) = lights.choose(&receiver, g.u_light[0][k]) else {
             continue;
         };
+        ch.u_point_x[k] = ux;
         let u = Vec2::new(ux, g.u_light[1][k]);
-        ch.u_point[0][k] = u.x;
-        ch.u_point[1][k] = u.y;
         let t = match lights.get(i) {
             Some(Light::Triangle(t)) => t,
             Some(Light::Environment(e)) => {
@@ -864,7 +863,7 @@ fn shade<const MIXED: bool>(
             n: ch.n.get(k),
             area: ch.area[k],
         };
-        let u_light = Vec2::new(ch.u_point[0][k], ch.u_point[1][k]);
+        let u_light = Vec2::new(ch.u_point_x[k], g.u_light[1][k]);
         let sample = shape.sample_from(sp.p, u_light, ch.pmf[k], ch.two_sided[k]);
         let infinite = ch.infinite[k];
         let sampled_light = sample.is_some() || infinite;

@@ -350,19 +350,6 @@ mod tests {
         assert!(out.passed, "{}", out.report);
     }
 
-    /// A deterministic stream of uniform numbers in [0, 1) (splitmix64).
-    struct Uniform(u64);
-
-    impl Uniform {
-        fn next(&mut self) -> f32 {
-            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
-        }
-    }
-
     /// The pdf a light sample carries is the one MIS computes for the same point when BSDF
     /// sampling finds it: `Scene::light_pdf` at the hit reconstructed by tracing the
     /// sample's direction (triangle lights), `Lights::pdf_environment` for the
@@ -435,7 +422,7 @@ mod tests {
             ("embree", &|r| embree.intersect(r, f32::INFINITY)),
             ("bvh", &|r| bvh.intersect(r, f32::INFINITY)),
         ];
-        let mut u = Uniform(7);
+        let mut u = crate::testing::Uniform(7);
         // Samples checked per light (by its mesh; u32::MAX: the environment).
         let mut checked = std::collections::BTreeMap::<u32, usize>::new();
         let mut worst = 0.0f64;

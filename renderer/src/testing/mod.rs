@@ -4,6 +4,22 @@
 pub mod chi2;
 mod gamma;
 
+/// A deterministic stream of uniform numbers in [0, 1) (splitmix64, top 24 bits), for
+/// tests that want random inputs without a dependency; the field is the state (the seed).
+pub struct Uniform(pub u64);
+
+impl Uniform {
+    /// The next number.
+    #[allow(clippy::should_implement_trait)]
+    pub fn next(&mut self) -> f32 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
+
 /// Number of chi-square tests in the whole suite, for the Šidák correction of each test's
 /// significance level: keep it at least the number of `chi2_test_sphere` calls.
 pub const CHI2_TEST_COUNT: usize = 24;

@@ -41,15 +41,14 @@ impl Diffuse {
     pub fn sample(&self, wo: Vec3, u: Vec2) -> Option<BsdfSample> {
         let wi = sample_cosine_hemisphere(u);
         let pdf = cosine_hemisphere_pdf(wi.z);
-        if pdf <= 0.0 || wo.z <= 0.0 {
-            return None;
-        }
-        Some(BsdfSample {
+        // One test after every value (the lane kernel runs this across lanes).
+        let sample = BsdfSample {
             f: self.reflectance * FRAC_1_PI,
             wi,
             pdf,
             specular: false,
             transmission: false,
-        })
+        };
+        (!(pdf <= 0.0) & !(wo.z <= 0.0)).then_some(sample)
     }
 }

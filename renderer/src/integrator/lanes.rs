@@ -14,10 +14,18 @@
 //! data-dependent loads, so LLVM vectorises the loops in whichever instruction set the
 //! wavefront kernel was compiled for (16 lanes: one AVX-512 register, two AVX2 ones), and
 //! every lane computes the bits the per-path code computes: the image is the path
-//! engine's. Branches become masks. Hits are grouped by material kind: Lambertian hits
-//! fill chunks shaded with the diffuse lobe alone, the others (glossy, conductor, mirror)
-//! chunks that compute every lobe in every lane and select. Only the loads that depend on
-//! a lane's data (the triangle, the chosen light) are gathered in scalar loops.
+//! engine's. Branches become masks. Every value a loop body reads is loaded
+//! unconditionally: flags combine with `&` and `|` (not `&&`, `||`), kinds are selected
+//! from values every lane computed, and the light's point sampling and the Lambertian
+//! lobe test their cases once after computing every value. A short-circuit puts a load
+//! behind a branch; AVX-512 loads such a value with a masked load, but AVX2 has none for
+//! bytes (`bool`), and LLVM's cost model then keeps the whole AVX2 loop scalar (README,
+//! "The lane kernel"). Hits are grouped by material kind: Lambertian hits fill chunks
+//! shaded with the diffuse lobe alone, the others (glossy, conductor, mirror) chunks that
+//! compute every lobe in every lane and select (LLVM leaves their GGX arithmetic
+//! scalar in both instruction sets; the GGX lobe written without early returns did not
+//! change that, and why was not found). Only the loads that depend on a lane's data (the
+//! triangle, the chosen light) are gathered in scalar loops.
 //!
 //! Conventions are the estimator's ([`super`]) and the BSDFs' ([`crate::bsdf`]):
 //! world-space directions, `_local` in the shading frame, solid-angle pdfs; reflective
@@ -658,20 +666,19 @@ fn reconstruct(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
         sf.wo_ng[k] = wo.dot(ng_side);
         // Emission, weighted against light sampling.
         let le = g.emission.get(k);
-        let lit = g.emits[k] && (g.two_sided[k] || wo.dot(ng) > 0.0);
+        // `&` and `|`, and selects of values every lane computed (see the module doc).
+        let lit = g.emits[k] & (g.two_sided[k] | (wo.dot(ng) > 0.0));
         let light_pdf = solid_angle_pdf(g.own_pmf[k], g.own_area[k], g.prev_p.get(k), p, ng);
         let mis_w = power_heuristic(1.0, g.prev_pdf[k], 1.0, light_pdf);
-        let w = if g.prev_specular[k] || bsdf_only {
+        let after_bsdf = if g.has_prev[k] { mis_w } else { 1.0 };
+        let after_bsdf = if nee_only { 0.0 } else { after_bsdf };
+        let w = if g.prev_specular[k] | bsdf_only {
             1.0
-        } else if nee_only {
-            0.0
-        } else if g.has_prev[k] {
-            mis_w
         } else {
-            1.0
+            after_bsdf
         };
         sf.emitted.set(k, g.beta.get(k) * le * w);
-        sf.emitted_any[k] = lit && le != Rgb::ZERO;
+        sf.emitted_any[k] = lit & (le != Rgb::ZERO);
     }
 }
 
@@ -758,14 +765,18 @@ fn eval_pdf<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3, wi_up: Vec3)
     };
     let (f_s, pdf_s) = (ggx.eval(wo_up, wi_up), ggx.pdf(wo_up, wi_up));
     let ps = g.p_specular[k];
-    if g.glossy[k] {
-        (f_d + f_s, ps * pdf_s + (1.0 - ps) * pdf_d)
-    } else if g.conductor[k] {
-        (f_s, pdf_s)
-    } else if g.mirror[k] {
+    // Selects from the last kind to the first (glossy wins), not an `else if` chain that
+    // would load a kind's flag only where the previous one is false (see `reconstruct`).
+    let v = if g.mirror[k] {
         (Rgb::ZERO, 0.0)
     } else {
         (f_d, pdf_d)
+    };
+    let v = if g.conductor[k] { (f_s, pdf_s) } else { v };
+    if g.glossy[k] {
+        (f_d + f_s, ps * pdf_s + (1.0 - ps) * pdf_d)
+    } else {
+        v
     }
 }
 
@@ -802,14 +813,13 @@ fn bsdf_sample<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3) -> Option
         specular: true,
         transmission: false,
     });
+    // Selects from the last kind to the first, as in `eval_pdf`.
+    let s = if g.mirror[k] { s_m } else { s_d };
+    let s = if g.conductor[k] { s_s } else { s };
     if g.glossy[k] {
         s_g
-    } else if g.conductor[k] {
-        s_s
-    } else if g.mirror[k] {
-        s_m
     } else {
-        s_d
+        s
     }
 }
 
@@ -866,7 +876,8 @@ fn shade<const MIXED: bool>(
         let u_light = Vec2::new(ch.u_point_x[k], g.u_light[1][k]);
         let sample = shape.sample_from(sp.p, u_light, ch.pmf[k], ch.two_sided[k]);
         let infinite = ch.infinite[k];
-        let sampled_light = sample.is_some() || infinite;
+        // `|` and `&` throughout, as in `reconstruct`.
+        let sampled_light = sample.is_some() | infinite;
         let (lp, wi, pdf) = sample.unwrap_or((nowhere, Vec3::ZERO, 0.0));
         let (wi, pdf) = if infinite {
             (ch.wi.get(k), ch.pdf[k])
@@ -885,29 +896,29 @@ fn shade<const MIXED: bool>(
             1.0
         };
         out.shadow[k] = g.deep[k]
-            && ch.chosen[k]
-            && sampled_light
-            && pdf > 0.0
-            && pdf.is_finite()
-            && f != Rgb::ZERO
-            && valid;
+            & ch.chosen[k]
+            & sampled_light
+            & (pdf > 0.0)
+            & pdf.is_finite()
+            & (f != Rgb::ZERO)
+            & valid;
         out.shadow_ray.set(k, &shadow_ray);
         out.shadow_t_max[k] = t_max;
         out.contribution
             .set(k, beta * f * ch.le.get(k) * (wi_local.z.abs() * w / pdf));
         // BSDF sampling (none for a `wo` in the shading plane, as `Bsdf::sample`).
         let bs = bsdf_sample::<MIXED>(g, k, wo_up);
-        let sampled = bs.is_some() && wo_local.z != 0.0;
+        let sampled = bs.is_some() & (wo_local.z != 0.0);
         let bs = bs.unwrap_or(no_sample);
         let wi = frame.from_local(flip_z(bs.wi, flip));
-        let sampled = sampled && wi.dot(ng_side) * wo_ng > 0.0;
+        let sampled = sampled & (wi.dot(ng_side) * wo_ng > 0.0);
         let next = beta * bs.weight();
         let finite = next.is_finite();
         // Roulette, on the segment count the path goes on with.
         let q = roulette.survival(g.segment[k] + 1, next);
-        let survives = q >= 1.0 || g.u_roulette[k] < q;
-        out.fault[k] = g.deep[k] && sampled && !finite;
-        out.alive[k] = g.deep[k] && sampled && finite && next != Rgb::ZERO && survives;
+        let survives = (q >= 1.0) | (g.u_roulette[k] < q);
+        out.fault[k] = g.deep[k] & sampled & !finite;
+        out.alive[k] = g.deep[k] & sampled & finite & (next != Rgb::ZERO) & survives;
         out.beta.set(k, if q < 1.0 { next / q } else { next });
         out.pdf[k] = bs.pdf;
         out.specular[k] = bs.specular;

@@ -48,10 +48,10 @@ pub struct WavefrontEngine {
 /// Where the wavefront engine shades with the lane kernel ([`LaneScene`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LaneKernel {
-    /// In the AVX-512 kernel, else path by path: LLVM vectorises the lane loops there
-    /// (0.75× the Cornell box's render time), while in the AVX2 kernel they cost 15 %
-    /// more instructions than shading path by path and 1.08× its time on a Zen 3
-    /// (README, "The lane kernel").
+    /// In the AVX-512 and AVX2 kernels, else path by path: LLVM vectorises the lane
+    /// loops there (on a Zen 3 with AVX2, 0.78× the Cornell box's per-path render time),
+    /// while in the baseline kernel (SSE2, no blends) they stay scalar (README, "The
+    /// lane kernel").
     #[default]
     Auto,
     /// Never: every path shaded on its own.
@@ -281,9 +281,8 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
         VertexNumbers::AcrossPaths => true,
     };
     let lanes = match k.lane_kernel {
-        LaneKernel::Auto => {
-            multiversion::target::selected_target!().supports_feature_str("avx512f")
-        }
+        // Every dispatched kernel has AVX2 (the AVX-512 one too).
+        LaneKernel::Auto => multiversion::target::selected_target!().supports_feature_str("avx2"),
         LaneKernel::Off => false,
         LaneKernel::On => true,
     };

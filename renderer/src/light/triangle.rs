@@ -50,21 +50,16 @@ impl TriangleShape {
         let b = sample_uniform_triangle(u);
         let p = b.x * p0 + b.y * p1 + b.z * p2;
         let p_error = gamma(6) * ((b.x * p0).abs() + (b.y * p1).abs() + (b.z * p2).abs());
-        if area <= 0.0 || n == Vec3::ZERO {
-            return None;
-        }
         let to = p - receiver;
         let dist2 = to.length_squared();
-        if dist2 <= 0.0 {
-            return None;
-        }
         let wi = to / dist2.sqrt();
         let cos_l = n.dot(-wi);
-        if !(two_sided || cos_l > 0.0) {
-            return None;
-        }
         let pdf = pmf * dist2 / (cos_l.abs() * area);
-        Some((SurfacePoint { p, p_error, n }, wi, pdf))
+        // Every value first, then one test (`&`, `|`: no early return), so that across
+        // lanes no load waits behind a branch (README, "The lane kernel").
+        let lit =
+            !(area <= 0.0) & (n != Vec3::ZERO) & !(dist2 <= 0.0) & (two_sided | (cos_l > 0.0));
+        lit.then_some((SurfacePoint { p, p_error, n }, wi, pdf))
     }
 }
 

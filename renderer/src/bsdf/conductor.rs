@@ -98,9 +98,17 @@ impl RoughConductor {
     /// Samples a visible microfacet normal and reflects `wo` about it.
     #[inline(always)]
     pub fn sample(&self, wo: Vec3, u: Vec2) -> Option<BsdfSample> {
-        if wo.z <= 0.0 {
-            return None;
-        }
+        let (sample, valid) = self.sample_always(wo, u);
+        valid.then_some(sample)
+    }
+
+    /// [`RoughConductor::sample`] as a sample and whether it is one, the sample's values
+    /// computed whether or not (without early returns): the lane kernel's form, since
+    /// an `Option` that is None in some lanes and selected between leaves LLVM a value
+    /// carried from lane to lane, and it then does not vectorise the loop
+    /// ([`crate::integrator::LaneScene`]).
+    #[inline(always)]
+    pub fn sample_always(&self, wo: Vec3, u: Vec2) -> (BsdfSample, bool) {
         // Stretch to the unit-roughness configuration.
         let wh = Vec3::new(self.alpha * wo.x, self.alpha * wo.y, wo.z).normalize();
         let t1 = if wh.z < 0.99999 {
@@ -119,19 +127,14 @@ impl RoughConductor {
         // Unstretch.
         let wm = Vec3::new(self.alpha * nh.x, self.alpha * nh.y, nh.z.max(1e-6)).normalize();
         let wi = reflect(wo, wm);
-        if wi.z <= 0.0 {
-            return None;
-        }
         let pdf = self.pdf(wo, wi);
-        if !(pdf > 0.0) {
-            return None;
-        }
-        Some(BsdfSample {
+        let sample = BsdfSample {
             f: self.eval(wo, wi),
             wi,
             pdf,
             specular: false,
             transmission: false,
-        })
+        };
+        (sample, !(wo.z <= 0.0) & !(wi.z <= 0.0) & (pdf > 0.0))
     }
 }

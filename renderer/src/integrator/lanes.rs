@@ -22,10 +22,9 @@
 //! bytes (`bool`), and LLVM's cost model then keeps the whole AVX2 loop scalar (README,
 //! "The lane kernel"). Hits are grouped by material kind: Lambertian hits fill chunks
 //! shaded with the diffuse lobe alone, the others (glossy, conductor, mirror) chunks that
-//! compute every lobe in every lane and select (LLVM leaves their GGX arithmetic
-//! scalar in both instruction sets; the GGX lobe written without early returns did not
-//! change that, and why was not found). Only the loads that depend on a lane's data (the
-//! triangle, the chosen light) are gathered in scalar loops.
+//! compute every lobe in every lane and select; those pass BSDF samples as (sample,
+//! valid) pairs, not `Option`s (see `bsdf_sample`). Only the loads that depend on a
+//! lane's data (the triangle, the chosen light) are gathered in scalar loops.
 //!
 //! Conventions are the estimator's ([`super`]) and the BSDFs' ([`crate::bsdf`]):
 //! world-space directions, `_local` in the shading frame, solid-angle pdfs; reflective
@@ -747,6 +746,15 @@ fn flip_z(v: Vec3, flip: bool) -> Vec3 {
     }
 }
 
+/// The values of a lane whose BSDF sampled nothing (computed on and masked out).
+const NO_SAMPLE: BsdfSample = BsdfSample {
+    f: Rgb::ZERO,
+    wi: Vec3::Z,
+    pdf: 0.0,
+    specular: false,
+    transmission: false,
+};
+
 /// A lane's BSDF: `f` and pdf at (`wo_up`, `wi_up`), both in the mirrored frame where
 /// `wo_up.z ≥ 0` ([`Bsdf::eval`], [`Bsdf::pdf`] after their `upper`); `MIXED` false: the
 /// Lambertian lobe alone.
@@ -780,16 +788,20 @@ fn eval_pdf<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3, wi_up: Vec3)
     }
 }
 
-/// A lane's BSDF sample in the mirrored frame ([`Bsdf::sample`] between its flips), or
-/// None; `MIXED` false: the Lambertian lobe alone. Every lobe is sampled in every lane
-/// and the lane's own is selected.
+/// A lane's BSDF sample in the mirrored frame ([`Bsdf::sample`] between its flips) and
+/// whether there is one; `MIXED` false: the Lambertian lobe alone. Every lobe is sampled
+/// in every lane and the lane's own is selected. Samples travel as (sample, valid) pairs
+/// whose values are always set, not as `Option`s: a None leaves its payload unset, and
+/// selecting between such values makes LLVM carry the payload from one lane to the next,
+/// which stops it vectorising the loop.
 #[inline(always)]
-fn bsdf_sample<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3) -> Option<BsdfSample> {
+fn bsdf_sample<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3) -> (BsdfSample, bool) {
     let u = Vec2::new(g.u_bsdf[0][k], g.u_bsdf[1][k]);
     let diffuse = Diffuse {
         reflectance: g.reflectance.get(k),
     };
     let s_d = diffuse.sample(wo_up, u);
+    let s_d = (s_d.unwrap_or(NO_SAMPLE), s_d.is_some());
     if !MIXED {
         return s_d;
     }
@@ -797,22 +809,24 @@ fn bsdf_sample<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3) -> Option
         f0: g.f0.get(k),
         alpha: g.alpha[k],
     };
-    let s_s = ggx.sample(wo_up, u);
+    let s_s = ggx.sample_always(wo_up, u);
     // Glossy: one lobe chosen by the lobe number, weighted by the mixture
-    // (`Glossy::sample`).
+    // (`Glossy::sample`), evaluated in every lane.
     let ps = g.p_specular[k];
-    let s_g = if g.u_lobe[k] < ps { s_s } else { s_d }.and_then(|s| {
-        let (f, pdf) = eval_pdf::<true>(g, k, wo_up, s.wi);
-        (pdf > 0.0).then_some(BsdfSample { f, pdf, ..s })
-    });
+    let (lobe, lobe_valid) = if g.u_lobe[k] < ps { s_s } else { s_d };
+    let (f, pdf) = eval_pdf::<true>(g, k, wo_up, lobe.wi);
+    let s_g = (BsdfSample { f, pdf, ..lobe }, lobe_valid & (pdf > 0.0));
     let wi_m = Vec3::new(-wo_up.x, -wo_up.y, wo_up.z);
-    let s_m = Some(BsdfSample {
-        f: g.reflectance.get(k) / wi_m.z,
-        wi: wi_m,
-        pdf: 1.0,
-        specular: true,
-        transmission: false,
-    });
+    let s_m = (
+        BsdfSample {
+            f: g.reflectance.get(k) / wi_m.z,
+            wi: wi_m,
+            pdf: 1.0,
+            specular: true,
+            transmission: false,
+        },
+        true,
+    );
     // Selects from the last kind to the first, as in `eval_pdf`.
     let s = if g.mirror[k] { s_m } else { s_d };
     let s = if g.conductor[k] { s_s } else { s };
@@ -841,13 +855,6 @@ fn shade<const MIXED: bool>(
         p: Vec3::ZERO,
         p_error: Vec3::ZERO,
         n: Vec3::ZERO,
-    };
-    let no_sample = BsdfSample {
-        f: Rgb::ZERO,
-        wi: Vec3::Z,
-        pdf: 0.0,
-        specular: false,
-        transmission: false,
     };
     for k in 0..LANES {
         let frame = Frame {
@@ -907,9 +914,8 @@ fn shade<const MIXED: bool>(
         out.contribution
             .set(k, beta * f * ch.le.get(k) * (wi_local.z.abs() * w / pdf));
         // BSDF sampling (none for a `wo` in the shading plane, as `Bsdf::sample`).
-        let bs = bsdf_sample::<MIXED>(g, k, wo_up);
-        let sampled = bs.is_some() & (wo_local.z != 0.0);
-        let bs = bs.unwrap_or(no_sample);
+        let (bs, sampled) = bsdf_sample::<MIXED>(g, k, wo_up);
+        let sampled = sampled & (wo_local.z != 0.0);
         let wi = frame.from_local(flip_z(bs.wi, flip));
         let sampled = sampled & (wi.dot(ng_side) * wo_ng > 0.0);
         let next = beta * bs.weight();

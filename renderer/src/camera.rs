@@ -142,6 +142,8 @@ impl Camera {
 
     /// The primary ray through raster point `p_film` at `time`. `u_lens` is only read when
     /// the lens has a radius, so a zero radius is exactly the pinhole camera.
+    // Inlined, so that the wavefront kernel makes its camera rays in its own instruction set.
+    #[inline(always)]
     pub fn generate_ray(&self, p_film: Vec2, u_lens: impl FnOnce() -> Vec2, time: f32) -> Ray {
         let h = self.height as f32;
         let aspect = self.width as f32 / h;

@@ -36,8 +36,13 @@ impl Ray {
 
     /// Whether origin and direction are finite and the direction is non-zero: the only rays
     /// an accelerator accepts (others miss).
+    #[inline(always)]
     pub fn is_valid(&self) -> bool {
-        self.o.is_finite() && self.d.is_finite() && self.d != Vec3::ZERO
+        // `&` and `|`, not `&&` and `||`: no branch per coordinate (this runs for every
+        // ray a backend is given).
+        let finite = |v: Vec3| v.x.is_finite() & v.y.is_finite() & v.z.is_finite();
+        let d = self.d;
+        finite(self.o) & finite(d) & ((d.x != 0.0) | (d.y != 0.0) | (d.z != 0.0))
     }
 }
 

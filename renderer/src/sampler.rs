@@ -36,14 +36,27 @@ impl std::str::FromStr for SamplerKind {
     }
 }
 
+/// The seeds of one pixel sample ([`PixelSampler::seeds`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SampleSeeds {
+    /// The independent sampler's seed of the sample (0 for Sobol).
+    pub sample_seed: u64,
+    /// The Sobol sampler's seed of the pixel ([`sobol_seed`]; 0 for independent).
+    pub sobol_seed: u32,
+    /// The sample's index, bit-reversed (Sobol; 0 for independent).
+    pub reversed_index: u32,
+}
+
 /// The random numbers of one pixel sample.
 #[derive(Clone, Debug)]
 pub struct PixelSampler {
     kind: SamplerKind,
-    pixel_seed: u64,
-    /// Seed of this sample (independent sampler).
+    /// Seed of this sample (independent sampler; 0 for Sobol).
     sample_seed: u64,
-    index: u32,
+    /// The pixel's Sobol seed ([`sobol_seed`]) and this sample's index bit-reversed (Sobol;
+    /// 0 for the independent sampler): made once per sample, read at every vertex.
+    sobol_seed: u32,
+    reversed_index: u32,
     /// The next dimension of the stream interface ([`PixelSampler::next_1d`]).
     cursor: u32,
     /// The Sobol pad of the last dimension drawn (dimensions come in runs within a pad),
@@ -64,14 +77,36 @@ impl PixelSampler {
     /// samples of one pixel and hash its seed once.
     #[inline(always)]
     pub fn of_pixel(kind: SamplerKind, pixel_seed: u64, index: u32) -> PixelSampler {
+        // Only the kind's own seeds: the other's hashing is not paid per sample.
+        let (sample_seed, sobol_seed, reversed_index) = match kind {
+            SamplerKind::Independent => (mix_word(pixel_seed, index as u64), 0, 0),
+            SamplerKind::Sobol => (0, sobol_seed(pixel_seed), index.reverse_bits()),
+        };
         PixelSampler {
             kind,
-            pixel_seed,
-            sample_seed: mix_word(pixel_seed, index as u64),
-            index,
+            sample_seed,
+            sobol_seed,
+            reversed_index,
             cursor: 0,
             pad: u32::MAX,
             pad_numbers: [0.0; 4],
+        }
+    }
+
+    /// The sequence this sampler draws from.
+    #[inline(always)]
+    pub fn kind(&self) -> SamplerKind {
+        self.kind
+    }
+
+    /// The seeds the sample's numbers are hashed from (zeros in those its kind does not
+    /// read), for drawing them across paths ([`independent_vertex`], [`sobol_vertex`]).
+    #[inline(always)]
+    pub fn seeds(&self) -> SampleSeeds {
+        SampleSeeds {
+            sample_seed: self.sample_seed,
+            sobol_seed: self.sobol_seed,
+            reversed_index: self.reversed_index,
         }
     }
 
@@ -84,10 +119,8 @@ impl PixelSampler {
                 if pad != self.pad {
                     // Dimensions come in runs within a pad: keep the last one's numbers.
                     self.pad = pad;
-                    self.pad_numbers = pad_coords(
-                        self.index.reverse_bits(),
-                        pad_seed(sobol_seed(self.pixel_seed), pad),
-                    );
+                    self.pad_numbers =
+                        pad_coords(self.reversed_index, pad_seed(self.sobol_seed, pad));
                 }
                 self.pad_numbers[(d % 4) as usize]
             }
@@ -206,17 +239,9 @@ impl SampleInputs {
         } else if sampler.kind != self.kind {
             return false;
         }
-        let (seed, sobol, r) = match sampler.kind {
-            SamplerKind::Independent => (sampler.sample_seed, 0, 0),
-            SamplerKind::Sobol => (
-                0,
-                sobol_seed(sampler.pixel_seed),
-                sampler.index.reverse_bits(),
-            ),
-        };
-        self.seeds.push(seed);
-        self.sobol_seeds.push(sobol);
-        self.reversed_indices.push(r);
+        self.seeds.push(sampler.sample_seed);
+        self.sobol_seeds.push(sampler.sobol_seed);
+        self.reversed_indices.push(sampler.reversed_index);
         true
     }
 }
@@ -381,6 +406,53 @@ const _: () = {
     assert!(v0.bsdf_direction == light + 4 && v0.bsdf_lobe == light + 6);
 };
 
+/// The independent sampler's numbers of vertex `k` of the sample whose seed is
+/// `sample_seed` ([`PixelSampler::seeds`]), in [`VertexSamples`]' field order (light point
+/// x, y, roulette, BSDF direction x, y, lobe): exactly [`PixelSampler::vertex`]'s. Integer
+/// hashing without branches, for loops across paths ([`VertexBatch`], the lane kernel).
+#[inline(always)]
+pub fn independent_vertex(sample_seed: u64, k: u32) -> [f32; 6] {
+    // The dimension of each use relative to the vertex's first one (the table is affine
+    // in k, so vertex 0 gives the offsets).
+    let v0 = sample_dims::vertex(0);
+    let first = sample_dims::vertex(k).light_point;
+    [
+        v0.light_point,
+        v0.light_point + 1,
+        v0.roulette,
+        v0.bsdf_direction,
+        v0.bsdf_direction + 1,
+        v0.bsdf_lobe,
+    ]
+    .map(|d| independent(sample_seed, first + (d - v0.light_point)))
+}
+
+/// The Sobol sampler's numbers of vertex `k` of the sample whose Sobol seed and reversed
+/// index are `sobol_seed` and `reversed_index` ([`PixelSampler::seeds`]), in
+/// [`VertexSamples`]' field order: exactly [`PixelSampler::vertex`]'s, as
+/// [`independent_vertex`] for the independent sampler.
+#[inline(always)]
+pub fn sobol_vertex(sobol_seed: u32, reversed_index: u32, k: u32) -> [f32; 6] {
+    // The layout is checked at compile time (above).
+    let light_pad = sample_dims::vertex(k).light_point / 4;
+    let [a, b, c]: [f32; 3] = pad_coords(reversed_index, pad_seed(sobol_seed, light_pad));
+    let [d, e, f]: [f32; 3] = pad_coords(reversed_index, pad_seed(sobol_seed, light_pad + 1));
+    [a, b, c, d, e, f]
+}
+
+impl VertexSamples {
+    /// The numbers in field order ([`independent_vertex`], [`sobol_vertex`]).
+    #[inline(always)]
+    pub fn from_array(u: [f32; 6]) -> VertexSamples {
+        VertexSamples {
+            light_point: Vec2::new(u[0], u[1]),
+            roulette: u[2],
+            bsdf_direction: Vec2::new(u[3], u[4]),
+            bsdf_lobe: u[5],
+        }
+    }
+}
+
 /// The vertex numbers of many paths at once, in structure-of-arrays form (one list per
 /// input and per dimension of [`VertexSamples`]), so that the hashing runs across paths in
 /// SIMD lanes: one loop over paths without branches, which LLVM vectorises in whatever
@@ -454,41 +526,15 @@ impl VertexBatch {
         let (u3, u4, u5) = (&mut u3[..n], &mut u4[..n], &mut u5[..n]);
         match inputs.kind {
             SamplerKind::Independent => {
-                // The dimension of each use relative to the vertex's first one (the table
-                // is affine in k, so vertex 0 gives the offsets).
-                let v0 = sample_dims::vertex(0);
-                let rel = |d: u32| d - v0.light_point;
-                let offsets = [
-                    rel(v0.light_point),
-                    rel(v0.light_point + 1),
-                    rel(v0.roulette),
-                    rel(v0.bsdf_direction),
-                    rel(v0.bsdf_direction + 1),
-                    rel(v0.bsdf_lobe),
-                ];
                 for j in 0..n {
-                    let (seed, first) = (seeds[j], sample_dims::vertex(vertices[j]).light_point);
-                    u0[j] = independent(seed, first + offsets[0]);
-                    u1[j] = independent(seed, first + offsets[1]);
-                    u2[j] = independent(seed, first + offsets[2]);
-                    u3[j] = independent(seed, first + offsets[3]);
-                    u4[j] = independent(seed, first + offsets[4]);
-                    u5[j] = independent(seed, first + offsets[5]);
+                    [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =
+                        independent_vertex(seeds[j], vertices[j]);
                 }
             }
             SamplerKind::Sobol => {
                 for j in 0..n {
-                    let (seed, r) = (sobol_seeds[j], reversed_indices[j]);
-                    // The layout is checked at compile time (above).
-                    let light_pad = sample_dims::vertex(vertices[j]).light_point / 4;
-                    let light: [f32; 3] = pad_coords(r, pad_seed(seed, light_pad));
-                    let bsdf: [f32; 3] = pad_coords(r, pad_seed(seed, light_pad + 1));
-                    u0[j] = light[0];
-                    u1[j] = light[1];
-                    u2[j] = light[2];
-                    u3[j] = bsdf[0];
-                    u4[j] = bsdf[1];
-                    u5[j] = bsdf[2];
+                    [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =
+                        sobol_vertex(sobol_seeds[j], reversed_indices[j], vertices[j]);
                 }
             }
         }

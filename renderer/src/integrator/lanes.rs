@@ -7,10 +7,11 @@
 //!
 //! A step's covered hits are shaded in chunks of [`LANES`]. Each chunk is gathered into
 //! structure-of-arrays form (one array per coordinate: the hit triangles' corners, the
-//! rays, the throughputs, the vertex numbers), shaded by loops over lanes whose bodies are
-//! the scalar estimator's own functions (hit reconstruction, the light's point sampling,
-//! the BSDF lobes' eval, pdf and sampling, the ray offsets, MIS, roulette), and scattered
-//! back into the paths. Those bodies are plain float arithmetic without calls or
+//! rays, the throughputs, the samplers' seeds), its vertex numbers are drawn across its
+//! lanes (where the kernel draws numbers across paths at all: `draw_across`), and it is
+//! shaded by loops over lanes whose bodies are the scalar estimator's own functions (hit
+//! reconstruction, the light's point sampling, the BSDF lobes' eval, pdf and sampling,
+//! the ray offsets, MIS, roulette), and scattered back into the paths. Those bodies are plain float arithmetic without calls or
 //! data-dependent loads, so LLVM vectorises the loops in whichever instruction set the
 //! wavefront kernel was compiled for (16 lanes: one AVX-512 register, two AVX2 ones), and
 //! every lane computes the bits the per-path code computes: the image is the path
@@ -39,7 +40,7 @@ use crate::interaction::{hit_point, winding_normal};
 use crate::light::{solid_angle_pdf, Light, TriangleShape};
 use crate::material::MaterialModel;
 use crate::math::{power_heuristic, Frame, Rgb};
-use crate::sampler::VertexBatch;
+use crate::sampler::{independent_vertex, sobol_vertex, SamplerKind};
 use crate::scene::{IntegratorKind, RenderSettings, Scene};
 use crate::spawn::SurfacePoint;
 use glam::{Vec2, Vec3};
@@ -279,6 +280,12 @@ struct Gathered {
     segment: Lanes<u32>,
     /// The ray cone's width at the hit (0 without MIP-mapping).
     cone_width: Lanes<f32>,
+    /// The path's sampler seeds ([`crate::sampler::SampleSeeds`]) and vertex index, where
+    /// the chunk draws its vertex numbers across lanes.
+    sample_seed: Lanes<u64>,
+    sobol_seed: Lanes<u32>,
+    reversed_index: Lanes<u32>,
+    vertex: Lanes<u32>,
     u_light: [Lanes<f32>; 2],
     u_roulette: Lanes<f32>,
     u_bsdf: [Lanes<f32>; 2],
@@ -345,26 +352,30 @@ struct Shaded {
     next: Rays,
 }
 
-/// Bytes of the chunk scratch one step of [`shade_lanes`] holds (on the stack).
+/// Bytes of the chunk scratch [`shade_lanes`] works in.
 pub(super) const CHUNK_BYTES: usize = std::mem::size_of::<Chunk>();
 
-/// The chunk state [`shade_lanes`] reuses from chunk to chunk.
+/// The chunk state [`shade_lanes`] reuses from chunk to chunk and step to step: made once
+/// per tile (zeroing it per step measured 4.4 % of a Cornell render's instructions, and
+/// per chunk 2 % of its time). Every chunk writes each field its first `n` lanes read, and
+/// nothing reads the lanes past `n` for more than values that are masked off.
 #[derive(Default)]
-struct Chunk {
+pub(super) struct Chunk {
     g: Gathered,
     sf: Surfaces,
     ch: Chosen,
     out: Shaded,
 }
 
-/// Shades the live paths `live` (their hits `hits`; their vertex numbers from `numbers`
-/// when it has them, else drawn per path) of one step: escaped paths gather the
+/// Shades the live paths `live` (their hits `hits`; their vertex numbers drawn across each
+/// chunk's lanes where `draw_across`, else per path) of one step: escaped paths gather the
 /// environment, and the hits the lanes cover ([`LaneScene`]) are shaded in chunks of
 /// [`LANES`]: emission is added to the paths, the NEE shadow rays are queued in
 /// `shadows`, and the paths that go on are pushed to `next_live` with their next ray.
 /// The same state changes as the per-path steps ([`super::escaped`], [`super::emission`],
 /// [`super::next_event`], [`super::scatter`]) make, bit for bit. The positions in `live`
-/// of the hits left to shade path by path go to `deferred`.
+/// of the hits left to shade path by path go to `deferred`. `c` is the chunk scratch,
+/// made once per tile ([`Chunk`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn shade_lanes<B: MaterialModel>(
@@ -372,16 +383,13 @@ pub(super) fn shade_lanes<B: MaterialModel>(
     paths: &mut [Lane],
     live: &[u32],
     hits: &[Option<Hit>],
-    numbers: Option<&VertexBatch>,
+    draw_across: bool,
     shadows: &mut Vec<(u32, ShadowQuery)>,
     next_live: &mut Vec<u32>,
     deferred: &mut Vec<u32>,
+    c: &mut Chunk,
 ) {
     deferred.clear();
-    // Made once per step, not per chunk (zeroing it per chunk measured 2 % of a Cornell
-    // render): every chunk writes each field its first `n` lanes read, and nothing reads
-    // the lanes past `n`.
-    let mut c = Chunk::default();
     // The positions of the hits waiting for a chunk: Lambertian ones, and the others.
     let mut chunks = [[0u32; LANES]; 2];
     let mut filled = [0usize; 2];
@@ -402,7 +410,16 @@ pub(super) fn shade_lanes<B: MaterialModel>(
         *n += 1;
         if *n == LANES {
             flush::<B>(
-                ls, paths, live, hits, numbers, mixed, chunk, &mut c, shadows, next_live,
+                ls,
+                paths,
+                live,
+                hits,
+                draw_across,
+                mixed,
+                chunk,
+                c,
+                shadows,
+                next_live,
             );
             *n = 0;
         }
@@ -415,10 +432,10 @@ pub(super) fn shade_lanes<B: MaterialModel>(
                 paths,
                 live,
                 hits,
-                numbers,
+                draw_across,
                 mixed == 1,
                 chunk,
-                &mut c,
+                c,
                 shadows,
                 next_live,
             );
@@ -438,7 +455,7 @@ fn flush<B: MaterialModel>(
     paths: &mut [Lane],
     live: &[u32],
     hits: &[Option<Hit>],
-    numbers: Option<&VertexBatch>,
+    draw_across: bool,
     mixed: bool,
     chunk: &[u32],
     c: &mut Chunk,
@@ -448,22 +465,23 @@ fn flush<B: MaterialModel>(
     // A constant after monomorphisation: the Lambertian-only kernel does not compile the
     // chunk of all lobes (the release build of renderer and CLI: 85.3 s against 89.4 s).
     if mixed && !B::LAMBERTIAN_ONLY {
-        shade_chunk::<true>(ls, paths, live, hits, numbers, chunk, c);
+        shade_chunk::<true>(ls, paths, live, hits, draw_across, chunk, c);
     } else {
-        shade_chunk::<false>(ls, paths, live, hits, numbers, chunk, c);
+        shade_chunk::<false>(ls, paths, live, hits, draw_across, chunk, c);
     }
     write_back(paths, live, chunk, c, shadows, next_live);
 }
 
-/// Shades the chunk of hits at positions `chunk` of `live` into `c`; `MIXED`: with every
-/// lobe the lanes model (else the chunk's BSDFs are all Lambertian).
+/// Shades the chunk of hits at positions `chunk` of `live` into `c` (the vertex numbers
+/// drawn across its lanes where `draw_across`, else per path); `MIXED`: with every lobe
+/// the lanes model (else the chunk's BSDFs are all Lambertian).
 #[inline(always)]
 fn shade_chunk<const MIXED: bool>(
     ls: &LaneScene,
     paths: &mut [Lane],
     live: &[u32],
     hits: &[Option<Hit>],
-    numbers: Option<&VertexBatch>,
+    draw_across: bool,
     chunk: &[u32],
     c: &mut Chunk,
 ) {
@@ -471,21 +489,26 @@ fn shade_chunk<const MIXED: bool>(
     let g = &mut c.g;
     g.n = chunk.len();
     gather::<MIXED>(ls, paths, live, hits, chunk, g);
-    for (k, &j) in chunk.iter().enumerate() {
-        if g.deep[k] {
-            let u = match numbers {
-                Some(batch) => batch.get(j as usize),
-                None => {
-                    let lane = &mut paths[live[j as usize] as usize];
-                    lane.sampler.vertex(lane.state.vertex())
-                }
-            };
-            g.u_light[0][k] = u.light_point.x;
-            g.u_light[1][k] = u.light_point.y;
-            g.u_roulette[k] = u.roulette;
-            g.u_bsdf[0][k] = u.bsdf_direction.x;
-            g.u_bsdf[1][k] = u.bsdf_direction.y;
-            g.u_lobe[k] = u.bsdf_lobe;
+    if draw_across {
+        draw_numbers(settings.sampler, g);
+    } else {
+        for (k, &j) in chunk.iter().enumerate() {
+            if g.deep[k] {
+                let lane = &mut paths[live[j as usize] as usize];
+                let u = lane.sampler.vertex(lane.state.vertex());
+                set_numbers(
+                    g,
+                    k,
+                    [
+                        u.light_point.x,
+                        u.light_point.y,
+                        u.roulette,
+                        u.bsdf_direction.x,
+                        u.bsdf_direction.y,
+                        u.bsdf_lobe,
+                    ],
+                );
+            }
         }
     }
     reconstruct(settings, &c.g, &mut c.sf);
@@ -493,6 +516,40 @@ fn shade_chunk<const MIXED: bool>(
         choose::<MIXED>(ls, &c.g, &c.sf, &mut c.ch);
     }
     shade::<MIXED>(settings, &c.g, &c.sf, &c.ch, &mut c.out);
+}
+
+/// Lane `k`'s vertex numbers, in [`crate::sampler::VertexSamples`]' field order.
+#[inline(always)]
+fn set_numbers(g: &mut Gathered, k: usize, u: [f32; 6]) {
+    [
+        g.u_light[0][k],
+        g.u_light[1][k],
+        g.u_roulette[k],
+        g.u_bsdf[0][k],
+        g.u_bsdf[1][k],
+        g.u_lobe[k],
+    ] = u;
+}
+
+/// Draws every lane's vertex numbers from its gathered seeds, one loop across lanes (the
+/// sampler's hashing in SIMD: the same bits as per path). Padding lanes draw from stale
+/// seeds, harmlessly: nothing reads them.
+#[inline(always)]
+fn draw_numbers(kind: SamplerKind, g: &mut Gathered) {
+    match kind {
+        SamplerKind::Sobol => {
+            for k in 0..LANES {
+                let u = sobol_vertex(g.sobol_seed[k], g.reversed_index[k], g.vertex[k]);
+                set_numbers(g, k, u);
+            }
+        }
+        SamplerKind::Independent => {
+            for k in 0..LANES {
+                let u = independent_vertex(g.sample_seed[k], g.vertex[k]);
+                set_numbers(g, k, u);
+            }
+        }
+    }
 }
 
 /// Writes a shaded chunk's decisions (`c`, for the hits at positions `chunk` of `live`)
@@ -557,7 +614,13 @@ fn gather<const MIXED: bool>(
     let max_depth = ls.scene.settings.max_depth;
     let (lights, geometry) = (&ls.scene.lights, &ls.scene.geometry);
     for (k, &j) in chunk.iter().enumerate() {
-        let state = &paths[live[j as usize] as usize].state;
+        let lane = &paths[live[j as usize] as usize];
+        let state = &lane.state;
+        let seeds = lane.sampler.seeds();
+        g.sample_seed[k] = seeds.sample_seed;
+        g.sobol_seed[k] = seeds.sobol_seed;
+        g.reversed_index[k] = seeds.reversed_index;
+        g.vertex[k] = state.vertex();
         // `shade_lanes` puts covered hits only into a chunk.
         let hit = hits[j as usize].as_ref().expect("a chunk's rays hit");
         let mesh = ls.meshes[hit.mesh as usize]

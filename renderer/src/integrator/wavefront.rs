@@ -10,7 +10,7 @@
 //! random number comes from its fixed dimension, so the image is the path engine's
 //! wherever the backend's batched queries answer exactly as its single ones.
 
-use super::lanes::{shade_lanes, LaneScene};
+use super::lanes::{shade_lanes, Chunk, LaneScene};
 use super::{
     emission, escaped, next_event, scatter, within_depth, PathState, SceneFeatures, ShadowQuery,
     Vertex,
@@ -143,7 +143,8 @@ struct Buffers {
     occluded: Vec<bool>,
     /// Positions in `live` of the hits the lane kernel leaves to per-path shading.
     deferred: Vec<u32>,
-    /// The live paths' vertex numbers, structure of arrays.
+    /// The vertex numbers of the paths shaded path by path, structure of arrays (the lane
+    /// kernel draws its own chunks').
     numbers: VertexBatch,
     /// The pixel of each path of the batch.
     pixels: Vec<(u32, u32)>,
@@ -310,6 +311,9 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
     let jobs = tile.pixels() * samples.len();
     let batch = k.batch.max(1);
     let mut buf = Buffers::default();
+    // The lane kernel's scratch, made once per tile (a local, not a field of `buf`: behind
+    // a pointer LLVM no longer vectorised the lane loops, 21 % more instructions).
+    let mut scratch = Chunk::default();
     buf.numbers.reserve(batch.min(jobs));
     let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));
     let spread = k.features.cone_spread;
@@ -370,6 +374,7 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
                 k.lanes,
                 &mut lanes,
                 &mut buf,
+                &mut scratch,
                 out,
                 batch_numbers,
             );
@@ -381,6 +386,7 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
 }
 
 /// Advances every live path by one segment: trace, shade, trace the shadow rays.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn step<A: Accel, B: MaterialModel>(
     scene: &Scene,
@@ -388,6 +394,7 @@ fn step<A: Accel, B: MaterialModel>(
     lane_scene: Option<&LaneScene>,
     lanes: &mut [Lane],
     buf: &mut Buffers,
+    scratch: &mut Chunk,
     out: &mut TileSamples,
     batch_numbers: bool,
 ) {
@@ -406,46 +413,46 @@ fn step<A: Accel, B: MaterialModel>(
     out.rays.intersect += buf.rays.len() as u64;
     buf.shadows.clear();
     buf.next_live.clear();
-    // The vertex numbers of every live path, drawn across paths (SIMD) before shading:
-    // every sampler's numbers are a pure function of (pixel, sample, dimension), so
-    // drawing them for paths that escape or end here changes nothing.
-    buf.numbers.clear();
-    let batched = batch_numbers
-        && buf.live.iter().all(|&i| {
-            let lane = &lanes[i as usize];
-            buf.numbers.push(&lane.sampler, lane.state.vertex())
-        });
-    if batched {
-        buf.numbers.draw();
-    }
-    let numbers = batched.then_some(&buf.numbers);
+    // Vertex numbers drawn across paths (SIMD), where `batch_numbers`: every sampler's
+    // numbers are a pure function of (pixel, sample, dimension), so drawing them for
+    // paths that escape or end here changes nothing.
     match lane_scene {
-        // The lanes shade the hits they cover; the rest, path by path.
+        // The lanes shade the hits they cover, drawing their numbers across each chunk;
+        // the rest, path by path, with their numbers drawn across them.
         Some(ls) => {
             shade_lanes::<B>(
                 ls,
                 lanes,
                 &buf.live,
                 &buf.hits,
-                numbers,
+                batch_numbers,
                 &mut buf.shadows,
                 &mut buf.next_live,
                 &mut buf.deferred,
+                scratch,
             );
-            for &j in &buf.deferred {
+            let paths = buf.deferred.iter().map(|&j| buf.live[j as usize]);
+            let numbers = draw_across(batch_numbers, &mut buf.numbers, lanes, paths);
+            for (d, &j) in buf.deferred.iter().enumerate() {
                 shade_path::<B>(
                     scene,
                     lanes,
                     buf.live[j as usize],
                     &buf.hits[j as usize],
                     numbers,
-                    j as usize,
+                    d,
                     &mut buf.shadows,
                     &mut buf.next_live,
                 );
             }
         }
         None => {
+            let numbers = draw_across(
+                batch_numbers,
+                &mut buf.numbers,
+                lanes,
+                buf.live.iter().copied(),
+            );
             for (j, (&i, hit)) in buf.live.iter().zip(&buf.hits).enumerate() {
                 shade_path::<B>(
                     scene,
@@ -477,8 +484,32 @@ fn step<A: Accel, B: MaterialModel>(
     std::mem::swap(&mut buf.live, &mut buf.next_live);
 }
 
-/// Shades path `i` (at position `j` of the live list; its ray's hit `hit`; its vertex
-/// numbers from `numbers` when drawn across paths, else drawn here) on its own: the
+/// Draws the vertex numbers of `paths` (indices into `lanes`, in order) across them into
+/// `batch` where `across`; the batch, or None where the numbers are to be drawn per path
+/// (not `across`, or paths of mixed sampler kinds).
+#[inline(always)]
+fn draw_across<'b>(
+    across: bool,
+    batch: &'b mut VertexBatch,
+    lanes: &[Lane],
+    mut paths: impl Iterator<Item = u32>,
+) -> Option<&'b VertexBatch> {
+    if !across {
+        return None;
+    }
+    batch.clear();
+    let all = paths.all(|i| {
+        let lane = &lanes[i as usize];
+        batch.push(&lane.sampler, lane.state.vertex())
+    });
+    all.then(|| {
+        batch.draw();
+        &*batch
+    })
+}
+
+/// Shades path `i` (its ray's hit `hit`; its vertex numbers entry `j` of `numbers` when
+/// drawn across paths, else drawn here) on its own: the
 /// estimator's steps, queueing its shadow ray in `shadows` and pushing it to `next_live`
 /// if it goes on.
 #[allow(clippy::too_many_arguments)]

@@ -181,6 +181,7 @@ impl EmbreeAccel {
     }
 
     /// The backend-neutral hit from Embree's hit fields (None when nothing was hit).
+    #[inline(always)]
     fn hit(&self, t: f32, geom: u32, inst: u32, prim: u32, u: f32, v: f32) -> Option<Hit> {
         if geom == RTC_INVALID_GEOMETRY_ID {
             return None;
@@ -202,9 +203,10 @@ impl EmbreeAccel {
         })
     }
 
+    #[inline(always)]
     fn accepts(ray: &Ray, t_max: f32) -> bool {
         // `!(t_max > 0)` also rejects a NaN t_max.
-        ray.is_valid() && t_max > 0.0
+        ray.is_valid() & (t_max > 0.0)
     }
 }
 
@@ -268,6 +270,9 @@ impl Accel for EmbreeAccel {
         r.tfar < 0.0
     }
 
+    // Inlined into the caller (the wavefront kernel, compiled per instruction set), so
+    // that the packet filling runs in its wider encodings.
+    #[inline(always)]
     fn intersect_batch(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
         match self.packets {
             PacketWidth::Sixteen => self.intersect16(rays, out),
@@ -280,6 +285,7 @@ impl Accel for EmbreeAccel {
         }
     }
 
+    #[inline(always)]
     fn occluded_batch(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
         match self.packets {
             PacketWidth::Sixteen => self.occluded16(rays, out),
@@ -305,6 +311,7 @@ macro_rules! packet_queries {
         struct $mask([i32; $n]);
 
         impl EmbreeAccel {
+            #[inline(always)]
             fn $isect_fn(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
                 for (rays, out) in rays.chunks($n).zip(out.chunks_mut($n)) {
                     // SAFETY: the packet struct is plain old data (floats and integers):
@@ -345,6 +352,7 @@ macro_rules! packet_queries {
                 }
             }
 
+            #[inline(always)]
             fn $occl_fn(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
                 for (rays, out) in rays.chunks($n).zip(out.chunks_mut($n)) {
                     // SAFETY: as in the intersection query above.
@@ -377,6 +385,7 @@ macro_rules! packet_queries {
             /// Writes `rays` (at most a packet's worth) into the first lanes of a packet;
             /// returns the mask of the lanes Embree may trace: those whose ray
             /// [`EmbreeAccel::accepts`].
+            #[inline(always)]
             fn $fill(&self, p: &mut sys::$ray_n, rays: &[(Ray, f32)]) -> $mask {
                 let mut valid = $mask([0; $n]);
                 for (i, (ray, t_max)) in rays.iter().enumerate() {
@@ -397,6 +406,7 @@ macro_rules! packet_queries {
         }
 
         /// Writes one ray into lane `i` of a packet, with its alpha seed as its `id`.
+        #[inline(always)]
         fn $fill_lane(p: &mut sys::$ray_n, i: usize, ray: &Ray, t_max: f32, seed: u32) {
             p.org_x[i] = ray.o.x;
             p.org_y[i] = ray.o.y;

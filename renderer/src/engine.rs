@@ -158,7 +158,8 @@ impl TileSamples {
     /// Adds a sample of pixel `(x, y)` (inside the tile). The sums are exact, so the mean
     /// does not depend on the order; each pixel's samples are still added in sample order
     /// for the sums of squares (f64) to be the same for every engine schedule.
-    #[inline]
+    // Inlined, so that the wavefront kernel adds its samples in its own instruction set.
+    #[inline(always)]
     pub fn add(&mut self, x: u32, y: u32, r: SampleResult) {
         let l = match r {
             SampleResult::Fault(PathFault::NonFiniteThroughput) => {

@@ -408,49 +408,45 @@ const _: () = {
 
 /// The independent sampler's numbers of vertex `k` of the sample whose seed is
 /// `sample_seed` ([`PixelSampler::seeds`]), in [`VertexSamples`]' field order (light point
-/// x, y, roulette, BSDF direction x, y, lobe): exactly [`PixelSampler::vertex`]'s. Integer
+/// x, y, roulette, BSDF direction x, y, lobe): exactly [`PixelSampler::vertex`]'s, but the
+/// lobe number only where `LOBE` (else 0, for kernels whose BSDFs have one lobe). Integer
 /// hashing without branches, for loops across paths ([`VertexBatch`], the lane kernel).
 #[inline(always)]
-pub fn independent_vertex(sample_seed: u64, k: u32) -> [f32; 6] {
+pub fn independent_vertex<const LOBE: bool>(sample_seed: u64, k: u32) -> [f32; 6] {
     // The dimension of each use relative to the vertex's first one (the table is affine
     // in k, so vertex 0 gives the offsets).
     let v0 = sample_dims::vertex(0);
     let first = sample_dims::vertex(k).light_point;
+    let u = |d: u32| independent(sample_seed, first + (d - v0.light_point));
     [
-        v0.light_point,
-        v0.light_point + 1,
-        v0.roulette,
-        v0.bsdf_direction,
-        v0.bsdf_direction + 1,
-        v0.bsdf_lobe,
+        u(v0.light_point),
+        u(v0.light_point + 1),
+        u(v0.roulette),
+        u(v0.bsdf_direction),
+        u(v0.bsdf_direction + 1),
+        if LOBE { u(v0.bsdf_lobe) } else { 0.0 },
     ]
-    .map(|d| independent(sample_seed, first + (d - v0.light_point)))
 }
 
 /// The Sobol sampler's numbers of vertex `k` of the sample whose Sobol seed and reversed
 /// index are `sobol_seed` and `reversed_index` ([`PixelSampler::seeds`]), in
-/// [`VertexSamples`]' field order: exactly [`PixelSampler::vertex`]'s, as
-/// [`independent_vertex`] for the independent sampler.
+/// [`VertexSamples`]' field order: exactly [`PixelSampler::vertex`]'s (the lobe number
+/// only where `LOBE`), as [`independent_vertex`] for the independent sampler.
 #[inline(always)]
-pub fn sobol_vertex(sobol_seed: u32, reversed_index: u32, k: u32) -> [f32; 6] {
+pub fn sobol_vertex<const LOBE: bool>(sobol_seed: u32, reversed_index: u32, k: u32) -> [f32; 6] {
     // The layout is checked at compile time (above).
     let light_pad = sample_dims::vertex(k).light_point / 4;
     let [a, b, c]: [f32; 3] = pad_coords(reversed_index, pad_seed(sobol_seed, light_pad));
-    let [d, e, f]: [f32; 3] = pad_coords(reversed_index, pad_seed(sobol_seed, light_pad + 1));
+    let bsdf_pad = pad_seed(sobol_seed, light_pad + 1);
+    // A pad's coordinates are computed independently, so its first two are the same
+    // without the third (the costly part of each is the Sobol matrix product).
+    let [d, e, f] = if LOBE {
+        pad_coords(reversed_index, bsdf_pad)
+    } else {
+        let [d, e]: [f32; 2] = pad_coords(reversed_index, bsdf_pad);
+        [d, e, 0.0]
+    };
     [a, b, c, d, e, f]
-}
-
-impl VertexSamples {
-    /// The numbers in field order ([`independent_vertex`], [`sobol_vertex`]).
-    #[inline(always)]
-    pub fn from_array(u: [f32; 6]) -> VertexSamples {
-        VertexSamples {
-            light_point: Vec2::new(u[0], u[1]),
-            roulette: u[2],
-            bsdf_direction: Vec2::new(u[3], u[4]),
-            bsdf_lobe: u[5],
-        }
-    }
 }
 
 /// The vertex numbers of many paths at once, in structure-of-arrays form (one list per
@@ -528,13 +524,13 @@ impl VertexBatch {
             SamplerKind::Independent => {
                 for j in 0..n {
                     [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =
-                        independent_vertex(seeds[j], vertices[j]);
+                        independent_vertex::<true>(seeds[j], vertices[j]);
                 }
             }
             SamplerKind::Sobol => {
                 for j in 0..n {
                     [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =
-                        sobol_vertex(sobol_seeds[j], reversed_indices[j], vertices[j]);
+                        sobol_vertex::<true>(sobol_seeds[j], reversed_indices[j], vertices[j]);
                 }
             }
         }

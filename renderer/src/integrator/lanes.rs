@@ -490,7 +490,7 @@ fn shade_chunk<const MIXED: bool>(
     g.n = chunk.len();
     gather::<MIXED>(ls, paths, live, hits, chunk, g);
     if draw_across {
-        draw_numbers(settings.sampler, g);
+        draw_numbers::<MIXED>(settings.sampler, g);
     } else {
         for (k, &j) in chunk.iter().enumerate() {
             if g.deep[k] {
@@ -532,20 +532,21 @@ fn set_numbers(g: &mut Gathered, k: usize, u: [f32; 6]) {
 }
 
 /// Draws every lane's vertex numbers from its gathered seeds, one loop across lanes (the
-/// sampler's hashing in SIMD: the same bits as per path). Padding lanes draw from stale
-/// seeds, harmlessly: nothing reads them.
+/// sampler's hashing in SIMD: the same bits as per path); the lobe number only where
+/// `MIXED` (a Lambertian chunk reads none). Padding lanes draw from stale seeds,
+/// harmlessly: nothing reads them.
 #[inline(always)]
-fn draw_numbers(kind: SamplerKind, g: &mut Gathered) {
+fn draw_numbers<const MIXED: bool>(kind: SamplerKind, g: &mut Gathered) {
     match kind {
         SamplerKind::Sobol => {
             for k in 0..LANES {
-                let u = sobol_vertex(g.sobol_seed[k], g.reversed_index[k], g.vertex[k]);
+                let u = sobol_vertex::<MIXED>(g.sobol_seed[k], g.reversed_index[k], g.vertex[k]);
                 set_numbers(g, k, u);
             }
         }
         SamplerKind::Independent => {
             for k in 0..LANES {
-                let u = independent_vertex(g.sample_seed[k], g.vertex[k]);
+                let u = independent_vertex::<MIXED>(g.sample_seed[k], g.vertex[k]);
                 set_numbers(g, k, u);
             }
         }

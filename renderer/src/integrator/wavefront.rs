@@ -343,27 +343,25 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
                 buf.camera.push(sampler);
             }
             buf.camera.draw(scene.camera.has_lens());
+            // Loops, not `extend` with a closure: a closure is compiled without the
+            // kernel's instruction set (see `lanes::flush`), and the camera rays with it.
             let camera = &buf.camera;
-            lanes.extend(
-                buf.pixels
-                    .iter()
-                    .zip(buf.samplers.drain(..))
-                    .enumerate()
-                    .map(|(i, (&(x, y), sampler))| Lane {
-                        state: PathState::new(
-                            camera_ray_of(&scene.camera, x, y, &camera.get(i)),
-                            spread,
-                        ),
-                        sampler,
-                    }),
-            );
-        } else {
-            lanes.extend(buf.pixels.iter().zip(buf.samplers.drain(..)).map(
-                |(&(x, y), mut sampler)| Lane {
-                    state: PathState::new(camera_ray(&scene.camera, x, y, &mut sampler), spread),
+            for (i, (&(x, y), sampler)) in buf.pixels.iter().zip(buf.samplers.drain(..)).enumerate()
+            {
+                let ray = camera_ray_of(&scene.camera, x, y, &camera.get(i));
+                lanes.push(Lane {
+                    state: PathState::new(ray, spread),
                     sampler,
-                },
-            ));
+                });
+            }
+        } else {
+            for (&(x, y), mut sampler) in buf.pixels.iter().zip(buf.samplers.drain(..)) {
+                let ray = camera_ray(&scene.camera, x, y, &mut sampler);
+                lanes.push(Lane {
+                    state: PathState::new(ray, spread),
+                    sampler,
+                });
+            }
         }
         buf.live.clear();
         buf.live.extend(0..lanes.len() as u32);

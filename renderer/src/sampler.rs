@@ -93,12 +93,6 @@ impl PixelSampler {
         }
     }
 
-    /// The sequence this sampler draws from.
-    #[inline(always)]
-    pub fn kind(&self) -> SamplerKind {
-        self.kind
-    }
-
     /// The seeds the sample's numbers are hashed from (zeros in those its kind does not
     /// read), for drawing them across paths ([`independent_vertex`], [`sobol_vertex`]).
     #[inline(always)]

@@ -188,6 +188,22 @@ pub struct VertexSamples {
     pub bsdf_lobe: f32,
 }
 
+impl VertexSamples {
+    /// The numbers in field order (light point x, y, roulette, BSDF direction x, y,
+    /// lobe): the order [`independent_vertex`] and [`sobol_vertex`] return them in.
+    #[inline(always)]
+    pub fn to_array(&self) -> [f32; 6] {
+        [
+            self.light_point.x,
+            self.light_point.y,
+            self.roulette,
+            self.bsdf_direction.x,
+            self.bsdf_direction.y,
+            self.bsdf_lobe,
+        ]
+    }
+}
+
 /// The per-sample inputs of a batch's numbers, structure of arrays: the sampler kind
 /// shared by every sample of the batch (the first one pushed), and per sample its sample
 /// seed (the independent sampler) or its Sobol seed and bit-reversed index (Sobol), with

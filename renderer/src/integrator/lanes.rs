@@ -10,22 +10,22 @@
 //! rays, the throughputs, the samplers' seeds), its vertex numbers are drawn across its
 //! lanes (where the kernel draws numbers across paths at all: `draw_across`), and it is
 //! shaded by loops over lanes whose bodies are the scalar estimator's own functions (hit
-//! reconstruction, the light's point sampling, the BSDF lobes' eval, pdf and sampling,
-//! the ray offsets, MIS, roulette), and scattered back into the paths. Those bodies are plain float arithmetic without calls or
-//! data-dependent loads, so LLVM vectorises the loops in whichever instruction set the
-//! wavefront kernel was compiled for (16 lanes: one AVX-512 register, two AVX2 ones), and
-//! every lane computes the bits the per-path code computes: the image is the path
-//! engine's. Branches become masks. Every value a loop body reads is loaded
-//! unconditionally: flags combine with `&` and `|` (not `&&`, `||`), kinds are selected
-//! from values every lane computed, and the light's point sampling and the Lambertian
-//! lobe test their cases once after computing every value. A short-circuit puts a load
-//! behind a branch; AVX-512 loads such a value with a masked load, but AVX2 has none for
-//! bytes (`bool`), and LLVM's cost model then keeps the whole AVX2 loop scalar (README,
+//! reconstruction, the light's point sampling, the BSDF lobes' eval, pdf and sampling, the
+//! ray offsets, MIS, roulette), and scattered back into the paths. Those bodies are plain
+//! float arithmetic without calls or data-dependent loads, so LLVM vectorises the loops in
+//! whichever instruction set the wavefront kernel was compiled for (16 lanes: one AVX-512
+//! register, two AVX2 ones), and every lane computes the bits the per-path code computes:
+//! the image is the path engine's. Branches become masks. Every value a loop body reads is
+//! loaded unconditionally: flags combine with `&` and `|` (not `&&`, `||`), kinds are
+//! selected from values every lane computed, and the light's point sampling and the
+//! Lambertian lobe test their cases once after computing every value. A short-circuit puts
+//! a load behind a branch; AVX-512 loads such a value with a masked load, but AVX2 has none
+//! for bytes (`bool`), and LLVM's cost model then keeps the whole AVX2 loop scalar (README,
 //! "The lane kernel"). Hits are grouped by material kind: Lambertian hits fill chunks
 //! shaded with the diffuse lobe alone, the others (glossy, conductor, mirror) chunks that
-//! compute every lobe in every lane and select; those pass BSDF samples as (sample,
-//! valid) pairs, not `Option`s (see `bsdf_sample`). Only the loads that depend on a
-//! lane's data (the triangle, the chosen light) are gathered in scalar loops.
+//! compute every lobe in every lane and select; those pass BSDF samples as (sample, valid)
+//! pairs, not `Option`s (see `bsdf_sample`). Only the loads that depend on a lane's data
+//! (the triangle, the chosen light) are gathered in scalar loops.
 //!
 //! Conventions are the estimator's ([`super`]) and the BSDFs' ([`crate::bsdf`]):
 //! world-space directions, `_local` in the shading frame, solid-angle pdfs; reflective
@@ -357,8 +357,9 @@ pub(super) const CHUNK_BYTES: usize = std::mem::size_of::<Chunk>();
 
 /// The chunk state [`shade_lanes`] reuses from chunk to chunk and step to step: made once
 /// per tile (zeroing it per step measured 4.4 % of a Cornell render's instructions, and
-/// per chunk 2 % of its time). Every chunk writes each field its first `n` lanes read, and
-/// nothing reads the lanes past `n` for more than values that are masked off.
+/// per chunk 2 % of its time). Every chunk writes each field its first `n` lanes read; the
+/// lanes past `n` keep stale values of earlier chunks, which the loops compute on and the
+/// write-back never reads.
 #[derive(Default)]
 pub(super) struct Chunk {
     g: Gathered,
@@ -496,18 +497,7 @@ fn shade_chunk<const MIXED: bool>(
             if g.deep[k] {
                 let lane = &mut paths[live[j as usize] as usize];
                 let u = lane.sampler.vertex(lane.state.vertex());
-                set_numbers(
-                    g,
-                    k,
-                    [
-                        u.light_point.x,
-                        u.light_point.y,
-                        u.roulette,
-                        u.bsdf_direction.x,
-                        u.bsdf_direction.y,
-                        u.bsdf_lobe,
-                    ],
-                );
+                set_numbers(g, k, u.to_array());
             }
         }
     }
@@ -518,7 +508,8 @@ fn shade_chunk<const MIXED: bool>(
     shade::<MIXED>(settings, &c.g, &c.sf, &c.ch, &mut c.out);
 }
 
-/// Lane `k`'s vertex numbers, in [`crate::sampler::VertexSamples`]' field order.
+/// Sets lane `k`'s vertex numbers, given in [`crate::sampler::VertexSamples::to_array`]'s
+/// order.
 #[inline(always)]
 fn set_numbers(g: &mut Gathered, k: usize, u: [f32; 6]) {
     [

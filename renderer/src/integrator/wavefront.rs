@@ -507,9 +507,8 @@ fn draw_across<'b>(
 }
 
 /// Shades path `i` (its ray's hit `hit`; its vertex numbers entry `j` of `numbers` when
-/// drawn across paths, else drawn here) on its own: the
-/// estimator's steps, queueing its shadow ray in `shadows` and pushing it to `next_live`
-/// if it goes on.
+/// drawn across paths, else drawn here) on its own: the estimator's steps, queueing its
+/// shadow ray in `shadows` and pushing it to `next_live` if it goes on.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn shade_path<B: MaterialModel>(

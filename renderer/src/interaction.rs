@@ -4,6 +4,7 @@
 
 use crate::geometry::Ray;
 use crate::spawn::{gamma, SurfacePoint};
+use crate::texture::TextureLookup;
 use glam::{Vec2, Vec3};
 
 /// The point at barycentrics `(b1, b2)` of the triangle `corners` and its conservative
@@ -24,6 +25,76 @@ pub fn hit_point(corners: [Vec3; 3], b1: f32, b2: f32) -> (Vec3, Vec3) {
 pub fn winding_normal(corners: [Vec3; 3]) -> Vec3 {
     let [p0, p1, p2] = corners;
     (p1 - p0).cross(p2 - p0).normalize_or_zero()
+}
+
+/// The unit normal interpolated at barycentrics `(b1, b2)` from the corner normals `n`,
+/// zero where they cancel.
+#[inline(always)]
+pub fn interpolated_normal(n: [Vec3; 3], b1: f32, b2: f32) -> Vec3 {
+    let b0 = 1.0 - b1 - b2;
+    (b0 * n[0] + b1 * n[1] + b2 * n[2]).normalize_or_zero()
+}
+
+/// The geometric and shading normals a hit is shaded with, from the winding normal `ng`
+/// (zero for a sliver, which then faces `wo`, the unit direction back along the ray)
+/// and the interpolated normal `ns` (zero where there is none; then `ng`), kept on
+/// `ng`'s side. Selects only: the lane kernel runs it across lanes.
+#[inline(always)]
+pub fn oriented_normals(ng: Vec3, ns: Vec3, wo: Vec3) -> (Vec3, Vec3) {
+    let ng = if ng == Vec3::ZERO { wo } else { ng };
+    let ns = if ns == Vec3::ZERO || !ns.is_finite() {
+        ng
+    } else if ng.dot(ns) < 0.0 {
+        -ns
+    } else {
+        ns
+    };
+    (ng, ns)
+}
+
+/// Texture coordinates at barycentrics `(b1, b2)` of the triangle `corners` (mesh
+/// indices `idx`), and ∂p/∂u, ∂p/∂v: from the mesh's coordinates `uvs`, or pbrt's default
+/// `(0,0), (1,0), (1,1)` at the corners (and zero derivatives) without them.
+#[inline(always)]
+pub fn surface_uv(
+    uvs: Option<&[Vec2]>,
+    idx: [u32; 3],
+    corners: [Vec3; 3],
+    b1: f32,
+    b2: f32,
+) -> (Vec2, Vec3, Vec3) {
+    match uvs {
+        Some(uvs) => {
+            let t = [
+                uvs[idx[0] as usize],
+                uvs[idx[1] as usize],
+                uvs[idx[2] as usize],
+            ];
+            let (dpdu, dpdv) = uv_derivatives(corners, t);
+            let b0 = 1.0 - b1 - b2;
+            (b0 * t[0] + b1 * t[1] + b2 * t[2], dpdu, dpdv)
+        }
+        None => (Vec2::new(b1 + b2, b2), Vec3::ZERO, Vec3::ZERO),
+    }
+}
+
+/// ∂p/∂u and ∂p/∂v of a triangle with corners `p` and texture coordinates `uv` (pbrt-v4
+/// §6.5.3); zero for degenerate texture coordinates.
+fn uv_derivatives(p: [Vec3; 3], uv: [Vec2; 3]) -> (Vec3, Vec3) {
+    let (duv02, duv12) = (uv[0] - uv[2], uv[1] - uv[2]);
+    let (dp02, dp12) = (p[0] - p[2], p[1] - p[2]);
+    let det = duv02.x * duv12.y - duv02.y * duv12.x;
+    if !(det.abs() > 1e-12) {
+        return (Vec3::ZERO, Vec3::ZERO);
+    }
+    let inv = 1.0 / det;
+    let dpdu = (duv12.y * dp02 - duv02.y * dp12) * inv;
+    let dpdv = (duv02.x * dp12 - duv12.x * dp02) * inv;
+    if dpdu.is_finite() && dpdv.is_finite() {
+        (dpdu, dpdv)
+    } else {
+        (Vec3::ZERO, Vec3::ZERO)
+    }
 }
 
 /// A surface point reconstructed from a hit, in world space at the ray's time.
@@ -55,6 +126,15 @@ pub struct Interaction {
 }
 
 impl Interaction {
+    /// Where the point's material reads its textures.
+    #[inline(always)]
+    pub fn lookup(&self) -> TextureLookup {
+        TextureLookup {
+            uv: self.uv,
+            footprint: self.uv_footprint,
+        }
+    }
+
     /// A ray leaving the point in direction `d`, at the point's time.
     #[inline(always)]
     pub fn spawn_ray(&self, d: Vec3) -> Ray {

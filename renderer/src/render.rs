@@ -240,8 +240,8 @@ pub enum EngineKind {
     #[default]
     Wavefront,
     /// The wavefront engine with its lane kernel off: every path shaded on its own, as
-    /// for the scenes the lane kernel does not cover ([`crate::integrator::LaneScene`]).
-    /// For measuring what the lanes buy; the same image.
+    /// the hits the lane kernel does not cover are ([`crate::integrator::LaneScene`]:
+    /// those through instances). For measuring what the lanes buy; the same image.
     WavefrontPerPath,
 }
 

@@ -4,7 +4,9 @@ use crate::math::Rgb;
 
 /// Unpolarised Fresnel reflectance of a dielectric interface for incident cosine `cos_i`
 /// (positive: on the side the normal points to) and relative index `eta` = n(inside) /
-/// n(outside). Handles total internal reflection (returns 1).
+/// n(outside). Handles total internal reflection (returns 1). Selects only, no early
+/// return: the lane kernel runs it across lanes.
+#[inline(always)]
 pub fn dielectric(cos_i: f32, eta: f32) -> f32 {
     let (cos_i, eta) = if cos_i < 0.0 {
         (-cos_i, 1.0 / eta)
@@ -13,13 +15,15 @@ pub fn dielectric(cos_i: f32, eta: f32) -> f32 {
     };
     let sin2_i = (1.0 - cos_i * cos_i).max(0.0);
     let sin2_t = sin2_i / (eta * eta);
-    if sin2_t >= 1.0 {
-        return 1.0;
-    }
     let cos_t = (1.0 - sin2_t).max(0.0).sqrt();
     let r_par = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
     let r_perp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
-    0.5 * (r_par * r_par + r_perp * r_perp)
+    let r = 0.5 * (r_par * r_par + r_perp * r_perp);
+    if sin2_t >= 1.0 {
+        1.0
+    } else {
+        r
+    }
 }
 
 /// Schlick's approximation with normal-incidence reflectance `f0`.

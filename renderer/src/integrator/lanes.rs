@@ -1,9 +1,10 @@
 //! The lane kernel: the shading of one wavefront step, [`LANES`] paths at a time in SIMD
 //! lanes, for the hits it covers ([`LaneScene`]: meshes, still or deforming over the
-//! shutter, with or without shading normals, reached without an instance; constant
-//! Lambertian, glossy (Lambert + GGX), rough conductor and mirror materials without a
-//! normal map; area lights and any environment). The step's other hits (dielectrics,
-//! textured materials, normal maps, instances) are shaded path by path beside it.
+//! shutter, with or without shading normals, reached without an instance; every material
+//! kind (Lambertian, glossy (Lambert + GGX), rough conductor, mirror and smooth
+//! dielectric), constant or textured, with or without a normal or bump map; area lights
+//! and any environment). The step's other hits (those through instances) are shaded path
+//! by path beside it.
 //!
 //! A step's covered hits are shaded in chunks of [`LANES`]. Each chunk is gathered into
 //! structure-of-arrays form (one array per coordinate: the hit triangles' corners, the
@@ -21,28 +22,34 @@
 //! Lambertian lobe test their cases once after computing every value. A short-circuit puts
 //! a load behind a branch; AVX-512 loads such a value with a masked load, but AVX2 has none
 //! for bytes (`bool`), and LLVM's cost model then keeps the whole AVX2 loop scalar (README,
-//! "The lane kernel"). Hits are grouped by material kind: Lambertian hits fill chunks
-//! shaded with the diffuse lobe alone, the others (glossy, conductor, mirror) chunks that
-//! compute every lobe in every lane and select; those pass BSDF samples as (sample, valid)
-//! pairs, not `Option`s (see `bsdf_sample`). Only the loads that depend on a lane's data
-//! (the triangle, the chosen light) are gathered in scalar loops.
+//! "The lane kernel"). Hits are grouped by material kind into three kinds of chunk: the
+//! Lambertian ones are shaded with the diffuse lobe alone, the glossy and conductor ones
+//! with every reflective lobe in every lane and a select, and the mirror and dielectric
+//! ones with their delta lobes and no light sampling; BSDF samples pass as (sample,
+//! valid) pairs, not `Option`s (see `bsdf_sample`). Only the loads that depend on a lane's
+//! data (the triangle, the chosen light, texture lookups: a textured material's
+//! parameters and a normal map's normal) are gathered in scalar loops.
 //!
 //! Conventions are the estimator's ([`super`]) and the BSDFs' ([`crate::bsdf`]):
 //! world-space directions, `_local` in the shading frame, solid-angle pdfs; reflective
 //! BSDFs are two-sided by mirroring both directions when `wo` is below the shading
-//! surface (`_up`: in that mirrored frame).
+//! surface (`_up`: in that mirrored frame), while a dielectric is shaded from the side
+//! its normals face.
 
 use super::wavefront::Lane;
 use super::{PathFault, RouletteRule, ShadowQuery};
-use crate::bsdf::{Bsdf, BsdfSample, Diffuse, RoughConductor};
+use crate::bsdf::{Bsdf, BsdfSample, Diffuse, RoughConductor, SmoothDielectric};
 use crate::geometry::{vertex_at, Hit, Ray, TriangleMesh};
-use crate::interaction::{hit_point, winding_normal};
+use crate::interaction::{
+    hit_point, interpolated_normal, oriented_normals, surface_uv, winding_normal,
+};
 use crate::light::{solid_angle_pdf, Light, TriangleShape};
-use crate::material::MaterialModel;
+use crate::material::{Material, MaterialModel, NormalMap, TextureLookup};
 use crate::math::{power_heuristic, Frame, Rgb};
 use crate::sampler::{independent_vertex, sobol_vertex, SamplerKind};
 use crate::scene::{IntegratorKind, RenderSettings, Scene};
 use crate::spawn::SurfacePoint;
+use crate::texture::footprint;
 use glam::{Vec2, Vec3};
 
 /// Paths shaded together: one AVX-512 register of `f32` (two AVX2 ones, four SSE ones).
@@ -115,6 +122,30 @@ enum LaneBsdfKind {
     Glossy,
     Conductor,
     Mirror,
+    Dielectric,
+}
+
+// The chunk kinds hits are grouped by, a const parameter of the chunk kernels: each
+// computes only the lobes of its kinds.
+/// Lambertian hits: the diffuse lobe alone.
+const LAMBERTIAN: u8 = 0;
+/// Glossy and rough-conductor hits (and the mirror points a conductor's roughness
+/// texture makes): every reflective lobe in every lane, the lane's own selected.
+const REFLECTIVE: u8 = 1;
+/// Mirror and dielectric hits: delta lobes only, so no light sampling.
+const SPECULAR: u8 = 2;
+/// Chunk kinds.
+const CHUNK_KINDS: usize = 3;
+
+impl LaneBsdfKind {
+    /// The chunk kind that shades this material kind's hits.
+    fn chunk(self) -> u8 {
+        match self {
+            LaneBsdfKind::Diffuse => LAMBERTIAN,
+            LaneBsdfKind::Glossy | LaneBsdfKind::Conductor => REFLECTIVE,
+            LaneBsdfKind::Mirror | LaneBsdfKind::Dielectric => SPECULAR,
+        }
+    }
 }
 
 /// A constant BSDF as the lane kernel reads it: the [`Bsdf`] variant's parameters.
@@ -128,17 +159,20 @@ struct LaneBsdf {
     alpha: f32,
     /// Glossy's probability of sampling its GGX lobe.
     p_specular: f32,
+    /// The dielectric's relative index of refraction.
+    eta: f32,
 }
 
 impl LaneBsdf {
-    /// The lane kernel's form of `bsdf`; None for a kind it does not model.
-    fn of(bsdf: &Bsdf) -> Option<LaneBsdf> {
+    /// The lane kernel's form of `bsdf`.
+    fn of(bsdf: &Bsdf) -> LaneBsdf {
         let mut b = LaneBsdf {
             kind: LaneBsdfKind::Diffuse,
             reflectance: Rgb::ZERO,
             f0: Rgb::ZERO,
             alpha: 1.0,
             p_specular: 0.0,
+            eta: 1.0,
         };
         match bsdf {
             Bsdf::Diffuse(d) => b.reflectance = d.reflectance,
@@ -158,9 +192,12 @@ impl LaneBsdf {
                 b.kind = LaneBsdfKind::Mirror;
                 b.reflectance = *r;
             }
-            Bsdf::Dielectric(_) => return None,
+            Bsdf::Dielectric(d) => {
+                b.kind = LaneBsdfKind::Dielectric;
+                b.eta = d.eta;
+            }
         }
-        Some(b)
+        b
     }
 }
 
@@ -169,7 +206,14 @@ struct LaneMesh<'s> {
     mesh: &'s TriangleMesh,
     /// Per-vertex shading normals per time step, if the mesh has them.
     normals: Option<&'s [Vec<Vec3>]>,
+    /// The BSDF: its kind always, its parameters where the material is constant.
     bsdf: LaneBsdf,
+    /// The material, where its parameters are textured: looked up per hit (`maps`).
+    textured: Option<&'s Material>,
+    /// The material's normal or bump map.
+    normal_map: Option<&'s NormalMap>,
+    /// The mesh's texture coordinates (None: the default ones).
+    uvs: Option<&'s [Vec2]>,
     /// Emitted radiance (zero where the mesh does not emit).
     emission: Rgb,
     emits: bool,
@@ -178,19 +222,60 @@ struct LaneMesh<'s> {
     first_light: Option<u32>,
 }
 
+impl LaneMesh<'_> {
+    /// The BSDF a textured material makes at `hit` (the mesh's constant one where it is
+    /// not textured) and the shading normal its normal map makes (None without one), as
+    /// [`crate::scene::Scene::interaction`] and [`super::Vertex::new`] make them: scalar,
+    /// for the chunk's gather (texture lookups are loads that depend on each lane's data).
+    /// `corners` and `normals` are the hit triangle's at the ray's time, `cone_width` the
+    /// path's ray cone's width at the hit (0 without MIP-mapping).
+    fn maps(
+        &self,
+        state: &super::PathState,
+        hit: &Hit,
+        idx: [u32; 3],
+        corners: [Vec3; 3],
+        normals: [Vec3; 3],
+        cone_width: f32,
+    ) -> (LaneBsdf, Option<Vec3>) {
+        let (b1, b2) = (hit.b1, hit.b2);
+        let (uv, dpdu, dpdv) = surface_uv(self.uvs, idx, corners, b1, b2);
+        let wo = -state.ray.d.normalize();
+        let ns0 = match self.normals {
+            Some(_) => interpolated_normal(normals, b1, b2),
+            None => Vec3::ZERO,
+        };
+        let (ng, ns) = oriented_normals(winding_normal(corners), ns0, wo);
+        let ns = self
+            .normal_map
+            .map(|map| map.shading_normal(ns, ng, uv, dpdu, dpdv));
+        let bsdf = match self.textured {
+            Some(material) => {
+                let footprint = if state.cone_spread > 0.0 {
+                    footprint(cone_width, wo.dot(ng), dpdu, dpdv)
+                } else {
+                    0.0
+                };
+                LaneBsdf::of(&material.bsdf(TextureLookup { uv, footprint }))
+            }
+            None => self.bsdf,
+        };
+        (bsdf, ns)
+    }
+}
+
 /// A scene as the lane kernel shades it; [`LaneScene::new`] says whether it can.
 pub struct LaneScene<'s> {
     scene: &'s Scene,
-    /// Per scene mesh: how the lanes shade it, None where its hits are shaded path by path.
-    meshes: Vec<Option<LaneMesh<'s>>>,
+    /// Per scene mesh: how the lanes shade it.
+    meshes: Vec<LaneMesh<'s>>,
 }
 
 impl<'s> LaneScene<'s> {
-    /// The lane kernel's view of `scene`, or None when it covers none of the scene's
-    /// meshes. A mesh is covered when its material is constant and diffuse, glossy, a
-    /// rough conductor or a mirror, without a normal map; hits of the others (and hits
-    /// through instances) are shaded path by path in the same step.
-    pub fn new(scene: &'s Scene) -> Option<LaneScene<'s>> {
+    /// The lane kernel's view of `scene`: it shades the hits on every mesh, whatever its
+    /// material, except those reached through an instance, which are shaded path by path
+    /// in the same step.
+    pub fn new(scene: &'s Scene) -> LaneScene<'s> {
         let g = &scene.geometry;
         let meshes: Vec<_> = g
             .meshes
@@ -198,42 +283,45 @@ impl<'s> LaneScene<'s> {
             .zip(&scene.shading)
             .map(|(mesh, shading)| {
                 let m = shading.material as usize;
-                if scene.surface_maps[m].normal.is_some() {
-                    return None;
-                }
-                let bsdf = LaneBsdf::of(&scene.materials[m].constant_bsdf()?)?;
-                Some(LaneMesh {
+                let material = &scene.materials[m];
+                // A textured material's kind, from its BSDF anywhere (every lookup makes
+                // the same kind, or one the same chunk shades: a conductor's roughness
+                // texture may make mirror points).
+                let (bsdf, textured) = match material.constant_bsdf() {
+                    Some(b) => (b, None),
+                    None => {
+                        let anywhere = TextureLookup {
+                            uv: Vec2::ZERO,
+                            footprint: 0.0,
+                        };
+                        (material.bsdf(anywhere), Some(material))
+                    }
+                };
+                LaneMesh {
                     mesh,
                     normals: shading.normals.as_deref(),
-                    bsdf,
+                    bsdf: LaneBsdf::of(&bsdf),
+                    textured,
+                    normal_map: scene.surface_maps[m].normal.as_ref(),
+                    uvs: shading.uvs.as_deref(),
                     emission: shading.emission.unwrap_or(Rgb::ZERO),
                     emits: shading.emission.is_some(),
                     two_sided: shading.two_sided,
                     first_light: shading.light_offset,
-                })
+                }
             })
             .collect();
-        if meshes.iter().all(Option::is_none) {
-            return None;
-        }
-        Some(LaneScene { scene, meshes })
-    }
-
-    /// Whether the lanes shade the hits on scene mesh `mesh` that are not reached through
-    /// an instance.
-    pub fn covers_mesh(&self, mesh: u32) -> bool {
-        self.meshes.get(mesh as usize).is_some_and(Option::is_some)
+        LaneScene { scene, meshes }
     }
 
     /// How the lanes shade `hit`: None when they leave it to the per-path shading, else
-    /// whether its BSDF is other than Lambertian (a chunk of all lobes).
+    /// the kind of chunk ([`LAMBERTIAN`], [`REFLECTIVE`], [`SPECULAR`]).
     #[inline(always)]
-    fn lane_kind(&self, hit: &Hit) -> Option<bool> {
+    fn lane_kind(&self, hit: &Hit) -> Option<u8> {
         if hit.instance.is_some() {
             return None;
         }
-        let m = self.meshes[hit.mesh as usize].as_ref()?;
-        Some(m.bsdf.kind != LaneBsdfKind::Diffuse)
+        Some(self.meshes[hit.mesh as usize].bsdf.kind.chunk())
     }
 }
 
@@ -257,12 +345,17 @@ struct Gathered {
     n0: V3s,
     n1: V3s,
     n2: V3s,
+    /// The shading normal a normal or bump map makes, where the material has one.
+    mapped: Lanes<bool>,
+    ns_mapped: V3s,
     beta: V3s,
     /// The BSDF ([`LaneBsdf`]; the kind flags all false: Lambertian).
     reflectance: V3s,
     glossy: Lanes<bool>,
     conductor: Lanes<bool>,
     mirror: Lanes<bool>,
+    dielectric: Lanes<bool>,
+    eta: Lanes<f32>,
     f0: V3s,
     alpha: Lanes<f32>,
     p_specular: Lanes<f32>,
@@ -391,9 +484,9 @@ pub(super) fn shade_lanes<B: MaterialModel>(
     c: &mut Chunk,
 ) {
     deferred.clear();
-    // The positions of the hits waiting for a chunk: Lambertian ones, and the others.
-    let mut chunks = [[0u32; LANES]; 2];
-    let mut filled = [0usize; 2];
+    // The positions of the hits waiting for a chunk, by chunk kind.
+    let mut chunks = [[0u32; LANES]; CHUNK_KINDS];
+    let mut filled = [0usize; CHUNK_KINDS];
     for (j, hit) in hits.iter().enumerate() {
         let Some(hit) = hit else {
             // A ray that escapes ends its path, gathering the environment's light.
@@ -402,11 +495,15 @@ pub(super) fn shade_lanes<B: MaterialModel>(
         };
         // (The Lambertian-only kernel has no other kind to meet; it would shade one per
         // path rather than compile the other lobes.)
-        let Some(mixed) = ls.lane_kind(hit).filter(|&m| !(m && B::LAMBERTIAN_ONLY)) else {
+        let lambertian_only = B::LAMBERTIAN_ONLY;
+        let Some(kind) = ls
+            .lane_kind(hit)
+            .filter(|&kind| kind == LAMBERTIAN || !lambertian_only)
+        else {
             deferred.push(j as u32);
             continue;
         };
-        let (chunk, n) = (&mut chunks[mixed as usize], &mut filled[mixed as usize]);
+        let (chunk, n) = (&mut chunks[kind as usize], &mut filled[kind as usize]);
         chunk[*n] = j as u32;
         *n += 1;
         if *n == LANES {
@@ -416,7 +513,7 @@ pub(super) fn shade_lanes<B: MaterialModel>(
                 live,
                 hits,
                 draw_across,
-                mixed,
+                kind,
                 chunk,
                 c,
                 shadows,
@@ -425,7 +522,7 @@ pub(super) fn shade_lanes<B: MaterialModel>(
             *n = 0;
         }
     }
-    for (mixed, (chunk, &n)) in chunks.iter().zip(&filled).enumerate() {
+    for (kind, (chunk, &n)) in chunks.iter().zip(&filled).enumerate() {
         if n > 0 {
             let chunk = &chunk[..n];
             flush::<B>(
@@ -434,7 +531,7 @@ pub(super) fn shade_lanes<B: MaterialModel>(
                 live,
                 hits,
                 draw_across,
-                mixed == 1,
+                kind as u8,
                 chunk,
                 c,
                 shadows,
@@ -444,8 +541,8 @@ pub(super) fn shade_lanes<B: MaterialModel>(
     }
 }
 
-/// Shades a full or final chunk (`mixed`: of the kinds other than Lambertian) with its
-/// kind's kernel and writes it back. A function, not a closure: a closure is compiled on
+/// Shades a full or final chunk of chunk kind `kind` with its kind's kernel and writes it
+/// back. A function, not a closure: a closure is compiled on
 /// its own, without the instruction set of the per-ISA kernel that calls it, and as one
 /// the lane loops ran in baseline code (the bunny at 32 spp, 1 thread, one alternated run:
 /// 2.04 s, against 1.97 s shading per path and 1.40 s for the previous commit).
@@ -457,27 +554,32 @@ fn flush<B: MaterialModel>(
     live: &[u32],
     hits: &[Option<Hit>],
     draw_across: bool,
-    mixed: bool,
+    kind: u8,
     chunk: &[u32],
     c: &mut Chunk,
     shadows: &mut Vec<(u32, ShadowQuery)>,
     next_live: &mut Vec<u32>,
 ) {
-    // A constant after monomorphisation: the Lambertian-only kernel does not compile the
-    // chunk of all lobes (the release build of renderer and CLI: 85.3 s against 89.4 s).
-    if mixed && !B::LAMBERTIAN_ONLY {
-        shade_chunk::<true>(ls, paths, live, hits, draw_across, chunk, c);
-    } else {
-        shade_chunk::<false>(ls, paths, live, hits, draw_across, chunk, c);
+    // `B::LAMBERTIAN_ONLY` is a constant after monomorphisation: the Lambertian-only
+    // kernel compiles no chunk of the other kinds (the release build of renderer and CLI:
+    // 85.3 s against 89.4 s when that was one chunk of all lobes).
+    match kind {
+        REFLECTIVE if !B::LAMBERTIAN_ONLY => {
+            shade_chunk::<REFLECTIVE>(ls, paths, live, hits, draw_across, chunk, c)
+        }
+        SPECULAR if !B::LAMBERTIAN_ONLY => {
+            shade_chunk::<SPECULAR>(ls, paths, live, hits, draw_across, chunk, c)
+        }
+        _ => shade_chunk::<LAMBERTIAN>(ls, paths, live, hits, draw_across, chunk, c),
     }
     write_back(paths, live, chunk, c, shadows, next_live);
 }
 
 /// Shades the chunk of hits at positions `chunk` of `live` into `c` (the vertex numbers
-/// drawn across its lanes where `draw_across`, else per path); `MIXED`: with every lobe
-/// the lanes model (else the chunk's BSDFs are all Lambertian).
+/// drawn across its lanes where `draw_across`, else per path), with the lobes of chunk
+/// kind `KIND`.
 #[inline(always)]
-fn shade_chunk<const MIXED: bool>(
+fn shade_chunk<const KIND: u8>(
     ls: &LaneScene,
     paths: &mut [Lane],
     live: &[u32],
@@ -489,9 +591,14 @@ fn shade_chunk<const MIXED: bool>(
     let settings = &ls.scene.settings;
     let g = &mut c.g;
     g.n = chunk.len();
-    gather::<MIXED>(ls, paths, live, hits, chunk, g);
+    gather::<KIND>(ls, paths, live, hits, chunk, g);
     if draw_across {
-        draw_numbers::<MIXED>(settings.sampler, g);
+        // Lambertian chunks read no lobe number.
+        if KIND == LAMBERTIAN {
+            draw_numbers::<false>(settings.sampler, g);
+        } else {
+            draw_numbers::<true>(settings.sampler, g);
+        }
     } else {
         for (k, &j) in chunk.iter().enumerate() {
             if g.deep[k] {
@@ -501,11 +608,12 @@ fn shade_chunk<const MIXED: bool>(
             }
         }
     }
-    reconstruct(settings, &c.g, &mut c.sf);
-    if settings.integrator != IntegratorKind::Bsdf {
-        choose::<MIXED>(ls, &c.g, &c.sf, &mut c.ch);
+    reconstruct::<KIND>(settings, &c.g, &mut c.sf);
+    // Delta lobes are not lit by light sampling.
+    if settings.integrator != IntegratorKind::Bsdf && KIND != SPECULAR {
+        choose::<KIND>(ls, &c.g, &c.sf, &mut c.ch);
     }
-    shade::<MIXED>(settings, &c.g, &c.sf, &c.ch, &mut c.out);
+    shade::<KIND>(settings, &c.g, &c.sf, &c.ch, &mut c.out);
 }
 
 /// Sets lane `k`'s vertex numbers, given in [`crate::sampler::VertexSamples::to_array`]'s
@@ -524,20 +632,20 @@ fn set_numbers(g: &mut Gathered, k: usize, u: [f32; 6]) {
 
 /// Draws every lane's vertex numbers from its gathered seeds, one loop across lanes (the
 /// sampler's hashing in SIMD: the same bits as per path); the lobe number only where
-/// `MIXED` (a Lambertian chunk reads none). Padding lanes draw from stale seeds,
+/// `LOBE` (a Lambertian chunk reads none). Padding lanes draw from stale seeds,
 /// harmlessly: nothing reads them.
 #[inline(always)]
-fn draw_numbers<const MIXED: bool>(kind: SamplerKind, g: &mut Gathered) {
+fn draw_numbers<const LOBE: bool>(kind: SamplerKind, g: &mut Gathered) {
     match kind {
         SamplerKind::Sobol => {
             for k in 0..LANES {
-                let u = sobol_vertex::<MIXED>(g.sobol_seed[k], g.reversed_index[k], g.vertex[k]);
+                let u = sobol_vertex::<LOBE>(g.sobol_seed[k], g.reversed_index[k], g.vertex[k]);
                 set_numbers(g, k, u);
             }
         }
         SamplerKind::Independent => {
             for k in 0..LANES {
-                let u = independent_vertex::<MIXED>(g.sample_seed[k], g.vertex[k]);
+                let u = independent_vertex::<LOBE>(g.sample_seed[k], g.vertex[k]);
                 set_numbers(g, k, u);
             }
         }
@@ -593,9 +701,9 @@ fn write_back(
 }
 
 /// Loads a chunk's paths, hits and hit triangles into `g` (scalar: the loads depend on
-/// each lane's data); `MIXED`: the BSDF parameters beyond the Lambertian albedo too.
+/// each lane's data); the BSDF parameters chunk kind `KIND` reads.
 #[inline(always)]
-fn gather<const MIXED: bool>(
+fn gather<const KIND: u8>(
     ls: &LaneScene,
     paths: &[Lane],
     live: &[u32],
@@ -615,9 +723,7 @@ fn gather<const MIXED: bool>(
         g.vertex[k] = state.vertex();
         // `shade_lanes` puts covered hits only into a chunk.
         let hit = hits[j as usize].as_ref().expect("a chunk's rays hit");
-        let mesh = ls.meshes[hit.mesh as usize]
-            .as_ref()
-            .expect("a chunk's meshes are covered");
+        let mesh = &ls.meshes[hit.mesh as usize];
         let idx = mesh.mesh.indices[hit.prim as usize];
         let time = state.ray.clamped_time();
         g.deep[k] = state.segment < max_depth;
@@ -631,21 +737,46 @@ fn gather<const MIXED: bool>(
         g.p1.set(k, p1);
         g.p2.set(k, p2);
         g.has_normals[k] = mesh.normals.is_some();
+        let mut normals = [Vec3::ZERO; 3];
         if let Some(keys) = mesh.normals {
             let key = mesh.mesh.key_at(time);
-            g.n0.set(k, vertex_at(keys, key, idx[0]));
-            g.n1.set(k, vertex_at(keys, key, idx[1]));
-            g.n2.set(k, vertex_at(keys, key, idx[2]));
+            normals = idx.map(|i| vertex_at(keys, key, i));
+            g.n0.set(k, normals[0]);
+            g.n1.set(k, normals[1]);
+            g.n2.set(k, normals[2]);
         }
+        // The cone carried to the hit, as `Vertex::new` does.
+        g.cone_width[k] = if state.cone_spread > 0.0 {
+            state.cone_width + state.cone_spread * hit.t * state.ray.d.length()
+        } else {
+            0.0
+        };
         g.beta.set(k, state.beta);
-        g.reflectance.set(k, mesh.bsdf.reflectance);
-        if MIXED {
-            g.glossy[k] = mesh.bsdf.kind == LaneBsdfKind::Glossy;
-            g.conductor[k] = mesh.bsdf.kind == LaneBsdfKind::Conductor;
-            g.mirror[k] = mesh.bsdf.kind == LaneBsdfKind::Mirror;
-            g.f0.set(k, mesh.bsdf.f0);
-            g.alpha[k] = mesh.bsdf.alpha;
-            g.p_specular[k] = mesh.bsdf.p_specular;
+        let mut bsdf = &mesh.bsdf;
+        let looked_up;
+        g.mapped[k] = false;
+        if mesh.textured.is_some() | mesh.normal_map.is_some() {
+            let corners = [p0, p1, p2];
+            let (b, ns) = mesh.maps(state, hit, idx, corners, normals, g.cone_width[k]);
+            looked_up = b;
+            bsdf = &looked_up;
+            if let Some(ns) = ns {
+                g.mapped[k] = true;
+                g.ns_mapped.set(k, ns);
+            }
+        }
+        g.reflectance.set(k, bsdf.reflectance);
+        if KIND != LAMBERTIAN {
+            g.glossy[k] = bsdf.kind == LaneBsdfKind::Glossy;
+            g.conductor[k] = bsdf.kind == LaneBsdfKind::Conductor;
+            g.mirror[k] = bsdf.kind == LaneBsdfKind::Mirror;
+            g.f0.set(k, bsdf.f0);
+            g.alpha[k] = bsdf.alpha;
+            g.p_specular[k] = bsdf.p_specular;
+        }
+        if KIND == SPECULAR {
+            g.dielectric[k] = bsdf.kind == LaneBsdfKind::Dielectric;
+            g.eta[k] = bsdf.eta;
         }
         g.emission.set(k, mesh.emission);
         g.emits[k] = mesh.emits;
@@ -653,12 +784,6 @@ fn gather<const MIXED: bool>(
         g.prev_specular[k] = state.prev_specular;
         g.prev_pdf[k] = state.prev_pdf;
         g.segment[k] = state.segment;
-        // The cone carried to the hit, as `Vertex::new` does.
-        g.cone_width[k] = if state.cone_spread > 0.0 {
-            state.cone_width + state.cone_spread * hit.t * state.ray.d.length()
-        } else {
-            0.0
-        };
         g.has_prev[k] = state.prev_sp.is_some();
         g.own_area[k] = 0.0;
         g.own_pmf[k] = 0.0;
@@ -677,36 +802,27 @@ fn gather<const MIXED: bool>(
 }
 
 /// Hit reconstruction, the side shaded, the shading frame and emission, across lanes
-/// ([`crate::scene::Scene::interaction`], [`super::Vertex::new`], [`super::emission`] for
-/// this kernel's surfaces, all reflective). No switch and no conditional store in the
-/// loop: LLVM vectorises only loops whose branches become selects.
+/// ([`crate::scene::Scene::interaction`], [`super::Vertex::new`], [`super::emission`]) for
+/// a chunk of kind `KIND`. No switch and no conditional store in the loop: LLVM
+/// vectorises only loops whose branches become selects.
 #[inline(always)]
-fn reconstruct(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
+fn reconstruct<const KIND: u8>(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
     let mode = settings.integrator;
     let (bsdf_only, nee_only) = (mode == IntegratorKind::Bsdf, mode == IntegratorKind::Nee);
     for k in 0..LANES {
         let corners = [g.p0.get(k), g.p1.get(k), g.p2.get(k)];
         let d = g.d.get(k);
         let (p, p_error) = hit_point(corners, g.b1[k], g.b2[k]);
-        let ng0 = winding_normal(corners);
-        let (b1, b2) = (g.b1[k], g.b2[k]);
-        let b0 = 1.0 - b1 - b2;
-        let ns0 = (b0 * g.n0.get(k) + b1 * g.n1.get(k) + b2 * g.n2.get(k)).normalize_or_zero();
+        let ns0 = interpolated_normal([g.n0.get(k), g.n1.get(k), g.n2.get(k)], g.b1[k], g.b2[k]);
         let ns0 = if g.has_normals[k] { ns0 } else { Vec3::ZERO };
         let wo = -d.normalize();
-        // A sliver too thin for its normal to be computed: face the ray.
-        let ng = if ng0 == Vec3::ZERO { wo } else { ng0 };
-        // The shading normal on the geometric normal's side (the geometric normal where
-        // there is none).
-        let ns = if ns0 == Vec3::ZERO || !ns0.is_finite() {
-            ng
-        } else if ng.dot(ns0) < 0.0 {
-            -ns0
-        } else {
-            ns0
-        };
-        // Reflective surfaces are shaded on the side the path arrives from.
-        let flip = wo.dot(ng) < 0.0;
+        let (ng, ns) = oriented_normals(winding_normal(corners), ns0, wo);
+        // A normal map's normal, made in the gather from the same `ns`.
+        let ns = if g.mapped[k] { g.ns_mapped.get(k) } else { ns };
+        // Reflective surfaces are shaded on the side the path arrives from; a dielectric
+        // on its own (`Bsdf::facing`).
+        let glass = KIND == SPECULAR && g.dielectric[k];
+        let flip = (wo.dot(ng) < 0.0) & !glass;
         let ng_side = if flip { -ng } else { ng };
         let frame = Frame::from_normal(if flip { -ns } else { ns });
         sf.p.set(k, p);
@@ -739,12 +855,12 @@ fn reconstruct(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
 /// Picks each deep lane's light (scalar: the choice reads the light table). Mirror lanes
 /// sample no light (a delta BSDF is not lit by light sampling).
 #[inline(always)]
-fn choose<const MIXED: bool>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut Chosen) {
+fn choose<const KIND: u8>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut Chosen) {
     let (lights, geometry) = (&ls.scene.lights, &ls.scene.geometry);
     for k in 0..g.n {
         ch.chosen[k] = false;
         ch.infinite[k] = false;
-        if !g.deep[k] || (MIXED && g.mirror[k]) {
+        if !g.deep[k] || (KIND != LAMBERTIAN && g.mirror[k]) {
             continue;
         }
         let receiver = SurfacePoint {
@@ -811,15 +927,16 @@ const NO_SAMPLE: BsdfSample = BsdfSample {
 };
 
 /// A lane's BSDF: `f` and pdf at (`wo_up`, `wi_up`), both in the mirrored frame where
-/// `wo_up.z ≥ 0` ([`Bsdf::eval`], [`Bsdf::pdf`] after their `upper`); `MIXED` false: the
-/// Lambertian lobe alone.
+/// `wo_up.z ≥ 0` ([`Bsdf::eval`], [`Bsdf::pdf`] after their `upper`), for a chunk of kind
+/// `KIND` other than [`SPECULAR`] (whose lobes have none): Lambertian, or every reflective
+/// lobe.
 #[inline(always)]
-fn eval_pdf<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3, wi_up: Vec3) -> (Rgb, f32) {
+fn eval_pdf<const KIND: u8>(g: &Gathered, k: usize, wo_up: Vec3, wi_up: Vec3) -> (Rgb, f32) {
     let diffuse = Diffuse {
         reflectance: g.reflectance.get(k),
     };
     let (f_d, pdf_d) = (diffuse.eval(wo_up, wi_up), diffuse.pdf(wo_up, wi_up));
-    if !MIXED {
+    if KIND == LAMBERTIAN {
         return (f_d, pdf_d);
     }
     let ggx = RoughConductor {
@@ -843,34 +960,15 @@ fn eval_pdf<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3, wi_up: Vec3)
     }
 }
 
-/// A lane's BSDF sample in the mirrored frame ([`Bsdf::sample`] between its flips) and
-/// whether there is one; `MIXED` false: the Lambertian lobe alone. Every lobe is sampled
-/// in every lane and the lane's own is selected. Samples travel as (sample, valid) pairs
-/// whose values are always set, not as `Option`s: a None leaves its payload unset, and
-/// selecting between such values makes LLVM carry the payload from one lane to the next,
-/// which stops it vectorising the loop.
+/// A lane's BSDF sample in the mirrored frame ([`Bsdf::sample`] between its flips; for a
+/// dielectric, which is not mirrored, in the shading frame) and whether there is one,
+/// with the lobes of chunk kind `KIND`. Every lobe of the kind is sampled in every lane
+/// and the lane's own is selected. Samples travel as (sample, valid) pairs whose values
+/// are always set, not as `Option`s: a None leaves its payload unset, and selecting
+/// between such values makes LLVM carry the payload from one lane to the next, which
+/// stops it vectorising the loop.
 #[inline(always)]
-fn bsdf_sample<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3) -> (BsdfSample, bool) {
-    let u = Vec2::new(g.u_bsdf[0][k], g.u_bsdf[1][k]);
-    let diffuse = Diffuse {
-        reflectance: g.reflectance.get(k),
-    };
-    let s_d = diffuse.sample(wo_up, u);
-    let s_d = (s_d.unwrap_or(NO_SAMPLE), s_d.is_some());
-    if !MIXED {
-        return s_d;
-    }
-    let ggx = RoughConductor {
-        f0: g.f0.get(k),
-        alpha: g.alpha[k],
-    };
-    let s_s = ggx.sample_always(wo_up, u);
-    // Glossy: one lobe chosen by the lobe number, weighted by the mixture
-    // (`Glossy::sample`), evaluated in every lane.
-    let ps = g.p_specular[k];
-    let (lobe, lobe_valid) = if g.u_lobe[k] < ps { s_s } else { s_d };
-    let (f, pdf) = eval_pdf::<true>(g, k, wo_up, lobe.wi);
-    let s_g = (BsdfSample { f, pdf, ..lobe }, lobe_valid & (pdf > 0.0));
+fn bsdf_sample<const KIND: u8>(g: &Gathered, k: usize, wo_up: Vec3) -> (BsdfSample, bool) {
     let wi_m = Vec3::new(-wo_up.x, -wo_up.y, wo_up.z);
     let s_m = (
         BsdfSample {
@@ -882,6 +980,30 @@ fn bsdf_sample<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3) -> (BsdfS
         },
         true,
     );
+    if KIND == SPECULAR {
+        let glass = SmoothDielectric { eta: g.eta[k] }.sample_always(wo_up, g.u_lobe[k]);
+        return if g.dielectric[k] { glass } else { s_m };
+    }
+    let u = Vec2::new(g.u_bsdf[0][k], g.u_bsdf[1][k]);
+    let diffuse = Diffuse {
+        reflectance: g.reflectance.get(k),
+    };
+    let s_d = diffuse.sample(wo_up, u);
+    let s_d = (s_d.unwrap_or(NO_SAMPLE), s_d.is_some());
+    if KIND == LAMBERTIAN {
+        return s_d;
+    }
+    let ggx = RoughConductor {
+        f0: g.f0.get(k),
+        alpha: g.alpha[k],
+    };
+    let s_s = ggx.sample_always(wo_up, u);
+    // Glossy: one lobe chosen by the lobe number, weighted by the mixture
+    // (`Glossy::sample`), evaluated in every lane.
+    let ps = g.p_specular[k];
+    let (lobe, lobe_valid) = if g.u_lobe[k] < ps { s_s } else { s_d };
+    let (f, pdf) = eval_pdf::<REFLECTIVE>(g, k, wo_up, lobe.wi);
+    let s_g = (BsdfSample { f, pdf, ..lobe }, lobe_valid & (pdf > 0.0));
     // Selects from the last kind to the first, as in `eval_pdf`.
     let s = if g.mirror[k] { s_m } else { s_d };
     let s = if g.conductor[k] { s_s } else { s };
@@ -893,11 +1015,11 @@ fn bsdf_sample<const MIXED: bool>(g: &Gathered, k: usize, wo_up: Vec3) -> (BsdfS
 }
 
 /// Next-event estimation, BSDF sampling and roulette across lanes ([`super::next_event`]
-/// and [`super::scatter`] with the lanes' BSDFs; `MIXED` false: Lambertian only). Every
-/// lane computes every value and the masks say which count, so the loop has no branch
-/// LLVM cannot turn into a select.
+/// and [`super::scatter`] with the lobes of chunk kind `KIND`; no light sampling in a
+/// [`SPECULAR`] chunk). Every lane computes every value and the masks say which count,
+/// so the loop has no branch LLVM cannot turn into a select.
 #[inline(always)]
-fn shade<const MIXED: bool>(
+fn shade<const KIND: u8>(
     settings: &RenderSettings,
     g: &Gathered,
     sf: &Surfaces,
@@ -926,53 +1048,67 @@ fn shade<const MIXED: bool>(
         let (ng_side, wo_ng) = (sf.ng_side.get(k), sf.wo_ng[k]);
         let beta = g.beta.get(k);
         // Two-sided: a `wo` below the shading surface (a shading normal tilted away from
-        // the viewer) is shaded with both directions mirrored, as the BSDFs' `upper` does.
-        let flip = wo_local.z < 0.0;
+        // the viewer) is shaded with both directions mirrored, as the BSDFs' `upper` does;
+        // a dielectric has two sides of its own.
+        let glass = KIND == SPECULAR && g.dielectric[k];
+        let flip = (wo_local.z < 0.0) & !glass;
         let wo_up = flip_z(wo_local, flip);
-        // Next-event estimation.
-        let shape = TriangleShape {
-            corners: [ch.c0.get(k), ch.c1.get(k), ch.c2.get(k)],
-            n: ch.n.get(k),
-            area: ch.area[k],
-        };
-        let u_light = Vec2::new(ch.u_point_x[k], g.u_light[1][k]);
-        let sample = shape.sample_from(sp.p, u_light, ch.pmf[k], ch.two_sided[k]);
-        let infinite = ch.infinite[k];
-        // `|` and `&` throughout, as in `reconstruct`.
-        let sampled_light = sample.is_some() | infinite;
-        let (lp, wi, pdf) = sample.unwrap_or((nowhere, Vec3::ZERO, 0.0));
-        let (wi, pdf) = if infinite {
-            (ch.wi.get(k), ch.pdf[k])
-        } else {
-            (wi, pdf)
-        };
-        let wi_local = frame.to_local(wi);
-        let (f, bsdf_pdf) = eval_pdf::<MIXED>(g, k, wo_up, flip_z(wi_local, flip));
-        let valid = wi.dot(ng_side) * wo_ng > 0.0;
-        // The shadow ray: to the light's point, or towards the environment.
         let time = g.time[k];
-        let (shadow_ray, t_max) = sp.spawn_shadow_ray(&lp, wi, infinite, time);
-        let w = if mis {
-            power_heuristic(1.0, pdf, 1.0, bsdf_pdf)
+        if KIND == SPECULAR {
+            out.shadow[k] = false;
         } else {
-            1.0
-        };
-        out.shadow[k] = g.deep[k]
-            & ch.chosen[k]
-            & sampled_light
-            & (pdf > 0.0)
-            & pdf.is_finite()
-            & (f != Rgb::ZERO)
-            & valid;
-        out.shadow_ray.set(k, &shadow_ray);
-        out.shadow_t_max[k] = t_max;
-        out.contribution
-            .set(k, beta * f * ch.le.get(k) * (wi_local.z.abs() * w / pdf));
+            // Next-event estimation.
+            let shape = TriangleShape {
+                corners: [ch.c0.get(k), ch.c1.get(k), ch.c2.get(k)],
+                n: ch.n.get(k),
+                area: ch.area[k],
+            };
+            let u_light = Vec2::new(ch.u_point_x[k], g.u_light[1][k]);
+            let sample = shape.sample_from(sp.p, u_light, ch.pmf[k], ch.two_sided[k]);
+            let infinite = ch.infinite[k];
+            // `|` and `&` throughout, as in `reconstruct`.
+            let sampled_light = sample.is_some() | infinite;
+            let (lp, wi, pdf) = sample.unwrap_or((nowhere, Vec3::ZERO, 0.0));
+            let (wi, pdf) = if infinite {
+                (ch.wi.get(k), ch.pdf[k])
+            } else {
+                (wi, pdf)
+            };
+            let wi_local = frame.to_local(wi);
+            let (f, bsdf_pdf) = eval_pdf::<KIND>(g, k, wo_up, flip_z(wi_local, flip));
+            let valid = wi.dot(ng_side) * wo_ng > 0.0;
+            // The shadow ray: to the light's point, or towards the environment.
+            let (shadow_ray, t_max) = sp.spawn_shadow_ray(&lp, wi, infinite, time);
+            let w = if mis {
+                power_heuristic(1.0, pdf, 1.0, bsdf_pdf)
+            } else {
+                1.0
+            };
+            out.shadow[k] = g.deep[k]
+                & ch.chosen[k]
+                & sampled_light
+                & (pdf > 0.0)
+                & pdf.is_finite()
+                & (f != Rgb::ZERO)
+                & valid;
+            out.shadow_ray.set(k, &shadow_ray);
+            out.shadow_t_max[k] = t_max;
+            out.contribution
+                .set(k, beta * f * ch.le.get(k) * (wi_local.z.abs() * w / pdf));
+        }
         // BSDF sampling (none for a `wo` in the shading plane, as `Bsdf::sample`).
-        let (bs, sampled) = bsdf_sample::<MIXED>(g, k, wo_up);
+        let (bs, sampled) = bsdf_sample::<KIND>(g, k, wo_up);
         let sampled = sampled & (wo_local.z != 0.0);
         let wi = frame.from_local(flip_z(bs.wi, flip));
-        let sampled = sampled & (wi.dot(ng_side) * wo_ng > 0.0);
+        // On the side its lobe says (`Vertex::valid`): only a dielectric transmits.
+        let wi_ng = wi.dot(ng_side) * wo_ng;
+        let transmission = KIND == SPECULAR && bs.transmission;
+        let sampled = sampled
+            & if transmission {
+                wi_ng < 0.0
+            } else {
+                wi_ng > 0.0
+            };
         let next = beta * bs.weight();
         let finite = next.is_finite();
         // Roulette, on the segment count the path goes on with.

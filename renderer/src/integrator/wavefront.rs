@@ -161,9 +161,8 @@ impl Engine for WavefrontEngine {
         // the switch over material kinds (README, "The two engines": 5.3 % fewer
         // instructions on the Cornell box), and the hits the lane kernel covers are shaded
         // in SIMD lanes.
-        let lane_scene = (self.specialise && self.lanes != LaneKernel::Off)
-            .then(|| LaneScene::new(scene))
-            .flatten();
+        let lane_scene =
+            (self.specialise && self.lanes != LaneKernel::Off).then(|| LaneScene::new(scene));
         let k = Kernel {
             batch: self.batch,
             features: &features,
@@ -201,7 +200,7 @@ struct Kernel<'a, 's> {
     batch: usize,
     /// The scene's features.
     features: &'a SceneFeatures,
-    /// The lane kernel's view of the scene, where it covers it.
+    /// The lane kernel's view of the scene, where the lanes are on.
     lanes: Option<&'a LaneScene<'s>>,
     /// In which instruction sets the lane kernel runs.
     lane_kernel: LaneKernel,

@@ -9,8 +9,8 @@
 
 use super::Param;
 use crate::bsdf::{Bsdf, RoughConductor};
-use crate::interaction::Interaction;
 use crate::math::Rgb;
+use crate::texture::TextureLookup;
 
 /// Below this GGX alpha the lobe is numerically a delta: the exact mirror is used.
 pub const MIN_ALPHA: f32 = 1e-3;
@@ -28,10 +28,10 @@ impl ConductorMaterial {
     /// The scene-file keys this material takes.
     pub const KEYS: &'static [&'static str] = &["f0", "roughness"];
 
-    /// The BSDF at `it`.
+    /// The BSDF where `at` reads the textures.
     #[inline]
-    pub fn bsdf(&self, it: &Interaction) -> Bsdf {
-        bsdf(self.f0.eval(it), self.alpha.eval(it))
+    pub fn bsdf(&self, at: TextureLookup) -> Bsdf {
+        bsdf(self.f0.eval(at), self.alpha.eval(at))
     }
 
     pub(super) fn constant_bsdf(&self) -> Option<Bsdf> {

@@ -8,7 +8,7 @@
 
 use super::Param;
 use crate::bsdf::{Bsdf, SmoothDielectric};
-use crate::interaction::Interaction;
+use crate::texture::TextureLookup;
 
 /// Smooth glass.
 #[derive(Clone, Debug)]
@@ -21,11 +21,11 @@ impl DielectricMaterial {
     /// The scene-file keys this material takes.
     pub const KEYS: &'static [&'static str] = &["eta"];
 
-    /// The BSDF at `it`.
+    /// The BSDF where `at` reads the textures.
     #[inline]
-    pub fn bsdf(&self, it: &Interaction) -> Bsdf {
+    pub fn bsdf(&self, at: TextureLookup) -> Bsdf {
         Bsdf::Dielectric(SmoothDielectric {
-            eta: self.eta.eval(it),
+            eta: self.eta.eval(at),
         })
     }
 

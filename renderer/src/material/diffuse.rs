@@ -8,8 +8,8 @@
 
 use super::Param;
 use crate::bsdf::{Bsdf, Diffuse};
-use crate::interaction::Interaction;
 use crate::math::Rgb;
+use crate::texture::TextureLookup;
 
 /// A Lambertian surface.
 #[derive(Clone, Debug)]
@@ -22,17 +22,17 @@ impl DiffuseMaterial {
     /// The scene-file keys this material takes.
     pub const KEYS: &'static [&'static str] = &["reflectance"];
 
-    /// The BSDF at `it`.
+    /// The BSDF where `at` reads the textures.
     #[inline]
-    pub fn bsdf(&self, it: &Interaction) -> Bsdf {
-        Bsdf::Diffuse(self.diffuse(it))
+    pub fn bsdf(&self, at: TextureLookup) -> Bsdf {
+        Bsdf::Diffuse(self.diffuse(at))
     }
 
-    /// The Lambertian BSDF at `it`, without the enum.
+    /// The Lambertian BSDF where `at` reads the textures, without the enum.
     #[inline]
-    pub fn diffuse(&self, it: &Interaction) -> Diffuse {
+    pub fn diffuse(&self, at: TextureLookup) -> Diffuse {
         Diffuse {
-            reflectance: self.reflectance.eval(it),
+            reflectance: self.reflectance.eval(at),
         }
     }
 

@@ -11,8 +11,8 @@
 use super::conductor::MIN_ALPHA;
 use super::Param;
 use crate::bsdf::{Bsdf, Diffuse, Glossy, RoughConductor};
-use crate::interaction::Interaction;
 use crate::math::Rgb;
+use crate::texture::TextureLookup;
 
 /// Diffuse plus specular, lobes added.
 #[derive(Clone, Debug)]
@@ -29,13 +29,13 @@ impl GlossyMaterial {
     /// The scene-file keys this material takes.
     pub const KEYS: &'static [&'static str] = &["diffuse", "specular", "roughness"];
 
-    /// The BSDF at `it`.
+    /// The BSDF where `at` reads the textures.
     #[inline]
-    pub fn bsdf(&self, it: &Interaction) -> Bsdf {
+    pub fn bsdf(&self, at: TextureLookup) -> Bsdf {
         bsdf(
-            self.diffuse.eval(it),
-            self.specular.eval(it),
-            self.alpha.eval(it),
+            self.diffuse.eval(at),
+            self.specular.eval(at),
+            self.alpha.eval(at),
         )
     }
 

@@ -8,8 +8,8 @@
 
 use super::Param;
 use crate::bsdf::Bsdf;
-use crate::interaction::Interaction;
 use crate::math::Rgb;
+use crate::texture::TextureLookup;
 
 /// Perfect specular reflection with a reflectance.
 #[derive(Clone, Debug)]
@@ -22,10 +22,10 @@ impl MirrorMaterial {
     /// The scene-file keys this material takes.
     pub const KEYS: &'static [&'static str] = &["reflectance"];
 
-    /// The BSDF at `it`.
+    /// The BSDF where `at` reads the textures.
     #[inline]
-    pub fn bsdf(&self, it: &Interaction) -> Bsdf {
-        Bsdf::Mirror(self.reflectance.eval(it))
+    pub fn bsdf(&self, at: TextureLookup) -> Bsdf {
+        Bsdf::Mirror(self.reflectance.eval(at))
     }
 
     pub(super) fn constant_bsdf(&self) -> Option<Bsdf> {

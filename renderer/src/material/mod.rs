@@ -27,17 +27,7 @@ pub use mirror::MirrorMaterial;
 pub use crate::texture::Param;
 
 use crate::bsdf::{Bsdf, Diffuse, ScatteringModel};
-use crate::interaction::Interaction;
-use crate::texture::Texel;
-
-/// Material parameters are evaluated at an interaction's texture coordinates.
-impl<T: Texel> Param<T> {
-    /// The value at `it`, filtered over its ray cone's footprint (`it.uv_footprint`).
-    #[inline]
-    pub fn eval(&self, it: &Interaction) -> T {
-        self.at_footprint(it.uv, it.uv_footprint)
-    }
-}
+pub use crate::texture::TextureLookup;
 
 /// A surface material (a small closed set: one arm per kind).
 #[derive(Clone, Debug)]
@@ -55,15 +45,16 @@ pub enum Material {
 }
 
 impl Material {
-    /// The BSDF at `it`.
+    /// The BSDF where `at` reads the textures ([`crate::interaction::Interaction::lookup`]
+    /// at a hit).
     #[inline]
-    pub fn bsdf(&self, it: &Interaction) -> Bsdf {
+    pub fn bsdf(&self, at: TextureLookup) -> Bsdf {
         match self {
-            Material::Diffuse(m) => m.bsdf(it),
-            Material::Mirror(m) => m.bsdf(it),
-            Material::Conductor(m) => m.bsdf(it),
-            Material::Glossy(m) => m.bsdf(it),
-            Material::Dielectric(m) => m.bsdf(it),
+            Material::Diffuse(m) => m.bsdf(at),
+            Material::Mirror(m) => m.bsdf(at),
+            Material::Conductor(m) => m.bsdf(at),
+            Material::Glossy(m) => m.bsdf(at),
+            Material::Dielectric(m) => m.bsdf(at),
         }
     }
 
@@ -86,14 +77,14 @@ pub trait MaterialModel: ScatteringModel {
     /// Whether the model is Lambertian reflection alone (kernels then compile no other
     /// lobe).
     const LAMBERTIAN_ONLY: bool = false;
-    /// The model of material `m` at `it`.
-    fn from_material(m: &Material, it: &Interaction) -> Self;
+    /// The model of material `m` where `at` reads the textures.
+    fn from_material(m: &Material, at: TextureLookup) -> Self;
 }
 
 impl MaterialModel for Bsdf {
     #[inline]
-    fn from_material(m: &Material, it: &Interaction) -> Bsdf {
-        m.bsdf(it)
+    fn from_material(m: &Material, at: TextureLookup) -> Bsdf {
+        m.bsdf(at)
     }
 }
 
@@ -102,9 +93,9 @@ impl MaterialModel for Diffuse {
     /// Lambertian materials only; any other kind reads as black, which an engine never
     /// asks for (it picks this model only when every material is diffuse).
     #[inline]
-    fn from_material(m: &Material, it: &Interaction) -> Diffuse {
+    fn from_material(m: &Material, at: TextureLookup) -> Diffuse {
         match m {
-            Material::Diffuse(d) => d.diffuse(it),
+            Material::Diffuse(d) => d.diffuse(at),
             _ => {
                 debug_assert!(false, "the diffuse model built from a {m:?}");
                 Diffuse {

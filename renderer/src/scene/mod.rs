@@ -18,7 +18,9 @@ use crate::accel::SceneGeometry;
 use crate::bsdf::Bsdf;
 use crate::camera::Camera;
 use crate::geometry::{vertex_at, Hit, Ray};
-use crate::interaction::{hit_point, winding_normal};
+use crate::interaction::{
+    hit_point, interpolated_normal, oriented_normals, surface_uv, winding_normal,
+};
 use crate::light::Lights;
 use crate::material::{Material, SurfaceMaps};
 use crate::math::Rgb;
@@ -173,25 +175,6 @@ pub fn transform_point_with_error(m: &Affine3A, p: Vec3, err: Vec3) -> (Vec3, Ve
     (out, out_err)
 }
 
-/// ∂p/∂u and ∂p/∂v of a triangle with corners `p` and texture coordinates `uv` (pbrt-v4
-/// §6.5.3); zero for degenerate texture coordinates.
-fn uv_derivatives(p: [Vec3; 3], uv: [Vec2; 3]) -> (Vec3, Vec3) {
-    let (duv02, duv12) = (uv[0] - uv[2], uv[1] - uv[2]);
-    let (dp02, dp12) = (p[0] - p[2], p[1] - p[2]);
-    let det = duv02.x * duv12.y - duv02.y * duv12.x;
-    if !(det.abs() > 1e-12) {
-        return (Vec3::ZERO, Vec3::ZERO);
-    }
-    let inv = 1.0 / det;
-    let dpdu = (duv12.y * dp02 - duv02.y * dp12) * inv;
-    let dpdv = (duv02.x * dp12 - duv12.x * dp02) * inv;
-    if dpdu.is_finite() && dpdv.is_finite() {
-        (dpdu, dpdv)
-    } else {
-        (Vec3::ZERO, Vec3::ZERO)
-    }
-}
-
 impl Scene {
     /// The object-to-world transform of instance `instance` at `time` (None: world space).
     pub fn instance_transform(&self, instance: Option<u32>, time: f32) -> Option<Trs> {
@@ -209,30 +192,19 @@ impl Scene {
         let shading = &self.shading[hit.mesh as usize];
         let [p0, p1, p2] = mesh.triangle_at(hit.prim, time);
         let (b1, b2) = (hit.b1, hit.b2);
-        let b0 = 1.0 - b1 - b2;
         let (mut p, mut p_error) = hit_point([p0, p1, p2], b1, b2);
         let mut ng = winding_normal([p0, p1, p2]);
         let idx = mesh.indices[hit.prim as usize];
         let mut ns = match &shading.normals {
             Some(keys) => {
                 let key = mesh.key_at(time);
-                let at = |i: u32| vertex_at(keys, key, i);
-                (b0 * at(idx[0]) + b1 * at(idx[1]) + b2 * at(idx[2])).normalize_or_zero()
+                let n = idx.map(|i| vertex_at(keys, key, i));
+                interpolated_normal(n, b1, b2)
             }
             None => Vec3::ZERO,
         };
-        let (uv, mut dpdu, mut dpdv) = match &shading.uvs {
-            Some(uvs) => {
-                let (t0, t1, t2) = (
-                    uvs[idx[0] as usize],
-                    uvs[idx[1] as usize],
-                    uvs[idx[2] as usize],
-                );
-                let (dpdu, dpdv) = uv_derivatives([p0, p1, p2], [t0, t1, t2]);
-                (b0 * t0 + b1 * t1 + b2 * t2, dpdu, dpdv)
-            }
-            None => (Vec2::new(b1 + b2, b2), Vec3::ZERO, Vec3::ZERO),
-        };
+        let (uv, mut dpdu, mut dpdv) =
+            surface_uv(shading.uvs.as_deref(), idx, [p0, p1, p2], b1, b2);
         if let Some(t) = self.instance_transform(hit.instance, time) {
             let m = t.matrix();
             (p, p_error) = transform_point_with_error(&m, p, p_error);
@@ -242,17 +214,9 @@ impl Scene {
             dpdu = m.transform_vector3(dpdu);
             dpdv = m.transform_vector3(dpdv);
         }
-        if ng == Vec3::ZERO {
-            // A sliver too thin for its normal to be computed: face the ray.
-            ng = -ray.d.normalize();
-        }
         // The winding defines the front side (the loader orients windings to agree with
         // given normals); the shading normal is kept on the same side.
-        if ns == Vec3::ZERO || !ns.is_finite() {
-            ns = ng;
-        } else if ng.dot(ns) < 0.0 {
-            ns = -ns;
-        }
+        let (ng, mut ns) = oriented_normals(ng, ns, -ray.d.normalize());
         if let Some(map) = &self.surface_maps[shading.material as usize].normal {
             // The map's normal, kept on the front side like the interpolated one.
             ns = map.shading_normal(ns, ng, uv, dpdu, dpdv);
@@ -289,7 +253,7 @@ impl Scene {
     pub fn bsdf_as<B: crate::material::MaterialModel>(&self, it: &Interaction) -> B {
         B::from_material(
             &self.materials[self.shading[it.mesh as usize].material as usize],
-            it,
+            it.lookup(),
         )
     }
 

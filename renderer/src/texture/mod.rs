@@ -24,7 +24,7 @@ mod cache;
 mod param;
 
 pub use cache::{TextureCache, TextureError};
-pub use param::{Channel, Param, Texel, TextureParam};
+pub use param::{Channel, Param, Texel, TextureLookup, TextureParam};
 
 use glam::{Vec2, Vec4};
 use std::path::{Path, PathBuf};

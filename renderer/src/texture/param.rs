@@ -88,7 +88,23 @@ pub enum Param<T> {
     Texture(TextureParam),
 }
 
+/// Where a material reads its textures: texture coordinates and the width of the ray
+/// cone's footprint in them (0: none, the bilinear lookup).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TextureLookup {
+    /// Texture coordinates.
+    pub uv: Vec2,
+    /// Footprint width in texture coordinates, for MIP-mapping.
+    pub footprint: f32,
+}
+
 impl<T: Texel> Param<T> {
+    /// The value at `at`, filtered over its footprint.
+    #[inline]
+    pub fn eval(&self, at: TextureLookup) -> T {
+        self.at_footprint(at.uv, at.footprint)
+    }
+
     /// The value at texture coordinates `uv`, bilinearly filtered.
     #[inline]
     pub fn at(&self, uv: Vec2) -> T {

@@ -138,6 +138,18 @@ const SPECULAR: u8 = 2;
 const CHUNK_KINDS: usize = 3;
 
 impl LaneBsdfKind {
+    /// The kind of the BSDFs `material` makes (a conductor's are mirrors where its
+    /// roughness is below the GGX floor; the conductor's chunk shades both).
+    fn of_material(material: &Material) -> LaneBsdfKind {
+        match material {
+            Material::Diffuse(_) => LaneBsdfKind::Diffuse,
+            Material::Glossy(_) => LaneBsdfKind::Glossy,
+            Material::Conductor(_) => LaneBsdfKind::Conductor,
+            Material::Mirror(_) => LaneBsdfKind::Mirror,
+            Material::Dielectric(_) => LaneBsdfKind::Dielectric,
+        }
+    }
+
     /// The chunk kind that shades this material kind's hits.
     fn chunk(self) -> u8 {
         match self {
@@ -164,16 +176,21 @@ struct LaneBsdf {
 }
 
 impl LaneBsdf {
-    /// The lane kernel's form of `bsdf`.
-    fn of(bsdf: &Bsdf) -> LaneBsdf {
-        let mut b = LaneBsdf {
-            kind: LaneBsdfKind::Diffuse,
+    /// A BSDF of kind `kind` whose parameters are yet to be set.
+    fn of_kind(kind: LaneBsdfKind) -> LaneBsdf {
+        LaneBsdf {
+            kind,
             reflectance: Rgb::ZERO,
             f0: Rgb::ZERO,
             alpha: 1.0,
             p_specular: 0.0,
             eta: 1.0,
-        };
+        }
+    }
+
+    /// The lane kernel's form of `bsdf`.
+    fn of(bsdf: &Bsdf) -> LaneBsdf {
+        let mut b = LaneBsdf::of_kind(LaneBsdfKind::Diffuse);
         match bsdf {
             Bsdf::Diffuse(d) => b.reflectance = d.reflectance,
             Bsdf::Glossy(g) => {
@@ -284,23 +301,18 @@ impl<'s> LaneScene<'s> {
             .map(|(mesh, shading)| {
                 let m = shading.material as usize;
                 let material = &scene.materials[m];
-                // A textured material's kind, from its BSDF anywhere (every lookup makes
-                // the same kind, or one the same chunk shades: a conductor's roughness
-                // texture may make mirror points).
+                // A textured material's parameters are looked up per hit.
                 let (bsdf, textured) = match material.constant_bsdf() {
-                    Some(b) => (b, None),
-                    None => {
-                        let anywhere = TextureLookup {
-                            uv: Vec2::ZERO,
-                            footprint: 0.0,
-                        };
-                        (material.bsdf(anywhere), Some(material))
-                    }
+                    Some(b) => (LaneBsdf::of(&b), None),
+                    None => (
+                        LaneBsdf::of_kind(LaneBsdfKind::of_material(material)),
+                        Some(material),
+                    ),
                 };
                 LaneMesh {
                     mesh,
                     normals: shading.normals.as_deref(),
-                    bsdf: LaneBsdf::of(&bsdf),
+                    bsdf,
                     textured,
                     normal_map: scene.surface_maps[m].normal.as_ref(),
                     uvs: shading.uvs.as_deref(),

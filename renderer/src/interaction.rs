@@ -36,12 +36,13 @@ pub fn interpolated_normal(n: [Vec3; 3], b1: f32, b2: f32) -> Vec3 {
 }
 
 /// The geometric and shading normals a hit is shaded with, from the winding normal `ng`
-/// (zero for a sliver, which then faces `wo`, the unit direction back along the ray)
-/// and the interpolated normal `ns` (zero where there is none; then `ng`), kept on
-/// `ng`'s side. Selects only: the lane kernel runs it across lanes.
+/// (zero for a sliver, which then faces `wo()`, the unit direction back along the ray:
+/// a function, so that the per-path reconstruction normalises only for slivers) and the
+/// interpolated normal `ns` (zero where there is none; then `ng`), kept on `ng`'s side.
+/// Selects only: the lane kernel runs it across lanes.
 #[inline(always)]
-pub fn oriented_normals(ng: Vec3, ns: Vec3, wo: Vec3) -> (Vec3, Vec3) {
-    let ng = if ng == Vec3::ZERO { wo } else { ng };
+pub fn oriented_normals(ng: Vec3, ns: Vec3, wo: impl FnOnce() -> Vec3) -> (Vec3, Vec3) {
+    let ng = if ng == Vec3::ZERO { wo() } else { ng };
     let ns = if ns == Vec3::ZERO || !ns.is_finite() {
         ng
     } else if ng.dot(ns) < 0.0 {

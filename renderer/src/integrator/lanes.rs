@@ -262,7 +262,7 @@ impl LaneMesh<'_> {
             Some(_) => interpolated_normal(normals, b1, b2),
             None => Vec3::ZERO,
         };
-        let (ng, ns) = oriented_normals(winding_normal(corners), ns0, wo);
+        let (ng, ns) = oriented_normals(winding_normal(corners), ns0, || wo);
         let ns = self
             .normal_map
             .map(|map| map.shading_normal(ns, ng, uv, dpdu, dpdv));
@@ -828,7 +828,7 @@ fn reconstruct<const KIND: u8>(settings: &RenderSettings, g: &Gathered, sf: &mut
         let ns0 = interpolated_normal([g.n0.get(k), g.n1.get(k), g.n2.get(k)], g.b1[k], g.b2[k]);
         let ns0 = if g.has_normals[k] { ns0 } else { Vec3::ZERO };
         let wo = -d.normalize();
-        let (ng, ns) = oriented_normals(winding_normal(corners), ns0, wo);
+        let (ng, ns) = oriented_normals(winding_normal(corners), ns0, || wo);
         // A normal map's normal, made in the gather from the same `ns`.
         let ns = if g.mapped[k] { g.ns_mapped.get(k) } else { ns };
         // Reflective surfaces are shaded on the side the path arrives from; a dielectric

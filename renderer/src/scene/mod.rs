@@ -216,7 +216,7 @@ impl Scene {
         }
         // The winding defines the front side (the loader orients windings to agree with
         // given normals); the shading normal is kept on the same side.
-        let (ng, mut ns) = oriented_normals(ng, ns, -ray.d.normalize());
+        let (ng, mut ns) = oriented_normals(ng, ns, || -ray.d.normalize());
         if let Some(map) = &self.surface_maps[shading.material as usize].normal {
             // The map's normal, kept on the front side like the interpolated one.
             ns = map.shading_normal(ns, ng, uv, dpdu, dpdv);

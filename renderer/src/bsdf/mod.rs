@@ -84,6 +84,20 @@ fn flip_z(v: Vec3, flip: bool) -> Vec3 {
     }
 }
 
+/// The perfect mirror's sample for `wo_up` (in the mirrored frame, `wo_up.z ≥ 0`) with
+/// reflectance `r`: the delta lobe's `f / pdf · cos` is `r`.
+#[inline(always)]
+pub fn mirror_sample(r: Rgb, wo_up: Vec3) -> BsdfSample {
+    let wi = Vec3::new(-wo_up.x, -wo_up.y, wo_up.z);
+    BsdfSample {
+        f: r / wi.z,
+        wi,
+        pdf: 1.0,
+        specular: true,
+        transmission: false,
+    }
+}
+
 impl Bsdf {
     /// `f(wo, wi)` without the cosine.
     pub fn eval(&self, wo: Vec3, wi: Vec3) -> Rgb {
@@ -128,16 +142,7 @@ impl Bsdf {
             Bsdf::Diffuse(d) => d.sample(wo_up, u),
             Bsdf::Conductor(c) => c.sample(wo_up, u),
             Bsdf::Glossy(g) => g.sample(wo_up, uc, u),
-            Bsdf::Mirror(r) => {
-                let wi = Vec3::new(-wo_up.x, -wo_up.y, wo_up.z);
-                Some(BsdfSample {
-                    f: *r / wi.z,
-                    wi,
-                    pdf: 1.0,
-                    specular: true,
-                    transmission: false,
-                })
-            }
+            Bsdf::Mirror(r) => Some(mirror_sample(*r, wo_up)),
             // The dielectric handles both sides itself.
             Bsdf::Dielectric(g) => return g.sample(wo, uc),
         }?;

@@ -38,7 +38,7 @@
 
 use super::wavefront::Lane;
 use super::{PathFault, RouletteRule, ShadowQuery};
-use crate::bsdf::{Bsdf, BsdfSample, Diffuse, RoughConductor, SmoothDielectric};
+use crate::bsdf::{mirror_sample, Bsdf, BsdfSample, Diffuse, RoughConductor, SmoothDielectric};
 use crate::geometry::{vertex_at, Hit, Ray, TriangleMesh};
 use crate::interaction::{
     hit_point, interpolated_normal, oriented_normals, surface_uv, winding_normal,
@@ -764,18 +764,15 @@ fn gather<const KIND: u8>(
             0.0
         };
         g.beta.set(k, state.beta);
-        let mut bsdf = &mesh.bsdf;
-        let looked_up;
-        g.mapped[k] = false;
-        if mesh.textured.is_some() | mesh.normal_map.is_some() {
+        let (bsdf, mapped_normal) = if mesh.textured.is_some() | mesh.normal_map.is_some() {
             let corners = [p0, p1, p2];
-            let (b, ns) = mesh.maps(state, hit, idx, corners, normals, g.cone_width[k]);
-            looked_up = b;
-            bsdf = &looked_up;
-            if let Some(ns) = ns {
-                g.mapped[k] = true;
-                g.ns_mapped.set(k, ns);
-            }
+            mesh.maps(state, hit, idx, corners, normals, g.cone_width[k])
+        } else {
+            (mesh.bsdf, None)
+        };
+        g.mapped[k] = mapped_normal.is_some();
+        if let Some(ns) = mapped_normal {
+            g.ns_mapped.set(k, ns);
         }
         g.reflectance.set(k, bsdf.reflectance);
         if KIND != LAMBERTIAN {
@@ -981,17 +978,7 @@ fn eval_pdf<const KIND: u8>(g: &Gathered, k: usize, wo_up: Vec3, wi_up: Vec3) ->
 /// stops it vectorising the loop.
 #[inline(always)]
 fn bsdf_sample<const KIND: u8>(g: &Gathered, k: usize, wo_up: Vec3) -> (BsdfSample, bool) {
-    let wi_m = Vec3::new(-wo_up.x, -wo_up.y, wo_up.z);
-    let s_m = (
-        BsdfSample {
-            f: g.reflectance.get(k) / wi_m.z,
-            wi: wi_m,
-            pdf: 1.0,
-            specular: true,
-            transmission: false,
-        },
-        true,
-    );
+    let s_m = (mirror_sample(g.reflectance.get(k), wo_up), true);
     if KIND == SPECULAR {
         let glass = SmoothDielectric { eta: g.eta[k] }.sample_always(wo_up, g.u_lobe[k]);
         return if g.dielectric[k] { glass } else { s_m };

@@ -8,7 +8,7 @@ use glam::{Quat, Vec3};
 use renderer::accel::brute::BruteForce;
 use renderer::accel::bvh::BvhAccel;
 use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::{Accel, BuildOptions, Prototype, SceneGeometry};
+use renderer::accel::{Accel, BuildOptions, Prototype, RayBatch, SceneGeometry};
 use renderer::geometry::{Hit, Ray, TriangleMesh};
 use renderer::motion::{Instance, Trs};
 use renderer::sampler::{PixelSampler, SamplerKind};
@@ -308,8 +308,9 @@ fn alpha_cut_outs_agree_between_backends() {
         EmbreeAccel::build(&Device::new("").unwrap(), &g, &BuildOptions::default()).unwrap();
     let mut hits = vec![None; rays.len()];
     let mut occ = vec![false; rays.len()];
-    embree.intersect_batch(&rays, &mut hits);
-    embree.occluded_batch(&rays, &mut occ);
+    let batch: RayBatch = rays.iter().copied().collect();
+    embree.intersect_batch(&batch, &mut hits);
+    embree.occluded_batch(&batch, &mut occ);
     for (i, (r, t)) in rays.iter().enumerate() {
         let single = embree.intersect(r, *t);
         assert_eq!(

@@ -3,7 +3,7 @@
 
 use glam::{Quat, Vec3};
 use renderer::accel::embree::{Device, EmbreeAccel};
-use renderer::accel::{Accel, BuildOptions, PacketWidth, Prototype, SceneGeometry};
+use renderer::accel::{Accel, BuildOptions, PacketWidth, Prototype, RayBatch, SceneGeometry};
 use renderer::geometry::{Ray, TriangleMesh};
 use renderer::motion::{Instance, Trs};
 use renderer::sampler::{PixelSampler, SamplerKind};
@@ -390,8 +390,9 @@ fn packet_queries_of_width_answer_as_single_queries(packets: PacketWidth) {
     rays[41].1 = -1.0;
     let mut hits = vec![None; rays.len()];
     let mut occluded = vec![false; rays.len()];
-    a.intersect_batch(&rays, &mut hits);
-    a.occluded_batch(&rays, &mut occluded);
+    let batch: RayBatch = rays.iter().copied().collect();
+    a.intersect_batch(&batch, &mut hits);
+    a.occluded_batch(&batch, &mut occluded);
     let mut instance_hits = 0;
     for (i, (ray, t_max)) in rays.iter().enumerate() {
         let single = a.intersect(ray, *t_max);

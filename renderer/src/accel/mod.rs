@@ -11,6 +11,9 @@ pub mod brute;
 pub mod bvh;
 pub mod embree;
 pub mod mbvh;
+mod ray_batch;
+
+pub use ray_batch::{RayBatch, RayBlock, RAY_BLOCK};
 
 use crate::geometry::{Aabb, Hit, Ray, TriangleMesh};
 use crate::motion::Instance;
@@ -25,20 +28,20 @@ pub trait Accel: Send + Sync {
     /// `intersect(ray, t_max).is_some()`.
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool;
 
-    /// Closest hits of a batch: `out[i]` answers `rays[i]` exactly as
-    /// [`Accel::intersect`] would (`out` is as long as `rays`). Backends may trace the
-    /// batch in SIMD packets; the default asks one ray at a time.
-    fn intersect_batch(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
-        for (o, (r, t)) in out.iter_mut().zip(rays) {
-            *o = self.intersect(r, *t);
+    /// Closest hits of a batch: `out[i]` answers ray `i` of `rays` ([`RayBatch::get`])
+    /// exactly as [`Accel::intersect`] would (`out` is as long as `rays`). Backends may
+    /// trace the batch in SIMD packets; the default asks one ray at a time.
+    fn intersect_batch(&self, rays: &RayBatch, out: &mut [Option<Hit>]) {
+        for (o, (r, t)) in out.iter_mut().zip(rays.iter()) {
+            *o = self.intersect(&r, t);
         }
     }
 
-    /// Occlusion of a batch: `out[i]` answers `rays[i]` exactly as [`Accel::occluded`]
-    /// would.
-    fn occluded_batch(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
-        for (o, (r, t)) in out.iter_mut().zip(rays) {
-            *o = self.occluded(r, *t);
+    /// Occlusion of a batch: `out[i]` answers ray `i` of `rays` exactly as
+    /// [`Accel::occluded`] would.
+    fn occluded_batch(&self, rays: &RayBatch, out: &mut [bool]) {
+        for (o, (r, t)) in out.iter_mut().zip(rays.iter()) {
+            *o = self.occluded(&r, t);
         }
     }
 }

@@ -36,7 +36,7 @@
 //! surface (`_up`: in that mirrored frame), while a dielectric is shaded from the side
 //! its normals face.
 
-use super::wavefront::Lane;
+use super::wavefront::{Lane, LivePaths, ShadowQueue};
 use super::{PathFault, RouletteRule, ShadowQuery};
 use crate::bsdf::{mirror_sample, Bsdf, BsdfSample, Diffuse, RoughConductor, SmoothDielectric};
 use crate::geometry::{vertex_at, Hit, Ray, TriangleMesh};
@@ -490,8 +490,8 @@ pub(super) fn shade_lanes<B: MaterialModel>(
     live: &[u32],
     hits: &[Option<Hit>],
     draw_across: bool,
-    shadows: &mut Vec<(u32, ShadowQuery)>,
-    next_live: &mut Vec<u32>,
+    shadows: &mut ShadowQueue,
+    next_live: &mut LivePaths,
     deferred: &mut Vec<u32>,
     c: &mut Chunk,
 ) {
@@ -569,8 +569,8 @@ fn flush<B: MaterialModel>(
     kind: u8,
     chunk: &[u32],
     c: &mut Chunk,
-    shadows: &mut Vec<(u32, ShadowQuery)>,
-    next_live: &mut Vec<u32>,
+    shadows: &mut ShadowQueue,
+    next_live: &mut LivePaths,
 ) {
     // `B::LAMBERTIAN_ONLY` is a constant after monomorphisation: the Lambertian-only
     // kernel compiles no chunk of the other kinds (the release build of renderer and CLI:
@@ -672,8 +672,8 @@ fn write_back(
     live: &[u32],
     chunk: &[u32],
     c: &Chunk,
-    shadows: &mut Vec<(u32, ShadowQuery)>,
-    next_live: &mut Vec<u32>,
+    shadows: &mut ShadowQueue,
+    next_live: &mut LivePaths,
 ) {
     let (g, sf, out) = (&c.g, &c.sf, &c.out);
     for (k, &j) in chunk.iter().enumerate() {
@@ -683,14 +683,12 @@ fn write_back(
             state.l += sf.emitted.get(k);
         }
         if out.shadow[k] {
-            shadows.push((
-                i,
-                ShadowQuery {
-                    ray: out.shadow_ray.get(k),
-                    t_max: out.shadow_t_max[k],
-                    contribution: out.contribution.get(k),
-                },
-            ));
+            let q = ShadowQuery {
+                ray: out.shadow_ray.get(k),
+                t_max: out.shadow_t_max[k],
+                contribution: out.contribution.get(k),
+            };
+            shadows.push(i, &q);
         }
         if out.fault[k] {
             state.fault = Some(PathFault::NonFiniteThroughput);
@@ -707,7 +705,7 @@ fn write_back(
             state.cone_width = g.cone_width[k];
             state.segment += 1;
             state.ray = out.next.get(k);
-            next_live.push(i);
+            next_live.push(i, &state.ray);
         }
     }
 }

@@ -15,12 +15,13 @@ use super::{
     emission, escaped, next_event, scatter, within_depth, PathState, SceneFeatures, ShadowQuery,
     Vertex,
 };
-use crate::accel::Accel;
+use crate::accel::{Accel, RayBatch};
 use crate::bsdf::{Bsdf, Diffuse};
 use crate::engine::{Engine, SampleResult, Tile, TileSamples};
 use crate::geometry::{Hit, Ray};
 use crate::integrator::{camera_ray, camera_ray_of};
 use crate::material::MaterialModel;
+use crate::math::Rgb;
 use crate::sampler::{pixel_seed, CameraBatch, PixelSampler, SamplerKind, VertexBatch};
 use crate::scene::Scene;
 
@@ -94,6 +95,74 @@ pub(super) struct Lane {
     pub(super) sampler: PixelSampler,
 }
 
+/// The paths a step traces (indices into the batch's [`Lane`]s) and their rays, in the
+/// same order: the next step's list is made as the paths go on, so each step's rays are
+/// ready for the accelerator's batched query without a pass over the paths.
+#[derive(Default)]
+pub(super) struct LivePaths {
+    pub(super) paths: Vec<u32>,
+    /// `rays[j]` is `paths[j]`'s ray (its `state.ray`), unbounded.
+    pub(super) rays: RayBatch,
+}
+
+impl LivePaths {
+    fn with_capacity(n: usize) -> LivePaths {
+        LivePaths {
+            paths: Vec::with_capacity(n),
+            rays: RayBatch::with_capacity(n),
+        }
+    }
+
+    fn clear(&mut self) {
+        self.paths.clear();
+        self.rays.clear();
+    }
+
+    /// Path `i` goes on with `ray` (its new `state.ray`).
+    #[inline(always)]
+    pub(super) fn push(&mut self, i: u32, ray: &Ray) {
+        self.paths.push(i);
+        self.rays.push(ray, f32::INFINITY);
+    }
+
+    fn is_empty(&self) -> bool {
+        self.paths.is_empty()
+    }
+}
+
+/// A step's shadow rays, with the path each is for and what it adds to that path's
+/// radiance where nothing blocks it ([`ShadowQuery`], in parts).
+#[derive(Default)]
+pub(super) struct ShadowQueue {
+    rays: RayBatch,
+    paths: Vec<u32>,
+    contributions: Vec<Rgb>,
+}
+
+impl ShadowQueue {
+    fn with_capacity(n: usize) -> ShadowQueue {
+        ShadowQueue {
+            rays: RayBatch::with_capacity(n),
+            paths: Vec::with_capacity(n),
+            contributions: Vec::with_capacity(n),
+        }
+    }
+
+    fn clear(&mut self) {
+        self.rays.clear();
+        self.paths.clear();
+        self.contributions.clear();
+    }
+
+    /// Queues path `i`'s shadow query.
+    #[inline(always)]
+    pub(super) fn push(&mut self, i: u32, q: &ShadowQuery) {
+        self.rays.push(&q.ray, q.t_max);
+        self.paths.push(i);
+        self.contributions.push(q.contribution);
+    }
+}
+
 impl WavefrontEngine {
     /// The default batch: a few thousand paths stay in a core's L2 cache.
     pub const DEFAULT_BATCH: usize = 1024;
@@ -106,10 +175,10 @@ impl WavefrontEngine {
         super::lanes::CHUNK_BYTES
             + self.batch
                 * (size_of::<Lane>()
-                    + size_of::<u32>() * 3
-                    + size_of::<(Ray, f32)>() * 2
+                    + size_of::<u32>() * 4
+                    + RayBatch::BYTES_PER_RAY * 3
                     + size_of::<Option<Hit>>()
-                    + size_of::<(u32, ShadowQuery)>()
+                    + size_of::<Rgb>()
                     + size_of::<bool>()
                     + VertexBatch::BYTES_PER_PATH
                     + size_of::<(u32, u32)>()
@@ -134,12 +203,10 @@ fn job(tile: &Tile, samples: &std::ops::Range<u32>, j: usize) -> (u32, u32, u32)
 /// Scratch lists reused from step to step.
 #[derive(Default)]
 struct Buffers {
-    live: Vec<u32>,
-    next_live: Vec<u32>,
-    rays: Vec<(Ray, f32)>,
+    live: LivePaths,
+    next_live: LivePaths,
     hits: Vec<Option<Hit>>,
-    shadows: Vec<(u32, ShadowQuery)>,
-    shadow_rays: Vec<(Ray, f32)>,
+    shadows: ShadowQueue,
     occluded: Vec<bool>,
     /// Positions in `live` of the hits the lane kernel leaves to per-path shading.
     deferred: Vec<u32>,
@@ -313,8 +380,15 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
     // The lane kernel's scratch, made once per tile (a local, not a field of `buf`: behind
     // a pointer LLVM no longer vectorised the lane loops, 21 % more instructions).
     let mut scratch = Chunk::default();
-    buf.numbers.reserve(batch.min(jobs));
-    let mut lanes: Vec<Lane> = Vec::with_capacity(batch.min(jobs));
+    // Room for a batch's paths in each list (growing them in the first steps costs more
+    // than the shading of a small tile).
+    let paths = batch.min(jobs);
+    buf.numbers.reserve(paths);
+    for rays in [&mut buf.live, &mut buf.next_live] {
+        *rays = LivePaths::with_capacity(paths);
+    }
+    buf.shadows = ShadowQueue::with_capacity(paths);
+    let mut lanes: Vec<Lane> = Vec::with_capacity(paths);
     let spread = k.features.cone_spread;
     for first in (0..jobs).step_by(batch) {
         let chunk = first..(first + batch).min(jobs);
@@ -335,6 +409,7 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
                 .push(PixelSampler::of_pixel(s.sampler, seed, index));
         }
         lanes.clear();
+        buf.live.clear();
         if batch_numbers {
             // The camera numbers across samples, as the vertex numbers below.
             buf.camera.clear();
@@ -348,6 +423,7 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
             for (i, (&(x, y), sampler)) in buf.pixels.iter().zip(buf.samplers.drain(..)).enumerate()
             {
                 let ray = camera_ray_of(&scene.camera, x, y, &camera.get(i));
+                buf.live.push(lanes.len() as u32, &ray);
                 lanes.push(Lane {
                     state: PathState::new(ray, spread),
                     sampler,
@@ -356,14 +432,13 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
         } else {
             for (&(x, y), mut sampler) in buf.pixels.iter().zip(buf.samplers.drain(..)) {
                 let ray = camera_ray(&scene.camera, x, y, &mut sampler);
+                buf.live.push(lanes.len() as u32, &ray);
                 lanes.push(Lane {
                     state: PathState::new(ray, spread),
                     sampler,
                 });
             }
         }
-        buf.live.clear();
-        buf.live.extend(0..lanes.len() as u32);
         while !buf.live.is_empty() {
             step::<A, B>(
                 scene,
@@ -395,19 +470,13 @@ fn step<A: Accel, B: MaterialModel>(
     out: &mut TileSamples,
     batch_numbers: bool,
 ) {
-    buf.rays.clear();
-    buf.rays.extend(
-        buf.live
-            .iter()
-            .map(|&i| (lanes[i as usize].state.ray, f32::INFINITY)),
-    );
     buf.hits.clear();
-    buf.hits.resize(buf.rays.len(), None);
+    buf.hits.resize(buf.live.paths.len(), None);
     // Camera rays too are traced as incoherent: Embree 3.13.5's coherent packet traversal
     // answered the same packet differently from run to run on the conference room
     // (README, "Coherent camera packets, withdrawn").
-    accel.intersect_batch(&buf.rays, &mut buf.hits);
-    out.rays.intersect += buf.rays.len() as u64;
+    accel.intersect_batch(&buf.live.rays, &mut buf.hits);
+    out.rays.intersect += buf.hits.len() as u64;
     buf.shadows.clear();
     buf.next_live.clear();
     // Vertex numbers drawn across paths (SIMD), where `batch_numbers`: every sampler's
@@ -420,7 +489,7 @@ fn step<A: Accel, B: MaterialModel>(
             shade_lanes::<B>(
                 ls,
                 lanes,
-                &buf.live,
+                &buf.live.paths,
                 &buf.hits,
                 batch_numbers,
                 &mut buf.shadows,
@@ -428,13 +497,13 @@ fn step<A: Accel, B: MaterialModel>(
                 &mut buf.deferred,
                 scratch,
             );
-            let paths = buf.deferred.iter().map(|&j| buf.live[j as usize]);
+            let paths = buf.deferred.iter().map(|&j| buf.live.paths[j as usize]);
             let numbers = draw_across(batch_numbers, &mut buf.numbers, lanes, paths);
             for (d, &j) in buf.deferred.iter().enumerate() {
                 shade_path::<B>(
                     scene,
                     lanes,
-                    buf.live[j as usize],
+                    buf.live.paths[j as usize],
                     &buf.hits[j as usize],
                     numbers,
                     d,
@@ -448,9 +517,9 @@ fn step<A: Accel, B: MaterialModel>(
                 batch_numbers,
                 &mut buf.numbers,
                 lanes,
-                buf.live.iter().copied(),
+                buf.live.paths.iter().copied(),
             );
-            for (j, (&i, hit)) in buf.live.iter().zip(&buf.hits).enumerate() {
+            for (j, (&i, hit)) in buf.live.paths.iter().zip(&buf.hits).enumerate() {
                 shade_path::<B>(
                     scene,
                     lanes,
@@ -466,16 +535,15 @@ fn step<A: Accel, B: MaterialModel>(
     }
     // Shadow contributions were computed before scattering; adding them now keeps each
     // path's sum in the path engine's order (emission, then NEE, at every vertex).
-    buf.shadow_rays.clear();
-    buf.shadow_rays
-        .extend(buf.shadows.iter().map(|(_, q)| (q.ray, q.t_max)));
+    let shadows = &buf.shadows;
     buf.occluded.clear();
-    buf.occluded.resize(buf.shadow_rays.len(), false);
-    accel.occluded_batch(&buf.shadow_rays, &mut buf.occluded);
-    out.rays.shadow += buf.shadow_rays.len() as u64;
-    for ((i, q), &blocked) in buf.shadows.iter().zip(&buf.occluded) {
+    buf.occluded.resize(shadows.rays.len(), false);
+    accel.occluded_batch(&shadows.rays, &mut buf.occluded);
+    out.rays.shadow += shadows.rays.len() as u64;
+    let unblocked = shadows.paths.iter().zip(&shadows.contributions);
+    for ((&i, &contribution), &blocked) in unblocked.zip(&buf.occluded) {
         if !blocked {
-            lanes[*i as usize].state.l += q.contribution;
+            lanes[i as usize].state.l += contribution;
         }
     }
     std::mem::swap(&mut buf.live, &mut buf.next_live);
@@ -517,8 +585,8 @@ fn shade_path<B: MaterialModel>(
     hit: &Option<Hit>,
     numbers: Option<&VertexBatch>,
     j: usize,
-    shadows: &mut Vec<(u32, ShadowQuery)>,
-    next_live: &mut Vec<u32>,
+    shadows: &mut ShadowQueue,
+    next_live: &mut LivePaths,
 ) {
     let lane = &mut lanes[i as usize];
     let Some(hit) = hit else {
@@ -535,9 +603,9 @@ fn shade_path<B: MaterialModel>(
         None => lane.sampler.vertex(lane.state.vertex()),
     };
     if let Some(q) = next_event(scene, &lane.state, &v, &u) {
-        shadows.push((i, q));
+        shadows.push(i, &q);
     }
     if scatter(scene, &mut lane.state, &v, &u) {
-        next_live.push(i);
+        next_live.push(i, &lane.state.ray);
     }
 }

@@ -23,7 +23,7 @@ mod filter;
 
 pub use device::{Device, EmbreeError};
 
-use super::{Accel, BuildOptions, PacketWidth, SceneGeometry};
+use super::{Accel, BuildOptions, PacketWidth, RayBatch, RayBlock, SceneGeometry, RAY_BLOCK};
 use crate::geometry::{Hit, Ray};
 use build::{instance_geometry, triangle_geometry, RawScene};
 use embree_sys as sys;
@@ -273,26 +273,26 @@ impl Accel for EmbreeAccel {
     // Inlined into the caller (the wavefront kernel, compiled per instruction set), so
     // that the packet filling runs in its wider encodings.
     #[inline(always)]
-    fn intersect_batch(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
+    fn intersect_batch(&self, rays: &RayBatch, out: &mut [Option<Hit>]) {
         match self.packets {
             PacketWidth::Sixteen => self.intersect16(rays, out),
             PacketWidth::Eight => self.intersect8(rays, out),
             PacketWidth::Single | PacketWidth::Auto => {
-                for (o, (ray, t_max)) in out.iter_mut().zip(rays) {
-                    *o = self.intersect(ray, *t_max);
+                for (o, (ray, t_max)) in out.iter_mut().zip(rays.iter()) {
+                    *o = self.intersect(&ray, t_max);
                 }
             }
         }
     }
 
     #[inline(always)]
-    fn occluded_batch(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
+    fn occluded_batch(&self, rays: &RayBatch, out: &mut [bool]) {
         match self.packets {
             PacketWidth::Sixteen => self.occluded16(rays, out),
             PacketWidth::Eight => self.occluded8(rays, out),
             PacketWidth::Single | PacketWidth::Auto => {
-                for (o, (ray, t_max)) in out.iter_mut().zip(rays) {
-                    *o = self.occluded(ray, *t_max);
+                for (o, (ray, t_max)) in out.iter_mut().zip(rays.iter()) {
+                    *o = self.occluded(&ray, t_max);
                 }
             }
         }
@@ -304,7 +304,7 @@ impl Accel for EmbreeAccel {
 /// structs differ only in their array lengths.
 macro_rules! packet_queries {
     ($n:literal, $mask:ident, $ray_n:ident, $rayhit_n:ident, $isect:ident, $occl:ident,
-     $isect_fn:ident, $occl_fn:ident, $fill:ident, $fill_lane:ident) => {
+     $isect_fn:ident, $occl_fn:ident, $fill:ident) => {
         /// A packet's lane mask (-1: trace the lane, 0: leave it): Embree requires it
         /// aligned like the packet (rtcIntersect8(3), rtcIntersect16(3)).
         #[repr(C, align(64))]
@@ -312,13 +312,13 @@ macro_rules! packet_queries {
 
         impl EmbreeAccel {
             #[inline(always)]
-            fn $isect_fn(&self, rays: &[(Ray, f32)], out: &mut [Option<Hit>]) {
-                for (rays, out) in rays.chunks($n).zip(out.chunks_mut($n)) {
+            fn $isect_fn(&self, rays: &RayBatch, out: &mut [Option<Hit>]) {
+                for (c, out) in out[..rays.len()].chunks_mut($n).enumerate() {
                     // SAFETY: the packet struct is plain old data (floats and integers):
                     // all zeros is a valid value; every lane Embree reads is filled below or
                     // masked off.
                     let mut rh: sys::$rayhit_n = unsafe { std::mem::zeroed() };
-                    let valid = self.$fill(&mut rh.ray, rays);
+                    let valid = self.$fill(&mut rh.ray, rays, c * $n, out.len());
                     rh.hit.geomID.fill(RTC_INVALID_GEOMETRY_ID);
                     for level in rh.hit.instID.iter_mut() {
                         level.fill(RTC_INVALID_GEOMETRY_ID);
@@ -339,7 +339,7 @@ macro_rules! packet_queries {
                         // aligned and live for the call.
                         unsafe { sys::$isect(valid.0.as_ptr(), self.top.raw, &mut rh, &mut args) };
                     }
-                    for (i, o) in out.iter_mut().enumerate().take(rays.len()) {
+                    for (i, o) in out.iter_mut().enumerate() {
                         *o = self.hit(
                             rh.ray.tfar[i],
                             rh.hit.geomID[i],
@@ -353,11 +353,11 @@ macro_rules! packet_queries {
             }
 
             #[inline(always)]
-            fn $occl_fn(&self, rays: &[(Ray, f32)], out: &mut [bool]) {
-                for (rays, out) in rays.chunks($n).zip(out.chunks_mut($n)) {
+            fn $occl_fn(&self, rays: &RayBatch, out: &mut [bool]) {
+                for (c, out) in out[..rays.len()].chunks_mut($n).enumerate() {
                     // SAFETY: as in the intersection query above.
                     let mut r: sys::$ray_n = unsafe { std::mem::zeroed() };
-                    let valid = self.$fill(&mut r, rays);
+                    let valid = self.$fill(&mut r, rays, c * $n, out.len());
                     #[cfg(embree3)]
                     {
                         let mut ctx = sys::inline::rtcInitIntersectContext();
@@ -372,54 +372,64 @@ macro_rules! packet_queries {
                         // SAFETY: as in the intersection query above.
                         unsafe { sys::$occl(valid.0.as_ptr(), self.top.raw, &mut r, &mut args) };
                     }
-                    for (i, o) in out.iter_mut().enumerate().take(rays.len()) {
+                    for (i, o) in out.iter_mut().enumerate() {
                         // Masked-off lanes keep their tfar, which may be negative: they are
                         // not occluded, as `occluded` says of rays it does not trace.
-                        *o = valid.0[i] != 0 && r.tfar[i] < 0.0;
+                        *o = (valid.0[i] != 0) & (r.tfar[i] < 0.0);
                     }
                 }
             }
-        }
 
-        impl EmbreeAccel {
-            /// Writes `rays` (at most a packet's worth) into the first lanes of a packet;
-            /// returns the mask of the lanes Embree may trace: those whose ray
-            /// [`EmbreeAccel::accepts`].
+            /// Writes the `n` rays from `first` of `rays` (`first` a multiple of the
+            /// packet width, `n` at most a packet's worth) into a packet, each lane as
+            /// [`EmbreeAccel::ray`] makes it, with its alpha seed as its `id`; returns the
+            /// mask of the lanes Embree may trace: those whose ray
+            /// [`EmbreeAccel::accepts`]. The batch's blocks are the packet's lanes, so this
+            /// is one loop over lanes with selects, which LLVM vectorises.
             #[inline(always)]
-            fn $fill(&self, p: &mut sys::$ray_n, rays: &[(Ray, f32)]) -> $mask {
+            fn $fill(&self, p: &mut sys::$ray_n, rays: &RayBatch, first: usize, n: usize) -> $mask {
                 let mut valid = $mask([0; $n]);
-                for (i, (ray, t_max)) in rays.iter().enumerate() {
-                    if EmbreeAccel::accepts(ray, *t_max) {
-                        $fill_lane(p, i, ray, *t_max, self.seed(ray));
-                        valid.0[i] = -1;
-                    } else {
+                for h in 0..$n / RAY_BLOCK {
+                    // Lanes past the batch's end are unused ones, which `accepts` refuses.
+                    let b = rays.blocks().get(first / RAY_BLOCK + h);
+                    let b = b.unwrap_or(&RayBlock::UNUSED);
+                    for k in 0..RAY_BLOCK {
+                        let i = h * RAY_BLOCK + k;
+                        let ray = Ray::new(
+                            glam::Vec3::new(b.o[0][k], b.o[1][k], b.o[2][k]),
+                            glam::Vec3::new(b.d[0][k], b.d[1][k], b.d[2][k]),
+                            b.time[k],
+                        );
+                        let ok = EmbreeAccel::accepts(&ray, b.t_max[k]);
                         // Masked-off lanes still hold a well-formed ray: Debian's Embree
                         // 3.13.5 asserts that packet rays are valid
-                        // (`bvh_intersector_hybrid.cpp:141`) on AVX2, and a NaN lane aborted
-                        // the process.
-                        let placeholder = Ray::new(glam::Vec3::ZERO, glam::Vec3::Z, 0.0);
-                        $fill_lane(p, i, &placeholder, 0.0, 0);
+                        // (`bvh_intersector_hybrid.cpp:141`) on AVX2, and a NaN lane
+                        // aborted the process.
+                        let pick = |v: f32, placeholder: f32| if ok { v } else { placeholder };
+                        p.org_x[i] = pick(ray.o.x, 0.0);
+                        p.org_y[i] = pick(ray.o.y, 0.0);
+                        p.org_z[i] = pick(ray.o.z, 0.0);
+                        p.tnear[i] = 0.0;
+                        p.dir_x[i] = pick(ray.d.x, 0.0);
+                        p.dir_y[i] = pick(ray.d.y, 0.0);
+                        p.dir_z[i] = pick(ray.d.z, 1.0);
+                        p.time[i] = pick(ray.clamped_time(), 0.0);
+                        p.tfar[i] = pick(b.t_max[k], 0.0);
+                        p.mask[i] = u32::MAX;
+                        p.id[i] = 0;
+                        p.flags[i] = 0;
+                        valid.0[i] = if ok { -1 } else { 0 };
+                    }
+                }
+                if self.has_alpha {
+                    for i in 0..n {
+                        if valid.0[i] != 0 {
+                            p.id[i] = self.seed(&rays.get(first + i).0);
+                        }
                     }
                 }
                 valid
             }
-        }
-
-        /// Writes one ray into lane `i` of a packet, with its alpha seed as its `id`.
-        #[inline(always)]
-        fn $fill_lane(p: &mut sys::$ray_n, i: usize, ray: &Ray, t_max: f32, seed: u32) {
-            p.org_x[i] = ray.o.x;
-            p.org_y[i] = ray.o.y;
-            p.org_z[i] = ray.o.z;
-            p.tnear[i] = 0.0;
-            p.dir_x[i] = ray.d.x;
-            p.dir_y[i] = ray.d.y;
-            p.dir_z[i] = ray.d.z;
-            p.time[i] = ray.clamped_time();
-            p.tfar[i] = t_max;
-            p.mask[i] = u32::MAX;
-            p.id[i] = seed;
-            p.flags[i] = 0;
         }
     };
 }
@@ -433,8 +443,7 @@ packet_queries!(
     rtcOccluded16,
     intersect16,
     occluded16,
-    fill_packet16,
-    fill_lane16
+    fill_packet16
 );
 packet_queries!(
     8,
@@ -445,6 +454,5 @@ packet_queries!(
     rtcOccluded8,
     intersect8,
     occluded8,
-    fill_packet8,
-    fill_lane8
+    fill_packet8
 );

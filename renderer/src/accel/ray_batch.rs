@@ -13,7 +13,10 @@ pub const RAY_BLOCK: usize = 8;
 /// [`RAY_BLOCK`] rays, one array per coordinate: ray `k` is `o + t·d` for `t` in `(0,
 /// t_max[k])`, with `o` = (`o[0][k]`, `o[1][k]`, `o[2][k]`), `d` likewise, at shutter time
 /// `time[k]` (as given: backends clamp it, as [`Ray::clamped_time`]).
+// Aligned to cache lines, so that no coordinate's lanes straddle two (a vector load across
+// a line boundary is split in two).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
 pub struct RayBlock {
     /// Origins, per coordinate (x, y, z).
     pub o: [[f32; RAY_BLOCK]; 3],

@@ -133,15 +133,18 @@ const REVERSED_DIRECTIONS: [[u32; INDEX_BITS]; 4] = {
     r
 };
 
-/// Burley's Laine–Karras style hash: a bijection on `u32` in which every bit
-/// of the output depends only on the same and *less* significant input bits.
+/// A Laine–Karras style hash: a bijection on `u32` in which every bit of the output
+/// depends only on the same and *less* significant input bits. Vegdahl's constants and
+/// seed multiply (as in pbrt-v4's `FastOwenScrambler` and Cycles), not Burley's four
+/// multiplies: the same cost, and on the Cornell box (256², 64 spp, six seeds) a relMSE of
+/// 1.435–1.456e-3 against 1.458–1.481e-3 (README, "Against Mitsuba 3").
 #[inline(always)]
 fn laine_karras_permutation(mut x: u32, seed: u32) -> u32 {
+    x ^= x.wrapping_mul(0x3d20_adea);
     x = x.wrapping_add(seed);
-    x ^= x.wrapping_mul(0x6c50_b47c);
-    x ^= x.wrapping_mul(0xb82f_1e52);
-    x ^= x.wrapping_mul(0xc7af_e638);
-    x ^= x.wrapping_mul(0x8d22_f6e6);
+    x = x.wrapping_mul((seed >> 16) | 1);
+    x ^= x.wrapping_mul(0x0552_6c56);
+    x ^= x.wrapping_mul(0x53a2_2864);
     x
 }
 

@@ -29,6 +29,16 @@ pub struct RayBlock {
 }
 
 impl RayBlock {
+    /// Lane `k`'s ray and extent.
+    #[inline(always)]
+    pub fn get(&self, k: usize) -> (Ray, f32) {
+        let at = |v: &[[f32; RAY_BLOCK]; 3]| Vec3::new(v[0][k], v[1][k], v[2][k]);
+        (
+            Ray::new(at(&self.o), at(&self.d), self.time[k]),
+            self.t_max[k],
+        )
+    }
+
     /// A block of unused lanes: zero direction and extent, rays no backend traces
     /// ([`Ray::is_valid`]), which the lanes past a batch's last ray keep.
     pub const UNUSED: RayBlock = RayBlock {
@@ -106,15 +116,13 @@ impl RayBatch {
     #[inline(always)]
     pub fn get(&self, i: usize) -> (Ray, f32) {
         assert!(i < self.len, "ray {i} of a batch of {}", self.len);
-        let (block, k) = (&self.blocks[i / RAY_BLOCK], i % RAY_BLOCK);
-        let at = |v: &[[f32; RAY_BLOCK]; 3]| Vec3::new(v[0][k], v[1][k], v[2][k]);
-        let ray = Ray::new(at(&block.o), at(&block.d), block.time[k]);
-        (ray, block.t_max[k])
+        self.blocks[i / RAY_BLOCK].get(i % RAY_BLOCK)
     }
 
     /// The rays in order, with their extents.
     pub fn iter(&self) -> impl Iterator<Item = (Ray, f32)> + '_ {
-        (0..self.len).map(|i| self.get(i))
+        let lanes = |block| (0..RAY_BLOCK).map(move |k| RayBlock::get(block, k));
+        self.blocks.iter().flat_map(lanes).take(self.len)
     }
 }
 

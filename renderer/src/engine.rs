@@ -197,6 +197,19 @@ impl TileSamples {
 /// f64 sums of squares where they finish a pixel's samples out of order; the sums
 /// themselves are exact).
 pub trait Engine: Sync {
-    /// Renders samples `out.samples()` of every pixel of `tile`, adding them to `out`.
-    fn render_tile<A: Accel>(&self, scene: &Scene, accel: &A, tile: &Tile, out: &mut TileSamples);
+    /// What a worker keeps from tile to tile: made once per worker and pass, so that the
+    /// engine's lists are not allocated, paged in and returned to the system per tile.
+    /// It carries no result from one tile to the next.
+    type Scratch: Default + Send;
+
+    /// Renders samples `out.samples()` of every pixel of `tile`, adding them to `out`;
+    /// `scratch` is the worker's, in whatever state its previous tile left it.
+    fn render_tile<A: Accel>(
+        &self,
+        scene: &Scene,
+        accel: &A,
+        tile: &Tile,
+        out: &mut TileSamples,
+        scratch: &mut Self::Scratch,
+    );
 }

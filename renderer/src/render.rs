@@ -140,10 +140,11 @@ fn render_tile<A: Accel, E: Engine>(
     film: &Film,
     tile: &Tile,
     samples: Range<u32>,
+    scratch: &mut E::Scratch,
 ) -> TileResult {
     let start = Instant::now();
     let mut out = TileSamples::new(film, *tile, samples);
-    engine.render_tile(scene, accel, tile, &mut out);
+    engine.render_tile(scene, accel, tile, &mut out, scratch);
     TileResult {
         samples: out,
         busy: start.elapsed(),
@@ -180,6 +181,7 @@ fn run_pass<A: Accel, E: Engine>(
         .into_par_iter()
         .map(|_| {
             let mut mine = Vec::new();
+            let mut scratch = E::Scratch::default();
             while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
                 let t = &pass.tiles[i];
                 let r = render_tile(
@@ -189,6 +191,7 @@ fn run_pass<A: Accel, E: Engine>(
                     pass.film,
                     t,
                     samples.clone(),
+                    &mut scratch,
                 );
                 pass.first_tile.get_or_init(|| pass.start.elapsed());
                 let n = t.pixels() as u64 * samples.len() as u64;
@@ -447,7 +450,16 @@ mod tests {
     struct PlantedEngine;
 
     impl Engine for PlantedEngine {
-        fn render_tile<A: Accel>(&self, _: &Scene, _: &A, tile: &Tile, out: &mut TileSamples) {
+        type Scratch = ();
+
+        fn render_tile<A: Accel>(
+            &self,
+            _: &Scene,
+            _: &A,
+            tile: &Tile,
+            out: &mut TileSamples,
+            _: &mut (),
+        ) {
             for y in tile.y0..tile.y1 {
                 for x in tile.x0..tile.x1 {
                     for index in out.samples() {

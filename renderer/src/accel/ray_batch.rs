@@ -87,6 +87,13 @@ impl RayBatch {
         self.len = 0;
     }
 
+    /// Makes room for `n` more rays (none where the batch has it already).
+    pub fn reserve(&mut self, n: usize) {
+        let blocks = (self.len + n).div_ceil(RAY_BLOCK);
+        self.blocks
+            .reserve(blocks.saturating_sub(self.blocks.len()));
+    }
+
     /// The blocks: rays `RAY_BLOCK·b ..` in block `b`.
     #[inline(always)]
     pub fn blocks(&self) -> &[RayBlock] {

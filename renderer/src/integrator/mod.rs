@@ -37,7 +37,7 @@ pub use features::SceneFeatures;
 pub use lanes::{LaneScene, LANES};
 
 pub use path::{camera_ray, camera_ray_of, radiance, sample_pixel, PathEngine};
-pub use wavefront::{kernel_isa, LaneKernel, VertexNumbers, WavefrontEngine};
+pub use wavefront::{kernel_isa, LaneKernel, VertexNumbers, WavefrontEngine, WavefrontScratch};
 
 use crate::accel::Accel;
 use crate::bsdf::{Bsdf, ScatteringModel};

@@ -89,7 +89,17 @@ pub fn sample_pixel<A: Accel>(
 }
 
 impl Engine for PathEngine {
-    fn render_tile<A: Accel>(&self, scene: &Scene, accel: &A, tile: &Tile, out: &mut TileSamples) {
+    /// A path's state is on the stack.
+    type Scratch = ();
+
+    fn render_tile<A: Accel>(
+        &self,
+        scene: &Scene,
+        accel: &A,
+        tile: &Tile,
+        out: &mut TileSamples,
+        _: &mut (),
+    ) {
         let features = SceneFeatures::of(scene);
         for y in tile.y0..tile.y1 {
             for x in tile.x0..tile.x1 {

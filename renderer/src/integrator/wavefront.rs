@@ -106,11 +106,11 @@ pub(super) struct LivePaths {
 }
 
 impl LivePaths {
-    fn with_capacity(n: usize) -> LivePaths {
-        LivePaths {
-            paths: Vec::with_capacity(n),
-            rays: RayBatch::with_capacity(n),
-        }
+    /// Empties the list, with room for `n` paths.
+    fn clear_with_room(&mut self, n: usize) {
+        self.clear();
+        self.paths.reserve(n);
+        self.rays.reserve(n);
     }
 
     fn clear(&mut self) {
@@ -140,12 +140,12 @@ pub(super) struct ShadowQueue {
 }
 
 impl ShadowQueue {
-    fn with_capacity(n: usize) -> ShadowQueue {
-        ShadowQueue {
-            rays: RayBatch::with_capacity(n),
-            paths: Vec::with_capacity(n),
-            contributions: Vec::with_capacity(n),
-        }
+    /// Empties the queue, with room for `n` queries.
+    fn clear_with_room(&mut self, n: usize) {
+        self.clear();
+        self.rays.reserve(n);
+        self.paths.reserve(n);
+        self.contributions.reserve(n);
     }
 
     fn clear(&mut self) {
@@ -200,6 +200,17 @@ fn job(tile: &Tile, samples: &std::ops::Range<u32>, j: usize) -> (u32, u32, u32)
     )
 }
 
+/// A worker's batch state, kept from tile to tile ([`Engine::Scratch`]): the tiles of a
+/// pass need the same room, so after the first tile no list is allocated or paged in
+/// again (made per tile, the Cornell box's 16-pixel tiles spent 3 % of their time in page
+/// faults and the allocator: glibc gave the freed lists back to the system).
+#[derive(Default)]
+pub struct WavefrontScratch {
+    buf: Buffers,
+    /// The batch's paths.
+    lanes: Vec<Lane>,
+}
+
 /// Scratch lists reused from step to step.
 #[derive(Default)]
 struct Buffers {
@@ -222,7 +233,16 @@ struct Buffers {
 }
 
 impl Engine for WavefrontEngine {
-    fn render_tile<A: Accel>(&self, scene: &Scene, accel: &A, tile: &Tile, out: &mut TileSamples) {
+    type Scratch = WavefrontScratch;
+
+    fn render_tile<A: Accel>(
+        &self,
+        scene: &Scene,
+        accel: &A,
+        tile: &Tile,
+        out: &mut TileSamples,
+        scratch: &mut WavefrontScratch,
+    ) {
         let features = SceneFeatures::of(scene);
         // Specialised once per tile: a scene of diffuse materials only is shaded without
         // the switch over material kinds (README, "The two engines": 5.3 % fewer
@@ -238,22 +258,28 @@ impl Engine for WavefrontEngine {
         };
         let numbers = self.vertex_numbers;
         match (self.specialise && features.diffuse_only, self.dispatch) {
-            (true, true) => render_tile_with::<A, Diffuse>(&k, scene, accel, tile, out, numbers),
+            (true, true) => {
+                render_tile_with::<A, Diffuse>(&k, scene, accel, tile, out, scratch, numbers)
+            }
             (true, false) => render_tile_body::<A, Diffuse>(
                 &k.baseline(),
                 scene,
                 accel,
                 tile,
                 out,
+                scratch,
                 numbers == VertexNumbers::AcrossPaths,
             ),
-            (false, true) => render_tile_with::<A, Bsdf>(&k, scene, accel, tile, out, numbers),
+            (false, true) => {
+                render_tile_with::<A, Bsdf>(&k, scene, accel, tile, out, scratch, numbers)
+            }
             (false, false) => render_tile_body::<A, Bsdf>(
                 &k.baseline(),
                 scene,
                 accel,
                 tile,
                 out,
+                scratch,
                 numbers == VertexNumbers::AcrossPaths,
             ),
         }
@@ -327,6 +353,7 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
     accel: &A,
     tile: &Tile,
     out: &mut TileSamples,
+    scratch: &mut WavefrontScratch,
     numbers: VertexNumbers,
 ) {
     // The independent sampler's hashes multiply 64-bit words: across lanes that pays
@@ -357,7 +384,7 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
         lanes: k.lanes.filter(|_| lanes),
         ..*k
     };
-    render_tile_body::<A, B>(&k, scene, accel, tile, out, batch_numbers)
+    render_tile_body::<A, B>(&k, scene, accel, tile, out, scratch, batch_numbers)
 }
 
 /// The body of [`render_tile_with`], in whatever instruction set its caller has;
@@ -370,25 +397,28 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
     accel: &A,
     tile: &Tile,
     out: &mut TileSamples,
+    scratch: &mut WavefrontScratch,
     batch_numbers: bool,
 ) {
     let s = &scene.settings;
     let samples = out.samples();
     let jobs = tile.pixels() * samples.len();
     let batch = k.batch.max(1);
-    let mut buf = Buffers::default();
+    let WavefrontScratch { buf, lanes } = scratch;
     // The lane kernel's scratch, made once per tile (a local, not a field of `buf`: behind
     // a pointer LLVM no longer vectorised the lane loops, 21 % more instructions).
-    let mut scratch = Chunk::default();
+    let mut chunk_scratch = Chunk::default();
     // Room for a batch's paths in each list (growing them in the first steps costs more
-    // than the shading of a small tile).
+    // than the shading of a small tile); a no-op after the worker's first tile.
     let paths = batch.min(jobs);
+    buf.numbers.clear();
     buf.numbers.reserve(paths);
-    for rays in [&mut buf.live, &mut buf.next_live] {
-        *rays = LivePaths::with_capacity(paths);
+    for live in [&mut buf.live, &mut buf.next_live] {
+        live.clear_with_room(paths);
     }
-    buf.shadows = ShadowQueue::with_capacity(paths);
-    let mut lanes: Vec<Lane> = Vec::with_capacity(paths);
+    buf.shadows.clear_with_room(paths);
+    lanes.clear();
+    lanes.reserve(paths);
     let spread = k.features.cone_spread;
     for first in (0..jobs).step_by(batch) {
         let chunk = first..(first + batch).min(jobs);
@@ -444,14 +474,14 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
                 scene,
                 accel,
                 k.lanes,
-                &mut lanes,
-                &mut buf,
-                &mut scratch,
+                lanes,
+                buf,
+                &mut chunk_scratch,
                 out,
                 batch_numbers,
             );
         }
-        for (&(x, y), lane) in buf.pixels.iter().zip(&lanes) {
+        for (&(x, y), lane) in buf.pixels.iter().zip(lanes.iter()) {
             out.add(x, y, SampleResult::of(&lane.state));
         }
     }

@@ -61,14 +61,6 @@ impl RayBatch {
     /// Bytes per ray.
     pub const BYTES_PER_RAY: usize = std::mem::size_of::<RayBlock>() / RAY_BLOCK;
 
-    /// An empty batch with room for `n` rays.
-    pub fn with_capacity(n: usize) -> RayBatch {
-        RayBatch {
-            blocks: Vec::with_capacity(n.div_ceil(RAY_BLOCK)),
-            len: 0,
-        }
-    }
-
     /// Rays in the batch.
     #[inline(always)]
     pub fn len(&self) -> usize {

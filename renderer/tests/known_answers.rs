@@ -32,13 +32,16 @@ const INTEGRATORS: [IntegratorKind; 3] = [
 ];
 
 /// A white furnace: an albedo-1 diffuse sphere in a uniform environment of radiance 1 is
-/// invisible; every pixel has radiance 1 (in expectation).
+/// invisible; every pixel has radiance 1 (in expectation). Also with the sphere's
+/// normals turned inwards, so that it is shaded from the back of its winding: the sky's
+/// sampling follows the side lit, and MIS must weigh it with the same side.
 #[rstest]
 fn white_furnace_diffuse_sphere(
     #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
     #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+    #[values(false, true)] inward: bool,
 ) {
-    let mut s = scene(
+    let mut s = scene(&format!(
         r#"
         version = 1
         [render]
@@ -60,8 +63,9 @@ fn white_furnace_diffuse_sphere(
         center = [0, 0, 0]
         radius = 1
         material = "white"
-        "#,
-    );
+        flip_normals = {inward}
+        "#
+    ));
     for integrator in INTEGRATORS {
         s.settings.integrator = integrator;
         let (film, stats) = render_on(&s, engine, accel);
@@ -69,7 +73,7 @@ fn white_furnace_diffuse_sphere(
         assert_mean(
             &ImageStats::of(&film),
             1.0,
-            &format!("furnace {integrator:?}"),
+            &format!("furnace {integrator:?}, normals inward: {inward}"),
         );
     }
 }

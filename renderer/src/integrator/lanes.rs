@@ -697,10 +697,11 @@ fn write_back(
             state.beta = out.beta.get(k);
             state.prev_specular = out.specular[k];
             state.prev_pdf = out.pdf[k];
+            // The normal on the side lit, as `PathState::prev_sp` keeps it.
             state.prev_sp = Some(SurfacePoint {
                 p: sf.p.get(k),
                 p_error: sf.p_error.get(k),
-                n: sf.ng.get(k),
+                n: sf.ng_side.get(k),
             });
             state.cone_width = g.cone_width[k];
             state.segment += 1;
@@ -884,7 +885,7 @@ fn choose<const KIND: u8>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut 
             Some(Light::Triangle(t)) => t,
             Some(Light::Environment(e)) => {
                 // Sampled here, per lane: a map's sampling searches its distribution.
-                let s = e.sample(pmf, u);
+                let s = e.sample(pmf, u, sf.ng_side.get(k));
                 ch.chosen[k] = s.pdf > 0.0 && s.pdf.is_finite();
                 ch.infinite[k] = true;
                 ch.wi.set(k, s.wi);

@@ -72,7 +72,9 @@ pub struct PathState {
     pub prev_specular: bool,
     /// Solid-angle pdf of the last bounce's direction (for MIS of emission found next).
     pub prev_pdf: f32,
-    /// The vertex the ray leaves from (None for the camera ray).
+    /// The vertex the ray leaves from (None for the camera ray), its normal on the side
+    /// the path arrived there from (`Vertex::ng_side`: the side that vertex's light
+    /// sampling lit, which the environment's pdf for MIS reads).
     pub prev_sp: Option<SurfacePoint>,
     /// Set when the path ended abnormally.
     pub fault: Option<PathFault>,
@@ -254,7 +256,9 @@ pub fn next_event<B: ScatteringModel>(
     if mode == IntegratorKind::Bsdf || v.bsdf.is_specular() {
         return None;
     }
-    let ls = scene.lights.sample(&scene.geometry, &v.it, u_light)?;
+    let ls = scene
+        .lights
+        .sample(&scene.geometry, &v.it, v.ng_side, u_light)?;
     let wi_local = v.frame.to_local(ls.wi);
     let f = v.bsdf.eval(v.wo_local, wi_local);
     // Only a transmissive BSDF may light a point from the other side.
@@ -306,7 +310,10 @@ pub fn scatter<B: ScatteringModel>(
     }
     state.prev_specular = bs.specular;
     state.prev_pdf = bs.pdf;
-    state.prev_sp = Some(v.it.sp);
+    state.prev_sp = Some(SurfacePoint {
+        n: v.ng_side,
+        ..v.it.sp
+    });
     state.cone_width = v.cone_width;
     state.segment += 1;
     if !roulette(scene, state, u_rr) {

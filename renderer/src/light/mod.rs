@@ -143,32 +143,34 @@ impl Lights {
         }
     }
 
-    /// Sets how an environment map is sampled (no effect on a constant environment or
+    /// Sets how the environment is sampled ([`Environment::set_sampling`]; no effect
     /// without one); light selection is unchanged.
     pub fn set_environment_sampling(&mut self, sampling: EnvSampling) {
-        if let Some(Light::Environment(Environment::Map(m))) =
-            self.environment.map(|i| &mut self.lights[i as usize])
+        if let Some(Light::Environment(e)) = self.environment.map(|i| &mut self.lights[i as usize])
         {
-            m.set_sampling(sampling);
+            e.set_sampling(sampling);
         }
     }
 
     /// Samples a light as seen from `it` (at its time) with the two numbers `u`: `u.x`
     /// chooses the light ([`Lights::choose`]) and, remapped, is with `u.y` the point on
     /// it, so that the points on a light of several triangles keep the pair's 2D
-    /// stratification.
+    /// stratification. `lit_normal` is `it`'s unit geometric normal on the side light may
+    /// arrive from (the side of `wo`: every lobe lit by light sampling reflects), which
+    /// the environment's sampling follows ([`Environment::sample`]).
     #[inline(always)]
     pub fn sample(
         &self,
         geometry: &SceneGeometry,
         it: &Interaction,
+        lit_normal: Vec3,
         u: Vec2,
     ) -> Option<LightSample> {
         let (i, pmf, ux) = self.choose(&it.sp, u.x)?;
         let u = Vec2::new(ux, u.y);
         let s = match &self.lights[i as usize] {
             Light::Triangle(t) => t.sample(geometry, it, pmf, u)?,
-            Light::Environment(e) => e.sample(pmf, u),
+            Light::Environment(e) => e.sample(pmf, u, lit_normal),
         };
         (s.pdf > 0.0 && s.pdf.is_finite()).then_some(s)
     }
@@ -214,12 +216,14 @@ impl Lights {
     }
 
     /// Solid-angle density with which [`Lights::sample`] from `from` would have chosen
-    /// the environment in direction `dir`.
+    /// the environment in direction `dir` (unit), where `from.n` is the normal on the
+    /// side lit (the `lit_normal` of [`Lights::sample`]; a path keeps its previous
+    /// vertex so, [`crate::integrator::PathState::prev_sp`]).
     pub fn pdf_environment(&self, from: &SurfacePoint, dir: Vec3) -> f32 {
         match self.environment {
             Some(i) => self
                 .environment()
-                .map_or(0.0, |e| e.pdf(dir, self.choice_pmf(from, i))),
+                .map_or(0.0, |e| e.pdf(dir, self.choice_pmf(from, i), from.n)),
             None => 0.0,
         }
     }
@@ -256,6 +260,7 @@ mod tests {
         .unwrap();
         for environment in [
             "radiance = [0.2, 0.2, 0.2]".to_string(),
+            "radiance = [0.2, 0.2, 0.2]\nsampling = \"uniform\"".to_string(),
             format!(
                 "map = {:?}\nrotate = 20\nscale = 0.3",
                 map.display().to_string()
@@ -293,14 +298,15 @@ mod tests {
         .unwrap();
         let device = Device::new("").unwrap();
         let accel = EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()).unwrap();
+        // A tilted normal: the constant sky is sampled about it.
         let origin = SurfacePoint {
             p: Vec3::new(-0.2, 0.1, 0.3),
             p_error: Vec3::ZERO,
-            n: Vec3::Y,
+            n: Vec3::new(0.3, 1.0, -0.2).normalize(),
         };
         let it = Interaction {
             sp: origin,
-            ns: Vec3::Y,
+            ns: origin.n,
             time: 0.5,
             uv: glam::Vec2::ZERO,
             dpdu: Vec3::ZERO,
@@ -309,10 +315,11 @@ mod tests {
             mesh: u32::MAX,
             prim: 0,
         };
-        let name = if scene.lights.environment().and_then(|e| e.map()).is_some() {
-            "light_sampling_envmap"
-        } else {
-            "light_sampling"
+        let env = scene.lights.environment().unwrap();
+        let name = match (env.map().is_some(), env.sampling()) {
+            (true, _) => "light_sampling_envmap",
+            (false, crate::light::EnvSampling::Importance) => "light_sampling",
+            (false, crate::light::EnvSampling::Uniform) => "light_sampling_uniform_sky",
         };
         let out = chi2_test_sphere(
             name,
@@ -326,7 +333,9 @@ mod tests {
             CHI2_TEST_COUNT,
             // One pair both chooses the light and places the point on it.
             |_, u| {
-                let s = scene.lights.sample(&scene.geometry, &it, Vec2::from(u))?;
+                let s = scene
+                    .lights
+                    .sample(&scene.geometry, &it, origin.n, Vec2::from(u))?;
                 // A sampled point must not be hidden by the emitter itself (the sphere's
                 // far side): such samples carry no radiance and are not in the pdf below.
                 Some(s.wi)
@@ -450,7 +459,7 @@ mod tests {
             };
             for _ in 0..16 {
                 let ul = Vec2::new(u.next(), u.next());
-                let Some(ls) = scene.lights.sample(&scene.geometry, &it, ul) else {
+                let Some(ls) = scene.lights.sample(&scene.geometry, &it, n, ul) else {
                     continue;
                 };
                 // (backend, pdf of reaching the point, its radiance, its light).

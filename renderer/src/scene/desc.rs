@@ -224,8 +224,9 @@ pub struct EnvironmentDesc {
     pub rotate: Option<Spanned<Finite>>,
     /// `map`: factor on every pixel (default 1).
     pub scale: Option<Spanned<NonNegative>>,
-    /// `map`: how next-event estimation samples it, `"importance"` (default) or
-    /// `"uniform"`.
+    /// How next-event estimation samples it, `"importance"` (default: a map by its
+    /// luminance, a constant radiance by the cosine at the receiver) or `"uniform"`
+    /// (over the sphere).
     pub sampling: Option<Spanned<crate::light::EnvSampling>>,
 }
 

@@ -20,8 +20,11 @@ impl Builder<'_> {
         let map_keys = [
             ("rotate", d.rotate.as_ref().map(Spanned::span)),
             ("scale", d.scale.as_ref().map(Spanned::span)),
-            ("sampling", d.sampling.as_ref().map(Spanned::span)),
         ];
+        let sampling = d
+            .sampling
+            .as_ref()
+            .map_or_else(Default::default, |s| *s.get_ref());
         match (&d.radiance, &d.map) {
             (Some(r), None) => {
                 if let Some((key, Some(span))) = map_keys.iter().find(|(_, s)| s.is_some()) {
@@ -30,7 +33,10 @@ impl Builder<'_> {
                         format!("key `{key}` applies to an environment `map` only"),
                     ));
                 }
-                Ok(Environment::Constant(Rgb::from(r.get_ref().0)))
+                Ok(Environment::Constant {
+                    radiance: Rgb::from(r.get_ref().0),
+                    sampling,
+                })
             }
             (Some(r), Some(_)) => Err(self.err(
                 r.span(),
@@ -79,7 +85,6 @@ impl Builder<'_> {
                     rotate_degrees: d.rotate.as_ref().map_or(0.0, |r| r.get_ref().0),
                     scale: d.scale.as_ref().map_or(1.0, |s| s.get_ref().0),
                 };
-                let sampling = d.sampling.as_ref().map_or_else(Default::default, |s| *s.get_ref());
                 Ok(Environment::Map(Box::new(EnvironmentMap::new(
                     image, source, sampling,
                 ))))

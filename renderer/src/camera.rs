@@ -62,6 +62,12 @@ pub struct Camera {
     lens_radius: f32,
     focus_distance: f32,
     shutter: (f32, f32),
+    /// The placement as a matrix when the camera does not move: a fixed camera's rays
+    /// skip the pose interpolation and the quaternion rotation.
+    fixed: Option<(Mat3, Vec3)>,
+    /// Raster to camera space, `(sx, sy) = p_film * scale + offset` on the plane z = -1.
+    raster_scale: Vec2,
+    raster_offset: Vec2,
 }
 
 impl Camera {
@@ -78,7 +84,7 @@ impl Camera {
             !poses.is_empty(),
             "the scene loader validates that a camera has a pose"
         );
-        Camera {
+        let mut camera = Camera {
             poses,
             tan_half_fov: (fov_deg.to_radians() * 0.5).tan(),
             width,
@@ -86,7 +92,16 @@ impl Camera {
             lens_radius,
             focus_distance,
             shutter,
+            fixed: None,
+            raster_scale: Vec2::ZERO,
+            raster_offset: Vec2::ZERO,
+        };
+        if !camera.is_moving() {
+            let pose = camera.poses[0];
+            camera.fixed = Some((Mat3::from_quat(pose.rotation), pose.translation));
         }
+        camera.set_resolution(width, height);
+        camera
     }
 
     /// Image size in pixels.
@@ -98,6 +113,11 @@ impl Camera {
     pub fn set_resolution(&mut self, width: u32, height: u32) {
         self.width = width;
         self.height = height;
+        // sx = (2 x / w - 1) · aspect · tan, sy = (1 - 2 y / h) · tan.
+        let (w, h) = (width as f32, height as f32);
+        let half_width = w / h * self.tan_half_fov;
+        self.raster_scale = Vec2::new(2.0 * half_width / w, -2.0 * self.tan_half_fov / h);
+        self.raster_offset = Vec2::new(-half_width, self.tan_half_fov);
     }
 
     /// The spread angle of a pixel's ray cone in radians: the angle one pixel subtends at
@@ -145,25 +165,31 @@ impl Camera {
     // Inlined, so that the wavefront kernel makes its camera rays in its own instruction set.
     #[inline(always)]
     pub fn generate_ray(&self, p_film: Vec2, u_lens: impl FnOnce() -> Vec2, time: f32) -> Ray {
-        let h = self.height as f32;
-        let aspect = self.width as f32 / h;
-        let sx = (2.0 * p_film.x / self.width as f32 - 1.0) * aspect * self.tan_half_fov;
-        let sy = (1.0 - 2.0 * p_film.y / h) * self.tan_half_fov;
-        let mut o = Vec3::ZERO;
-        let mut d = Vec3::new(sx, sy, -1.0);
-        if self.lens_radius > 0.0 {
+        let s = p_film * self.raster_scale + self.raster_offset;
+        let d = Vec3::new(s.x, s.y, -1.0);
+        // Camera-space origin and direction: the pinhole, or a point on the lens aimed at
+        // the focal plane z = -focus_distance (d has z = -1).
+        let (o, d) = if self.lens_radius > 0.0 {
             let lens = self.lens_radius * sample_disk_concentric(u_lens());
-            // The focal plane is at z = -focus_distance; d has z = -1.
-            let focus = d * self.focus_distance;
-            o = Vec3::new(lens.x, lens.y, 0.0);
-            d = focus - o;
-        }
-        let pose = self.pose_at(time);
-        Ray::new(
-            pose.rotation * o + pose.translation,
-            (pose.rotation * d).normalize(),
-            time,
-        )
+            let o = Vec3::new(lens.x, lens.y, 0.0);
+            (Some(o), d * self.focus_distance - o)
+        } else {
+            (None, d)
+        };
+        let (world_o, world_d) = match self.fixed {
+            Some((rotation, translation)) => (
+                o.map_or(translation, |o| rotation * o + translation),
+                rotation * d,
+            ),
+            None => {
+                let pose = self.pose_at(time);
+                (
+                    pose.rotation * o.unwrap_or(Vec3::ZERO) + pose.translation,
+                    pose.rotation * d,
+                )
+            }
+        };
+        Ray::new(world_o, world_d.normalize(), time)
     }
 }
 
@@ -194,6 +220,49 @@ mod tests {
         assert!(top.d.y > 0.0);
         // Vertical fov: the top edge is 20° off axis.
         assert!((top.d.y.atan2(-top.d.z).to_degrees() - 20.0).abs() < 1e-3);
+    }
+
+    /// The fixed camera's matrix path against the interpolated pose it stands for,
+    /// pinhole and lens, at a non-square size and after a resize.
+    #[test]
+    fn fixed_camera_rays_match_the_interpolated_pose() {
+        let pose = LookAt {
+            from: Vec3::new(1.0, 2.0, 5.0),
+            at: Vec3::new(-0.5, 0.3, 0.0),
+            up: Vec3::Y,
+        }
+        .to_trs()
+        .unwrap();
+        for lens in [0.0, 0.3] {
+            let mut fixed = Camera::new(vec![pose, pose], 35.0, (64, 32), lens, 4.0, (0.0, 1.0));
+            assert!(fixed.fixed.is_some());
+            fixed.set_resolution(48, 80);
+            let mut generic = fixed.clone();
+            generic.fixed = None;
+            for (i, p) in [(0.0, 0.0), (47.9, 79.9), (12.25, 60.5)]
+                .into_iter()
+                .enumerate()
+            {
+                let u = Vec2::new(0.15 + 0.3 * i as f32, 0.8 - 0.25 * i as f32);
+                let (a, b) = (
+                    fixed.generate_ray(Vec2::from(p), || u, 0.5),
+                    generic.generate_ray(Vec2::from(p), || u, 0.5),
+                );
+                assert!((a.o - b.o).length() < 1e-5 && (a.d - b.d).length() < 1e-6);
+            }
+        }
+        let moving = LookAt {
+            from: Vec3::new(0.0, 2.0, 5.0),
+            at: Vec3::new(-0.5, 0.3, 0.0),
+            up: Vec3::Y,
+        }
+        .to_trs()
+        .unwrap();
+        assert!(
+            Camera::new(vec![pose, moving], 35.0, (8, 8), 0.0, 1.0, (0.0, 1.0))
+                .fixed
+                .is_none()
+        );
     }
 
     #[test]

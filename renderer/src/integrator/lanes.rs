@@ -697,16 +697,20 @@ fn write_back(
             state.beta = out.beta.get(k);
             state.prev_specular = out.specular[k];
             state.prev_pdf = out.pdf[k];
-            // The normal on the side lit, as `PathState::prev_sp` keeps it.
+            state.cone_width = g.cone_width[k];
+            state.segment += 1;
+            state.ray = out.next.get(k);
+            next_live.push(i, &state.ray);
+            // The normal on the side lit, as `PathState::prev_sp` keeps it. Stored after
+            // the push, whose branch parts these stores from those above: together, LLVM
+            // loaded their 16 floats from 16 lists with two AVX-512 gathers, slower than
+            // the scalar loads (the Cornell box, 1 thread: 6 % of Ember's own time on the
+            // instructions after them).
             state.prev_sp = Some(SurfacePoint {
                 p: sf.p.get(k),
                 p_error: sf.p_error.get(k),
                 n: sf.ng_side.get(k),
             });
-            state.cone_width = g.cone_width[k];
-            state.segment += 1;
-            state.ray = out.next.get(k);
-            next_live.push(i, &state.ray);
         }
     }
 }

@@ -2,6 +2,7 @@
 
 use anyhow::Result;
 use clap::Args;
+use renderer::light::EnvSampling;
 use renderer::scene::{load_scene, Scene};
 use std::path::PathBuf;
 
@@ -41,7 +42,14 @@ pub fn summary(scene: &Scene) -> String {
         scene.lights.triangle_count(),
         match scene.lights.environment() {
             Some(e) => match (e.constant_radiance(), e.map()) {
-                (Some(c), _) => format!(", environment {:?}", c.to_array()),
+                (Some(c), _) => format!(
+                    ", environment {:?} ({})",
+                    c.to_array(),
+                    match e.sampling() {
+                        EnvSampling::Importance => "sampled by the cosine at the receiver",
+                        EnvSampling::Uniform => "sampled uniformly over the sphere",
+                    }
+                ),
                 (None, Some(m)) => format!(
                     ", environment map {} ({}x{}, rotate {}°, scale {}, {} sampling)",
                     m.source().path.display(),

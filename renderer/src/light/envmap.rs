@@ -41,10 +41,11 @@ use std::path::{Path, PathBuf};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EnvSampling {
-    /// In proportion to the map's luminance (the default).
+    /// In proportion to the map's luminance (the default); a constant sky, which has no
+    /// luminance to follow, cosine-weighted about the receiver's normal.
     #[default]
     Importance,
-    /// Uniformly over the sphere (for comparisons).
+    /// Uniformly over the sphere (for comparisons; Mitsuba's `constant` emitter's way).
     Uniform,
 }
 

@@ -221,6 +221,12 @@ impl LaneBsdf {
 /// What the lane kernel reads of a mesh.
 struct LaneMesh<'s> {
     mesh: &'s TriangleMesh,
+    /// The mesh's vertex indices, three per triangle.
+    indices: &'s [[u32; 3]],
+    /// The vertex positions of a mesh with one time step (None: it deforms, and its
+    /// corners are blended at the lane's time): a fixed mesh's corners are three loads,
+    /// without the time-step lookup.
+    positions: Option<&'s [Vec3]>,
     /// Per-vertex shading normals per time step, if the mesh has them.
     normals: Option<&'s [Vec<Vec3>]>,
     /// The BSDF: its kind always, its parameters where the material is constant.
@@ -311,6 +317,11 @@ impl<'s> LaneScene<'s> {
                 };
                 LaneMesh {
                     mesh,
+                    indices: &mesh.indices,
+                    positions: match mesh.keys.as_slice() {
+                        [fixed] => Some(fixed),
+                        _ => None,
+                    },
                     normals: shading.normals.as_deref(),
                     bsdf,
                     textured,
@@ -739,7 +750,7 @@ fn gather<const KIND: u8>(
         // `shade_lanes` puts covered hits only into a chunk.
         let hit = hits[j as usize].as_ref().expect("a chunk's rays hit");
         let mesh = &ls.meshes[hit.mesh as usize];
-        let idx = mesh.mesh.indices[hit.prim as usize];
+        let idx = mesh.indices[hit.prim as usize];
         let time = state.ray.clamped_time();
         g.deep[k] = state.segment < max_depth;
         g.d.set(k, state.ray.d);
@@ -747,7 +758,10 @@ fn gather<const KIND: u8>(
         g.b1[k] = hit.b1;
         g.b2[k] = hit.b2;
         // At the lane's time, as the scene's hit reconstruction takes them.
-        let [p0, p1, p2] = mesh.mesh.triangle_at(hit.prim, time);
+        let [p0, p1, p2] = match mesh.positions {
+            Some(v) => [v[idx[0] as usize], v[idx[1] as usize], v[idx[2] as usize]],
+            None => mesh.mesh.triangle_at(hit.prim, time),
+        };
         g.p0.set(k, p0);
         g.p1.set(k, p1);
         g.p2.set(k, p2);

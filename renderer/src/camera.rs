@@ -226,13 +226,17 @@ mod tests {
     /// pinhole and lens, at a non-square size and after a resize.
     #[test]
     fn fixed_camera_rays_match_the_interpolated_pose() {
-        let pose = LookAt {
-            from: Vec3::new(1.0, 2.0, 5.0),
-            at: Vec3::new(-0.5, 0.3, 0.0),
-            up: Vec3::Y,
-        }
-        .to_trs()
-        .unwrap();
+        let placed = |from| {
+            let at = Vec3::new(-0.5, 0.3, 0.0);
+            LookAt {
+                from,
+                at,
+                up: Vec3::Y,
+            }
+            .to_trs()
+            .unwrap()
+        };
+        let pose = placed(Vec3::new(1.0, 2.0, 5.0));
         for lens in [0.0, 0.3] {
             let mut fixed = Camera::new(vec![pose, pose], 35.0, (64, 32), lens, 4.0, (0.0, 1.0));
             assert!(fixed.fixed.is_some());
@@ -251,13 +255,7 @@ mod tests {
                 assert!((a.o - b.o).length() < 1e-5 && (a.d - b.d).length() < 1e-6);
             }
         }
-        let moving = LookAt {
-            from: Vec3::new(0.0, 2.0, 5.0),
-            at: Vec3::new(-0.5, 0.3, 0.0),
-            up: Vec3::Y,
-        }
-        .to_trs()
-        .unwrap();
+        let moving = placed(Vec3::new(0.0, 2.0, 5.0));
         assert!(
             Camera::new(vec![pose, moving], 35.0, (8, 8), 0.0, 1.0, (0.0, 1.0))
                 .fixed

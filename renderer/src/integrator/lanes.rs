@@ -221,7 +221,8 @@ impl LaneBsdf {
 /// What the lane kernel reads of a mesh.
 struct LaneMesh<'s> {
     mesh: &'s TriangleMesh,
-    /// The mesh's vertex indices, three per triangle.
+    /// The mesh's vertex indices, three per triangle (`mesh.indices`, held here: one
+    /// dependent load fewer per hit in the gather).
     indices: &'s [[u32; 3]],
     /// The vertex positions of a mesh with one time step (None: it deforms, and its
     /// corners are blended at the lane's time): a fixed mesh's corners are three loads,

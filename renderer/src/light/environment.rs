@@ -101,20 +101,18 @@ impl Environment {
     pub fn sample(&self, pmf: f32, u: Vec2, lit_normal: Vec3) -> LightSample {
         match self {
             Environment::Constant { radiance, sampling } => {
-                let (wi, pdf) = match sampling {
+                let wi = match sampling {
                     EnvSampling::Importance => {
-                        let local = sample_cosine_hemisphere(u);
-                        let wi = Frame::from_normal(lit_normal).from_local(local);
-                        // The density as `pdf` computes it, so that MIS weighs a BSDF
-                        // sample of this direction with the very same number.
-                        (wi, wi.dot(lit_normal).max(0.0) / PI)
+                        Frame::from_normal(lit_normal).from_local(sample_cosine_hemisphere(u))
                     }
-                    EnvSampling::Uniform => (sample_uniform_sphere(u), 1.0 / (4.0 * PI)),
+                    EnvSampling::Uniform => sample_uniform_sphere(u),
                 };
                 LightSample {
                     le: *radiance,
                     wi,
-                    pdf: pmf * pdf,
+                    // The density `pdf` gives, so that MIS weighs a BSDF sample of this
+                    // direction with the very same number.
+                    pdf: self.pdf(wi, pmf, lit_normal),
                     point: LightPoint::Infinite,
                 }
             }

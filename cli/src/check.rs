@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use clap::Args;
-use renderer::light::EnvSampling;
+use renderer::light::{EnvSampling, LightChoice};
 use renderer::scene::{load_scene, Scene};
 use std::path::PathBuf;
 
@@ -21,7 +21,7 @@ pub fn summary(scene: &Scene) -> String {
     let mut out = format!(
         "meshes: {} ({} triangles, {} deforming, {} rigidly moving)\n\
          {}\
-         lights: {} emissive triangles{}\n\
+         lights: {} emissive triangles{}; {}\n\
          materials: {}\n\
          image: {}x{}, {} spp, max depth {}, seed {}, {:?} integrator, {:?} sampler, roulette {:?} after {} segments\n",
         g.meshes.len(),
@@ -63,6 +63,7 @@ pub fn summary(scene: &Scene) -> String {
             },
             None => String::new(),
         },
+        light_choice_line(scene),
         scene.info.material_names.len(),
         s.width,
         s.height,
@@ -100,4 +101,17 @@ pub fn run(args: CheckArgs) -> Result<()> {
     let scene = load_scene(&args.scene)?;
     print!("{}: ok\n{}", args.scene.display(), summary(&scene));
     Ok(())
+}
+
+/// How the scene's light is chosen at each vertex, and why where the setting was not met.
+fn light_choice_line(scene: &Scene) -> String {
+    let asked = scene.settings.light_choice;
+    match (scene.lights.sampler().is_spatial(), asked) {
+        (true, _) => "chosen by their estimated contribution at the receiver".into(),
+        (false, LightChoice::Power) => "chosen by power".into(),
+        (false, LightChoice::Spatial) => format!(
+            "chosen by power (not spatially: {})",
+            scene.lights.spatial_refusal().unwrap_or("?")
+        ),
+    }
 }

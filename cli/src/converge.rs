@@ -17,7 +17,7 @@ use clap::Args;
 use renderer::accel::backend::{AccelKind, AccelTask, Backend};
 use renderer::accel::{Accel, BuildOptions};
 use renderer::film::{read_exr, RgbImage};
-use renderer::light::EnvSampling;
+use renderer::light::{EnvSampling, LightChoice};
 use renderer::metrics::{compare_pixels, fit_line, LineFit, REL_EPSILON};
 use renderer::render::{render_kind, EngineKind, RenderControl};
 use renderer::sampler::SamplerKind;
@@ -46,7 +46,8 @@ pub struct ConvergeArgs {
     pub runs: u32,
     /// One setting to vary: integrator=bsdf,nee,mis | roulette=off,throughput,0.95 |
     /// sampler=independent,sobol | accel=embree,bvh | engine=path,wavefront |
-    /// env_sampling=importance,uniform (how an environment map is sampled).
+    /// env_sampling=importance,uniform (how an environment map is sampled) |
+    /// light_choice=spatial,power (how the light to sample is chosen).
     #[arg(long)]
     pub vary: Option<String>,
     /// Sampler of every configuration (unless `--vary sampler=...`).
@@ -89,6 +90,7 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
         "roulette" => |s, v| s.settings.roulette = v.parse().unwrap_or_default(),
         "sampler" => |s, v| s.settings.sampler = v.parse().unwrap_or_default(),
         "roulette_depth" => |s, v| s.settings.roulette_depth = v.parse().unwrap_or(3),
+        "light_choice" => |s, v| s.set_light_choice(v.parse().unwrap_or_default()),
         "env_sampling" => |s, v| {
             s.lights
                 .set_environment_sampling(v.parse().unwrap_or_default())
@@ -96,7 +98,7 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
         "accel" | "engine" => |_, _| {},
         _ => {
             return Err(UsageError(format!(
-                "--vary: unknown key `{key}` (integrator, roulette, roulette_depth, sampler, accel, engine, env_sampling)"
+                "--vary: unknown key `{key}` (integrator, roulette, roulette_depth, sampler, accel, engine, env_sampling, light_choice)"
             ))
             .into())
         }
@@ -111,6 +113,7 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
                 "engine" => val.parse::<EngineKind>().is_ok(),
                 "roulette_depth" => val.parse::<u32>().is_ok(),
                 "env_sampling" => val.parse::<EnvSampling>().is_ok(),
+                "light_choice" => val.parse::<LightChoice>().is_ok(),
                 _ => val.parse::<AccelKind>().is_ok(),
             };
             if !ok {

@@ -15,6 +15,7 @@ use renderer::accel::{Accel, BuildOptions, BuildQuality, PacketWidth};
 use renderer::farm::checkpoint::{checkpoint_path, Checkpointer};
 use renderer::farm::{parse_crop, parse_samples, JobIdentity};
 use renderer::film::{check_writable, write_image, Film};
+use renderer::light::LightChoice;
 use renderer::render::{render_job, EngineKind, RenderControl, RenderJob, RenderStats};
 use renderer::sampler::SamplerKind;
 use renderer::scene::{builtin_cornell_box, load_scene, IntegratorKind, RouletteKind, Scene};
@@ -52,6 +53,10 @@ pub struct RenderArgs {
     /// Russian roulette: off, throughput, or a fixed survival probability.
     #[arg(long)]
     pub roulette: Option<RouletteKind>,
+    /// How the light sampled at each vertex is chosen: spatial (by estimated contribution
+    /// at the receiver, for up to 16 fixed emissive triangles; else by power) or power.
+    #[arg(long)]
+    pub light_choice: Option<LightChoice>,
     /// Maximum path length in segments (camera ray included).
     #[arg(long)]
     pub max_depth: Option<u32>,
@@ -174,6 +179,9 @@ fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
     }
     if let Some((w, h)) = a.res {
         scene.set_resolution(w, h);
+    }
+    if let Some(c) = a.light_choice {
+        scene.set_light_choice(c);
     }
     if let Some(t) = a.time_limit {
         if !(t > 0.0 && t.is_finite()) {
@@ -749,6 +757,7 @@ fn base_metadata(scene: &Scene, a: &RenderArgs) -> Vec<(String, String)> {
         ("integrator", format!("{:?}", s.integrator).to_lowercase()),
         ("sampler", format!("{:?}", s.sampler).to_lowercase()),
         ("roulette", format!("{:?}", s.roulette).to_lowercase()),
+        ("light_choice", s.light_choice.to_string()),
         ("engine", a.engine.to_string()),
         ("version", env!("CARGO_PKG_VERSION").to_string()),
     ]

@@ -141,6 +141,13 @@ pub fn reflect(wo: Vec3, n: Vec3) -> Vec3 {
 /// Largest `f32` strictly below 1.0 (`0x1.fffffep-1` = `1 - 2^-24`).
 pub const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
 
+/// `(u - lo) / p` clamped to [0, 1): the number `u` chose an interval `[lo, lo + p)` with,
+/// made uniform again within it (for choices that go on to sample with the same number).
+#[inline(always)]
+pub fn remap_into(u: f32, lo: f32, p: f32) -> f32 {
+    ((u - lo) / p).clamp(0.0, ONE_MINUS_EPSILON)
+}
+
 /// Walker's alias table over non-negative weights: O(1) sampling of a discrete
 /// distribution (used for power-proportional light selection).
 #[derive(Clone, Debug, Default)]

@@ -179,6 +179,40 @@ fn bsdf_nee_and_mis_agree_on_glossy_surfaces_with_several_lights(
     assert_films_agree(&nee, &bsdf, "nee vs bsdf");
 }
 
+/// The light chosen by its estimated contribution at the receiver (the default here: two
+/// emitters and a sky) and by power give the same image, with light sampling alone (NEE,
+/// where the choice weighs every sample) and with MIS (where the choice's pmf also
+/// weighs the emission BSDF sampling finds); and the spatial choice is less noisy.
+#[rstest]
+fn spatial_and_power_light_choices_agree(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
+    use renderer::light::LightChoice;
+    for integrator in [IntegratorKind::Nee, IntegratorKind::Mis] {
+        let with = |choice, seed| {
+            let mut s = scene(GLOSSY_LIGHTS);
+            s.settings.integrator = integrator;
+            s.settings.spp = 1024;
+            s.settings.seed = seed;
+            s.set_light_choice(choice);
+            s
+        };
+        let spatial = with(LightChoice::Spatial, 0);
+        assert!(spatial.lights.sampler().is_spatial());
+        let (fs, _) = render_on(&spatial, engine, accel);
+        let (fp, _) = render_on(&with(LightChoice::Power, 1), engine, accel);
+        assert_films_agree(&fs, &fp, &format!("{integrator:?}: spatial vs power"));
+        let (ss, sp) = (ImageStats::of(&fs), ImageStats::of(&fp));
+        assert!(
+            ss.standard_error() < sp.standard_error(),
+            "{integrator:?}: standard error {} (spatial) vs {} (power)",
+            ss.standard_error(),
+            sp.standard_error()
+        );
+    }
+}
+
 /// A glossy floor reflecting a large dim light (BSDF sampling wins) and a small bright
 /// light (light sampling wins): MIS has lower variance than either strategy alone.
 #[rstest]

@@ -133,14 +133,20 @@ impl JobIdentity {
 pub fn settings_key(scene: &Scene) -> String {
     let s = &scene.settings;
     format!(
-        "seed={} max_depth={} integrator={:?} sampler={:?} roulette={:?} roulette_depth={} texture_filter={}",
+        "seed={} max_depth={} integrator={:?} sampler={:?} roulette={:?} roulette_depth={} texture_filter={} light_choice={}",
         s.seed,
         s.max_depth,
         s.integrator,
         s.sampler,
         s.roulette,
         s.roulette_depth,
-        s.texture_filter
+        s.texture_filter,
+        // As resolved for the scene's lights (`spatial` resolves to power for some).
+        if scene.lights.sampler().is_spatial() {
+            "spatial"
+        } else {
+            "power"
+        }
     )
     .to_lowercase()
 }

@@ -43,7 +43,7 @@ use crate::geometry::{vertex_at, Hit, Ray, TriangleMesh};
 use crate::interaction::{
     hit_point, interpolated_normal, oriented_normals, surface_uv, winding_normal,
 };
-use crate::light::{solid_angle_pdf, Light, TriangleShape};
+use crate::light::{solid_angle_pdf, ChoiceSampler, Light, TriangleShape, SPATIAL_MAX_LIGHTS};
 use crate::material::{Material, MaterialModel, NormalMap, TextureLookup};
 use crate::math::{power_heuristic, Frame, Rgb};
 use crate::sampler::{independent_vertex, sobol_vertex, SamplerKind};
@@ -448,6 +448,10 @@ struct Chosen {
     pmf: Lanes<f32>,
     le: V3s,
     two_sided: Lanes<bool>,
+    /// Under a spatial light choice, each light's weight at each lane's receiver
+    /// (`weights[light][lane]`) and their sum per lane.
+    weights: [Lanes<f32>; SPATIAL_MAX_LIGHTS],
+    total: Lanes<f32>,
 }
 
 /// What shading a chunk decided.
@@ -880,10 +884,31 @@ fn reconstruct<const KIND: u8>(settings: &RenderSettings, g: &Gathered, sf: &mut
 }
 
 /// Picks each deep lane's light (scalar: the choice reads the light table). Mirror lanes
-/// sample no light (a delta BSDF is not lit by light sampling).
+/// sample no light (a delta BSDF is not lit by light sampling). A spatial choice weighs
+/// the lights first, across lanes: one light for 16 lanes per vector, where the per-path
+/// choice weighs one lane's 16 light slots, most of them empty (the same bits).
 #[inline(always)]
 fn choose<const KIND: u8>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut Chosen) {
     let (lights, geometry) = (&ls.scene.lights, &ls.scene.geometry);
+    let spatial = match lights.sampler() {
+        ChoiceSampler::Spatial(s) => Some(s),
+        ChoiceSampler::Power(_) => None,
+    };
+    if let Some(s) = spatial {
+        for (l, weights) in ch.weights[..s.count()].iter_mut().enumerate() {
+            for (k, w) in weights.iter_mut().enumerate() {
+                let receiver = SurfacePoint {
+                    p: sf.p.get(k),
+                    p_error: Vec3::ZERO,
+                    n: sf.ng.get(k),
+                };
+                *w = s.weight(l, &receiver);
+            }
+        }
+        for k in 0..LANES {
+            ch.total[k] = s.total(|l| ch.weights[l][k]);
+        }
+    }
     for k in 0..g.n {
         ch.chosen[k] = false;
         ch.infinite[k] = false;
@@ -895,7 +920,12 @@ fn choose<const KIND: u8>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut 
             p_error: sf.p_error.get(k),
             n: sf.ng.get(k),
         };
-        let Some((i, pmf, ux)) = lights.choose(&receiver, g.u_light[0][k]) else {
+        let u = g.u_light[0][k];
+        let choice = match spatial {
+            Some(s) => s.pick(|l| ch.weights[l][k], ch.total[k], u),
+            None => lights.choose(&receiver, u),
+        };
+        let Some((i, pmf, ux)) = choice else {
             continue;
         };
         ch.u_point_x[k] = ux;

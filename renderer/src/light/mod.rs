@@ -10,7 +10,9 @@
 //!   taken at the receiving [`Interaction`]'s time.
 //!
 //! A light is one of the closed set [`Light`] (one file per kind); which light to sample is
-//! decided by a [`LightSampler`] (today the power-proportional [`PowerLightSampler`]).
+//! decided by a [`LightSampler`]: power-proportional ([`PowerLightSampler`]) or by each
+//! light's estimated contribution at the receiver ([`SpatialLightSampler`]), as
+//! [`LightChoice`] asks.
 
 mod environment;
 mod envmap;
@@ -21,7 +23,10 @@ pub use environment::Environment;
 pub use envmap::{
     read_latlong, EnvMapError, EnvMapSource, EnvSampling, EnvironmentMap, LatLongImage,
 };
-pub use sampler::{LightSampler, PowerLightSampler};
+pub use sampler::{
+    ChoiceSampler, LightChoice, LightSampler, PowerLightSampler, SpatialLightSampler,
+    SPATIAL_MAX_LIGHTS,
+};
 pub use triangle::{solid_angle_pdf, TriangleLight, TriangleShape};
 
 use crate::accel::SceneGeometry;
@@ -83,16 +88,22 @@ pub struct Lights {
     /// Index of the environment in `lights`, if there is one.
     environment: Option<u32>,
     /// Which light to sample.
-    sampler: PowerLightSampler,
+    sampler: ChoiceSampler,
+    /// The scene's bounding radius (the environment's power share reads it).
+    radius: f32,
+    /// Whether some light has power.
+    has_power: bool,
 }
 
 impl Lights {
-    /// The lights of `emitters` (every triangle of each) and of `environment`. Returns
-    /// them with, per emitter, the index of its first triangle light.
+    /// The lights of `emitters` (every triangle of each) and of `environment`, chosen
+    /// among as `choice` asks. Returns them with, per emitter, the index of its first
+    /// triangle light.
     pub fn build(
         geometry: &SceneGeometry,
         emitters: &[Emitter],
         environment: Option<Environment>,
+        choice: LightChoice,
     ) -> (Lights, Vec<u32>) {
         let mut lights = Vec::new();
         let mut offsets = Vec::with_capacity(emitters.len());
@@ -116,18 +127,38 @@ impl Lights {
                 0.5 * b.diagonal().length().max(1e-6)
             }
         };
-        let sampler = PowerLightSampler::new(&lights, radius);
-        let out = Lights {
+        let mut out = Lights {
             lights,
             environment: env_index,
-            sampler,
+            sampler: ChoiceSampler::default(),
+            radius,
+            has_power: false,
         };
+        out.set_choice(choice);
         (out, offsets)
+    }
+
+    /// Chooses lights as `choice` asks from now on.
+    pub fn set_choice(&mut self, choice: LightChoice) {
+        let power = PowerLightSampler::new(&self.lights, self.radius);
+        self.has_power = !power.is_empty();
+        self.sampler = ChoiceSampler::new(&self.lights, power, choice);
+    }
+
+    /// Why a spatial light choice would not serve these lights (None: it would;
+    /// [`sampler::spatial_refusal`]).
+    pub fn spatial_refusal(&self) -> Option<&'static str> {
+        sampler::spatial_refusal(&self.lights)
+    }
+
+    /// The sampler choosing the light at each vertex.
+    pub fn sampler(&self) -> &ChoiceSampler {
+        &self.sampler
     }
 
     /// Whether there is anything to sample.
     pub fn is_empty(&self) -> bool {
-        self.sampler.is_empty()
+        !self.has_power
     }
 
     /// Number of emissive triangles.
@@ -266,20 +297,14 @@ mod tests {
                 map.display().to_string()
             ),
         ] {
-            chi2_light_sampling(&environment);
+            chi2_light_sampling(&environment, SPHERE_AND_QUAD, false);
         }
+        // Two quads, one facing away from the receiver, and a sky: chosen spatially.
+        chi2_light_sampling("radiance = [0.2, 0.2, 0.2]", TWO_QUADS, true);
     }
 
-    fn chi2_light_sampling(environment: &str) {
-        let scene = load_scene_str(
-            &format!(
-                r#"
-            version = 1
-            [camera]
-            look_from = [0, 0, 5]
-            look_at = [0, 0, 0]
-            [environment]
-            {environment}
+    /// A two-sided quad above and an emissive sphere of 320 triangles (chosen by power).
+    const SPHERE_AND_QUAD: &str = r#"
             [[shapes]]
             type = "quad"
             corners = [[-1, 2, -1], [1, 2, -1], [1, 2, 1], [-1, 2, 1]]
@@ -291,11 +316,42 @@ mod tests {
             radius = 0.6
             subdivisions = 2
             emission = [2, 1, 1]
+            "#;
+
+    /// A one-sided quad above facing down, and one to the side facing away from the
+    /// receiver at (-0.2, 0.1, 0.3) (chosen spatially, weighing nothing there).
+    const TWO_QUADS: &str = r#"
+            [[shapes]]
+            type = "quad"
+            corners = [[-1, 2, -1], [1, 2, -1], [1, 2, 1], [-1, 2, 1]]
+            emission = [5, 5, 5]
+            [[shapes]]
+            type = "quad"
+            corners = [[2.5, -0.5, -0.5], [2.5, -0.5, 0.5], [2.5, 0.5, 0.5], [2.5, 0.5, -0.5]]
+            emission = [2, 1, 1]
+            [[shapes]]
+            type = "quad"
+            corners = [[-2.5, -0.5, 0.5], [-2.5, -0.5, -0.5], [-2.5, 0.5, -0.5], [-2.5, 0.5, 0.5]]
+            emission = [1, 2, 1]
+            "#;
+
+    fn chi2_light_sampling(environment: &str, shapes: &str, spatial: bool) {
+        let scene = load_scene_str(
+            &format!(
+                r#"
+            version = 1
+            [camera]
+            look_from = [0, 0, 5]
+            look_at = [0, 0, 0]
+            [environment]
+            {environment}
+            {shapes}
             "#
             ),
             Path::new("light-test.toml"),
         )
         .unwrap();
+        assert_eq!(scene.lights.sampler().is_spatial(), spatial);
         let device = Device::new("").unwrap();
         let accel = EmbreeAccel::build(&device, &scene.geometry, &BuildOptions::default()).unwrap();
         // A tilted normal: the constant sky is sampled about it.
@@ -316,10 +372,11 @@ mod tests {
             prim: 0,
         };
         let env = scene.lights.environment().unwrap();
-        let name = match (env.map().is_some(), env.sampling()) {
-            (true, _) => "light_sampling_envmap",
-            (false, crate::light::EnvSampling::Importance) => "light_sampling",
-            (false, crate::light::EnvSampling::Uniform) => "light_sampling_uniform_sky",
+        let name = match (spatial, env.map().is_some(), env.sampling()) {
+            (true, _, _) => "light_sampling_spatial",
+            (false, true, _) => "light_sampling_envmap",
+            (false, false, crate::light::EnvSampling::Importance) => "light_sampling",
+            (false, false, crate::light::EnvSampling::Uniform) => "light_sampling_uniform_sky",
         };
         let out = chi2_test_sphere(
             name,
@@ -327,7 +384,10 @@ mod tests {
                 theta_res: 40,
                 phi_res: 80,
                 // The lights' silhouettes are steps of the pdf inside cells.
-                integration_nodes: 121,
+                // (Finer for the two quads, close and large: with 121 nodes the pdf
+                // integrated to 0.9995 whichever way the light was chosen, and the empty
+                // absent cell alone failed the test.)
+                integration_nodes: if spatial { 256 } else { 121 },
                 ..Default::default()
             },
             CHI2_TEST_COUNT,

@@ -173,6 +173,8 @@ pub struct RenderDesc {
     pub exposure: Option<Finite>,
     /// Material texture filtering: `"mip"` (default) or `"bilinear"`.
     pub texture_filter: Option<Named<crate::texture::TextureFilter>>,
+    /// How the light to sample is chosen: `"spatial"` (default) or `"power"`.
+    pub light_choice: Option<Named<crate::light::LightChoice>>,
 }
 
 /// `[camera]`.

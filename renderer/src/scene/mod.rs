@@ -54,6 +54,9 @@ pub struct RenderSettings {
     pub exposure: f32,
     /// Material texture filtering (MIP levels are built only for `Mip`).
     pub texture_filter: crate::texture::TextureFilter,
+    /// How the light sampled at each vertex is chosen (as asked: [`Lights::sampler`] says
+    /// what the scene's lights resolved it to).
+    pub light_choice: crate::light::LightChoice,
 }
 
 impl Default for RenderSettings {
@@ -70,6 +73,7 @@ impl Default for RenderSettings {
             roulette_depth: 3,
             exposure: 0.0,
             texture_filter: crate::texture::TextureFilter::Mip,
+            light_choice: crate::light::LightChoice::Spatial,
         }
     }
 }
@@ -290,6 +294,13 @@ impl Scene {
             self.camera.set_shutter(open, close);
         }
         Ok(())
+    }
+
+    /// Chooses the light sampled at each vertex as `choice` asks (the setting and the
+    /// lights' sampler together).
+    pub fn set_light_choice(&mut self, choice: crate::light::LightChoice) {
+        self.settings.light_choice = choice;
+        self.lights.set_choice(choice);
     }
 
     /// Sets the image size (the camera's aspect ratio follows).

@@ -89,6 +89,7 @@ pub(super) fn settings(r: &desc::RenderDesc) -> RenderSettings {
         roulette_depth: r.roulette_depth.unwrap_or(d.roulette_depth),
         exposure: r.exposure.map_or(d.exposure, |e| e.0),
         texture_filter: r.texture_filter.as_ref().map_or(d.texture_filter, |f| f.0),
+        light_choice: r.light_choice.as_ref().map_or(d.light_choice, |c| c.0),
     }
 }
 

@@ -93,11 +93,13 @@ impl Builder<'_> {
     }
 }
 
-/// The scene's lights; records in `shading` where each emitter's triangle lights start.
+/// The scene's lights, chosen among as `choice` asks; records in `shading` where each
+/// emitter's triangle lights start.
 pub(super) fn build(
     geometry: &SceneGeometry,
     shading: &mut [MeshShading],
     environment: Option<Environment>,
+    choice: crate::light::LightChoice,
 ) -> Lights {
     let emitters: Vec<(usize, Emitter)> = shading
         .iter()
@@ -116,7 +118,7 @@ pub(super) fn build(
         })
         .collect();
     let list: Vec<Emitter> = emitters.iter().map(|(_, e)| *e).collect();
-    let (lights, offsets) = Lights::build(geometry, &list, environment);
+    let (lights, offsets) = Lights::build(geometry, &list, environment, choice);
     for ((m, _), first) in emitters.iter().zip(offsets) {
         shading[*m].light_offset = Some(first);
     }

@@ -194,7 +194,7 @@ impl Builder<'_> {
         };
         let geometry = self.geometry;
         let mut shading = self.shading;
-        let lights = lights::build(&geometry, &mut shading, environment);
+        let lights = lights::build(&geometry, &mut shading, environment, settings.light_choice);
         if lights.is_empty() {
             self.warnings.push(
                 "the scene has no lights (no emitters and a black or absent environment): the image will be black".into(),

@@ -54,7 +54,8 @@ pub struct RenderArgs {
     #[arg(long)]
     pub roulette: Option<RouletteKind>,
     /// How the light sampled at each vertex is chosen: spatial (by estimated contribution
-    /// at the receiver, for up to 16 fixed emissive triangles; else by power) or power.
+    /// at the receiver, for up to 16 fixed emissive triangles that can differ there: not
+    /// one planar emitter alone; else by power: `ember check` says which) or power.
     #[arg(long)]
     pub light_choice: Option<LightChoice>,
     /// Maximum path length in segments (camera ray included).
@@ -757,7 +758,11 @@ fn base_metadata(scene: &Scene, a: &RenderArgs) -> Vec<(String, String)> {
         ("integrator", format!("{:?}", s.integrator).to_lowercase()),
         ("sampler", format!("{:?}", s.sampler).to_lowercase()),
         ("roulette", format!("{:?}", s.roulette).to_lowercase()),
-        ("light_choice", s.light_choice.to_string()),
+        // As resolved for the scene's lights (`spatial` resolves to power for some).
+        (
+            "light_choice",
+            renderer::farm::light_choice_key(scene).to_string(),
+        ),
         ("engine", a.engine.to_string()),
         ("version", env!("CARGO_PKG_VERSION").to_string()),
     ]

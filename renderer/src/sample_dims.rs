@@ -16,7 +16,8 @@
 //! | 15 + 8k               | unused                                |                       |
 //!
 //! The light choice reuses the light point's first number (its part of [0, 1) that picks
-//! the light, stretched back to [0, 1): [`crate::math::AliasTable::sample_remapped`]), as
+//! the light, stretched back to [0, 1): [`crate::math::AliasTable::sample_remapped`], or
+//! [`crate::math::remap_into`] for the spatial choice), as
 //! Mitsuba 3 and pbrt-v4 do: the points sampled on a light made of several triangles (a
 //! quad) then keep the 2D stratification of the pair, which a choice of its own breaks.
 //!

@@ -164,7 +164,8 @@ fn bsdf_nee_and_mis_agree_on_glossy_surfaces_with_several_lights(
         s.settings.seed = seed;
         s
     };
-    // Sample counts: NEE alone is unbiased but heavy-tailed here (the sharp lobe rarely
+    // (The scene's light is chosen spatially now; the figures below were measured when it
+    // was chosen by power.) Sample counts: NEE alone is unbiased but heavy-tailed here (the sharp lobe rarely
     // points at a sampled light point): with 256 samples its worst block reached |z| 3.8
     // in 6 seeds, with 4096 at most 3.5 in 12. Measured power with these counts and
     // seeds: the balance heuristic in `next_event` only fails "mis vs nee" at z 6.9, in

@@ -299,8 +299,8 @@ mod tests {
         ] {
             chi2_light_sampling(&environment, SPHERE_AND_QUAD, false);
         }
-        // Two quads, one facing away from the receiver, and a sky: chosen spatially.
-        chi2_light_sampling("radiance = [0.2, 0.2, 0.2]", TWO_QUADS, true);
+        // Three quads, one facing away from the receiver, and a sky: chosen spatially.
+        chi2_light_sampling("radiance = [0.2, 0.2, 0.2]", THREE_QUADS, true);
     }
 
     /// A two-sided quad above and an emissive sphere of 320 triangles (chosen by power).
@@ -318,16 +318,17 @@ mod tests {
             emission = [2, 1, 1]
             "#;
 
-    /// A one-sided quad above facing down, and one to the side facing away from the
-    /// receiver at (-0.2, 0.1, 0.3) (chosen spatially, weighing nothing there).
-    const TWO_QUADS: &str = r#"
+    /// A one-sided quad above facing down, one to the side at x = 2.5 facing away from the
+    /// receiver at (-0.2, 0.1, 0.3) (lights 2 and 3, weighing nothing there: the spatial
+    /// choice never picks them) and one at x = −2.5 facing it.
+    const THREE_QUADS: &str = r#"
             [[shapes]]
             type = "quad"
             corners = [[-1, 2, -1], [1, 2, -1], [1, 2, 1], [-1, 2, 1]]
             emission = [5, 5, 5]
             [[shapes]]
             type = "quad"
-            corners = [[2.5, -0.5, -0.5], [2.5, -0.5, 0.5], [2.5, 0.5, 0.5], [2.5, 0.5, -0.5]]
+            corners = [[2.5, -0.5, 0.5], [2.5, -0.5, -0.5], [2.5, 0.5, -0.5], [2.5, 0.5, 0.5]]
             emission = [2, 1, 1]
             [[shapes]]
             type = "quad"
@@ -360,6 +361,11 @@ mod tests {
             p_error: Vec3::ZERO,
             n: Vec3::new(0.3, 1.0, -0.2).normalize(),
         };
+        if spatial {
+            for light in [2, 3] {
+                assert_eq!(scene.lights.choice_pmf(&origin, light), 0.0);
+            }
+        }
         let it = Interaction {
             sp: origin,
             ns: origin.n,

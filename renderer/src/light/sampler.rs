@@ -2,7 +2,7 @@
 
 use super::Light;
 use crate::math::{remap_into, AliasTable};
-use crate::spawn::SurfacePoint;
+use crate::spawn::{gamma, SurfacePoint};
 use glam::Vec3;
 use std::f32::consts::PI;
 
@@ -113,9 +113,11 @@ struct LightBounds {
     /// Squared radius of the sphere about the centre holding the triangle.
     radius2: Slots,
     /// How far behind its plane a point may be and still count as in front
-    /// (`f32::INFINITY` where both faces emit): rounding never zeroes a point a sample
-    /// could light.
+    /// (`f32::INFINITY` where both faces emit), besides the rounding of `p − centre`
+    /// (`importance` adds that): rounding never zeroes a point a sample could light.
     margin: Slots,
+    /// `|centre|₁`, for the rounding bound of `p − centre`.
+    centre_l1: Slots,
     /// Unit normal by winding (the emitting side of a one-sided light).
     n: [Slots; 3],
     /// Luminance of the radiance times the area (0: lights nothing).
@@ -136,6 +138,7 @@ impl LightBounds {
             self.n[c][i] = shape.n[c];
         }
         self.radius2[i] = radius2;
+        self.centre_l1[i] = centre.abs().element_sum();
         self.margin[i] = if two_sided {
             f32::INFINITY
         } else {
@@ -187,7 +190,11 @@ impl LightBounds {
         let cos_r = n.dot(to).abs() * inv_d;
         let outside = phi * bound(cos_l) * bound(cos_r) / d2;
         let v = if d2 <= r2 { phi / r2 } else { outside };
-        let lit = (front >= -self.margin[i]) & (phi > 0.0);
+        // The plane test's rounding: `to` and `front` err by a few ulps of the
+        // coordinates' magnitudes (a small light far from the origin has a margin far
+        // below them).
+        let rounding = gamma(5) * (self.centre_l1[i] + p.abs().element_sum());
+        let lit = (front >= -(self.margin[i] + rounding)) & (phi > 0.0);
         if lit {
             v
         } else {
@@ -272,7 +279,9 @@ impl SpatialLightSampler {
     #[inline(always)]
     fn shares(&self, total: f32) -> (f32, f32) {
         let p_env = self.environment.map_or(0.0, |(_, p)| p);
-        if total > 0.0 {
+        // (An infinite total, from an emitter whose power overflows, would make every
+        // share NaN: such a receiver is left to the environment, as an unlit one.)
+        if total > 0.0 && total.is_finite() {
             (1.0 - p_env, p_env)
         } else {
             (0.0, if self.environment.is_some() { 1.0 } else { 0.0 })
@@ -384,7 +393,7 @@ pub fn spatial_refusal(lights: &[Light]) -> Option<&'static str> {
     let one_planar_emitter = triangles
         .iter()
         .zip(&shapes)
-        .all(|(t, s)| t.mesh == first.mesh && t.instance == first.instance && !off_plane(s));
+        .all(|(t, s)| t.mesh == first.mesh && !off_plane(s));
     one_planar_emitter.then_some("one planar emitter, weighed alike from everywhere")
 }
 
@@ -393,7 +402,7 @@ pub fn spatial_refusal(lights: &[Light]) -> Option<&'static str> {
 pub enum ChoiceSampler {
     /// [`PowerLightSampler`].
     Power(PowerLightSampler),
-    /// [`SpatialLightSampler`] (boxed: its weights' 16 slots are 640 bytes).
+    /// [`SpatialLightSampler`] (boxed: its 16 light slots take about 600 bytes).
     Spatial(Box<SpatialLightSampler>),
 }
 
@@ -565,25 +574,33 @@ mod tests {
         let lights = lights();
         let s = spatial(&lights);
         // Light 0 is the downward quad's first triangle, in the plane y = 2.
-        let at = |y: f32, n: Vec3| {
+        let at_x = |x: f32, y: f32, n: Vec3| {
             s.weight(
                 0,
                 &SurfacePoint {
-                    p: Vec3::new(0.3, y, 0.2),
+                    p: Vec3::new(x, y, 0.2),
                     p_error: Vec3::ZERO,
                     n,
                 },
             )
         };
+        let at = |y: f32, n: Vec3| at_x(0.3, y, n);
         assert_eq!(at(2.5, Vec3::Y), 0.0, "behind the emitting side");
-        assert!(at(2.0 - 1e-5, Vec3::Y) > 0.0, "just in front");
+        // Beside the light, outside its bounding sphere (radius² 20/9 about x = 1/3):
+        // just in front of its plane, and behind it by less than the margin (by more,
+        // nothing).
+        assert!(at_x(5.0, 2.0 - 1e-6, Vec3::Y) > 0.0, "just in front");
+        // (The margin is the radius / 8192, 1.8e-4; the rounding bound about 3e-6.)
+        assert!(at_x(5.0, 2.0 + 1e-4, Vec3::Y) > 0.0, "within the margin");
+        assert_eq!(
+            at_x(5.0, 2.0 + 1e-2, Vec3::Y),
+            0.0,
+            "behind, past the margin"
+        );
         assert!(at(-40.0, Vec3::X) > 0.0, "far away, the normal across");
-        for y in [1.9, 0.0, -3.0] {
-            assert_eq!(
-                at(y, Vec3::Y),
-                at(y, -Vec3::Y),
-                "unsigned normal at y = {y}"
-            );
+        let tilted = Vec3::new(0.3, 0.9, -0.2).normalize();
+        for y in [0.0, -3.0] {
+            assert_eq!(at(y, tilted), at(y, -tilted), "unsigned normal at y = {y}");
         }
         // (Outside the light's bounding sphere: inside it, every point weighs alike.)
         assert_eq!(at(1.9, Vec3::Y), at(1.5, Vec3::Y));
@@ -602,7 +619,8 @@ mod tests {
             s.weight(4, &r)
         };
         let c = Vec3::new(8.0, -2.0, 7.0) / 3.0;
-        let (front, back) = (pair(c + normal), pair(c - normal));
+        // (At distance 2, outside the bounding sphere of radius 1.)
+        let (front, back) = (pair(c + 2.0 * normal), pair(c - 2.0 * normal));
         assert!(
             front > 0.0 && (front - back).abs() <= 1e-6 * front,
             "{front} vs {back}"

@@ -164,14 +164,15 @@ fn bsdf_nee_and_mis_agree_on_glossy_surfaces_with_several_lights(
         s.settings.seed = seed;
         s
     };
-    // (The scene's light is chosen spatially now; the figures below were measured when it
-    // was chosen by power.) Sample counts: NEE alone is unbiased but heavy-tailed here (the sharp lobe rarely
-    // points at a sampled light point): with 256 samples its worst block reached |z| 3.8
-    // in 6 seeds, with 4096 at most 3.5 in 12. Measured power with these counts and
-    // seeds: the balance heuristic in `next_event` only fails "mis vs nee" at z 6.9, in
-    // `emission` only "mis vs bsdf" at z -5.3; a uniform light choice pmf in the MIS
-    // bookkeeping only (`LightSampler::pmf`) fails a block at z 6.7, in light sampling
-    // only (`LightSampler::sample`) the image at z -54.
+    // (The scene's light is chosen spatially now; the figures below were measured when
+    // it was chosen by power.) Sample counts: NEE alone is unbiased but heavy-tailed
+    // here (the sharp lobe rarely points at a sampled light point): with 256 samples
+    // its worst block reached |z| 3.8 in 6 seeds, with 4096 at most 3.5 in 12. Measured
+    // power with these counts and seeds: the balance heuristic in `next_event` only
+    // fails "mis vs nee" at z 6.9, in `emission` only "mis vs bsdf" at z -5.3; a
+    // uniform light choice pmf in the MIS bookkeeping only (`LightSampler::pmf`) fails
+    // a block at z 6.7, in light sampling only (`LightSampler::sample`) the image at z
+    // -54.
     let (mis, _) = render_on(&with(IntegratorKind::Mis, 1024, 0), engine, accel);
     let (nee, _) = render_on(&with(IntegratorKind::Nee, 4096, 1), engine, accel);
     let (bsdf, _) = render_on(&with(IntegratorKind::Bsdf, 4096, 2), engine, accel);

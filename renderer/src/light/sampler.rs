@@ -74,8 +74,9 @@ pub(super) fn infinite_power(lum: f32, radius: f32) -> f32 {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LightChoice {
     /// By each light's estimated contribution at the receiver ([`SpatialLightSampler`])
-    /// where that can pay; by power where not ([`spatial_refusal`] says why). The default: on scenes of several area lights it
-    /// needs fewer samples for the same error (README, "Choosing the light").
+    /// where that can pay; by power where not ([`spatial_refusal`] says why). The
+    /// default: on scenes of several area lights it needs fewer samples for the same
+    /// error (README, "Choosing the light").
     #[default]
     Spatial,
     /// By power, independently of the receiver ([`PowerLightSampler`]).

@@ -759,10 +759,7 @@ fn base_metadata(scene: &Scene, a: &RenderArgs) -> Vec<(String, String)> {
         ("sampler", format!("{:?}", s.sampler).to_lowercase()),
         ("roulette", format!("{:?}", s.roulette).to_lowercase()),
         // As resolved for the scene's lights (`spatial` resolves to power for some).
-        (
-            "light_choice",
-            renderer::farm::light_choice_key(scene).to_string(),
-        ),
+        ("light_choice", scene.lights.sampler().choice().to_string()),
         ("engine", a.engine.to_string()),
         ("version", env!("CARGO_PKG_VERSION").to_string()),
     ]

@@ -141,19 +141,10 @@ pub fn settings_key(scene: &Scene) -> String {
         s.roulette,
         s.roulette_depth,
         s.texture_filter,
-        light_choice_key(scene)
+        // As resolved for the scene's lights (`spatial` resolves to power for some).
+        scene.lights.sampler().choice()
     )
     .to_lowercase()
-}
-
-/// How the scene's light is chosen, as resolved for its lights (`spatial` resolves to
-/// power for some: [`crate::light::Lights::spatial_refusal`]): `"spatial"` or `"power"`.
-pub fn light_choice_key(scene: &Scene) -> &'static str {
-    if scene.lights.sampler().is_spatial() {
-        "spatial"
-    } else {
-        "power"
-    }
 }
 
 /// Parses a sample range `A..B` (half-open, `A < B`).

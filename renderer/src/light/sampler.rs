@@ -230,25 +230,33 @@ pub struct SpatialLightSampler {
 
 impl SpatialLightSampler {
     /// The sampler for `lights` (triangles first, then at most one environment), with the
-    /// environment's probability taken from `power`; None where a triangle moves (its
-    /// importance would need bounds over the shutter) or there are more than
-    /// [`SPATIAL_MAX_LIGHTS`].
-    pub fn new(lights: &[Light], power: &PowerLightSampler) -> Option<SpatialLightSampler> {
+    /// environment's probability taken from `power`; where it would not serve them, why
+    /// ([`spatial_refusal`]).
+    pub fn new(
+        lights: &[Light],
+        power: &PowerLightSampler,
+    ) -> Result<SpatialLightSampler, &'static str> {
+        if let Some(why) = spatial_refusal(lights) {
+            return Err(why);
+        }
         let mut bounds = LightBounds::default();
         let mut count = 0;
         let mut environment = None;
         for (i, l) in lights.iter().enumerate() {
             match l {
-                Light::Triangle(t) if count < SPATIAL_MAX_LIGHTS => {
-                    let lum = crate::math::luminance(t.radiance);
-                    bounds.set(count, &t.fixed?, lum, t.two_sided);
-                    count += 1;
+                // Every triangle is fixed, and there are at most `SPATIAL_MAX_LIGHTS`
+                // (`spatial_refusal`).
+                Light::Triangle(t) => {
+                    if let Some(shape) = &t.fixed {
+                        let lum = crate::math::luminance(t.radiance);
+                        bounds.set(count, shape, lum, t.two_sided);
+                        count += 1;
+                    }
                 }
-                Light::Triangle(_) => return None,
                 Light::Environment(_) => environment = Some((i as u32, power.table.pmf(i))),
             }
         }
-        Some(SpatialLightSampler {
+        Ok(SpatialLightSampler {
             bounds,
             count,
             environment,
@@ -417,19 +425,28 @@ impl ChoiceSampler {
     /// The sampler `choice` asks for over `lights` (`power`: their power sampler), as
     /// [`LightChoice`] resolves it for them.
     pub fn new(lights: &[Light], power: PowerLightSampler, choice: LightChoice) -> ChoiceSampler {
-        let spatial = choice == LightChoice::Spatial && spatial_refusal(lights).is_none();
-        match spatial
-            .then(|| SpatialLightSampler::new(lights, &power))
-            .flatten()
-        {
+        let spatial = match choice {
+            LightChoice::Spatial => SpatialLightSampler::new(lights, &power).ok(),
+            LightChoice::Power => None,
+        };
+        match spatial {
             Some(s) => ChoiceSampler::Spatial(Box::new(s)),
             None => ChoiceSampler::Power(power),
         }
     }
 
+    /// The choice as resolved for the scene's lights (a spatial one asked for may be by
+    /// power: [`spatial_refusal`]).
+    pub fn choice(&self) -> LightChoice {
+        match self {
+            ChoiceSampler::Power(_) => LightChoice::Power,
+            ChoiceSampler::Spatial(_) => LightChoice::Spatial,
+        }
+    }
+
     /// Whether the choice depends on the receiver.
     pub fn is_spatial(&self) -> bool {
-        matches!(self, ChoiceSampler::Spatial(_))
+        self.choice() == LightChoice::Spatial
     }
 }
 

@@ -69,7 +69,7 @@ import tomllib
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 VENV = ROOT / "target" / "mitsuba-venv"
-RR_DEPTH = 3  # Ember's default roulette depth (segments), Mitsuba's rr_depth
+RR_DEPTH = 4  # Ember's default roulette depth (segments), Mitsuba's rr_depth
 
 
 def newest_libllvm():

@@ -21,7 +21,7 @@ use renderer::light::{EnvSampling, LightChoice};
 use renderer::metrics::{compare_pixels, fit_line, LineFit, REL_EPSILON};
 use renderer::render::{render_kind, EngineKind, RenderControl};
 use renderer::sampler::SamplerKind;
-use renderer::scene::{IntegratorKind, RouletteKind, Scene};
+use renderer::scene::{IntegratorKind, RouletteKind, Scene, DEFAULT_ROULETTE_DEPTH};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -89,7 +89,9 @@ fn parse_vary(v: &Option<String>) -> Result<Vec<Config>> {
         "integrator" => |s, v| s.settings.integrator = v.parse().unwrap_or_default(),
         "roulette" => |s, v| s.settings.roulette = v.parse().unwrap_or_default(),
         "sampler" => |s, v| s.settings.sampler = v.parse().unwrap_or_default(),
-        "roulette_depth" => |s, v| s.settings.roulette_depth = v.parse().unwrap_or(3),
+        "roulette_depth" => |s, v| {
+            s.settings.roulette_depth = v.parse().unwrap_or(DEFAULT_ROULETTE_DEPTH)
+        },
         "light_choice" => |s, v| s.set_light_choice(v.parse().unwrap_or_default()),
         "env_sampling" => |s, v| {
             s.lights

@@ -167,7 +167,8 @@ pub struct RenderDesc {
     pub sampler: Option<crate::sampler::SamplerKind>,
     /// Russian roulette: `"off"`, `"throughput"` (default), or a survival probability.
     pub roulette: Option<RouletteKind>,
-    /// Path segments before Russian roulette may end a path (default 3).
+    /// Path segments before Russian roulette may end a path (default
+    /// [`super::DEFAULT_ROULETTE_DEPTH`]).
     pub roulette_depth: Option<u32>,
     /// Exposure in stops for PNG output (default 0).
     pub exposure: Option<Finite>,

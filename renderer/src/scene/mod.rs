@@ -48,7 +48,7 @@ pub struct RenderSettings {
     pub sampler: SamplerKind,
     /// Russian roulette policy.
     pub roulette: RouletteKind,
-    /// Segments before roulette may end a path.
+    /// Segments before roulette may end a path ([`DEFAULT_ROULETTE_DEPTH`] unless set).
     pub roulette_depth: u32,
     /// Exposure in stops, for display outputs.
     pub exposure: f32,
@@ -58,6 +58,12 @@ pub struct RenderSettings {
     /// what the scene's lights resolved it to).
     pub light_choice: crate::light::LightChoice,
 }
+
+/// Path segments before Russian roulette may end a path, by default: chosen by measured
+/// efficiency, 1/(relMSE × time) (README, "Speed against error": after 4 segments,
+/// 1.08–1.11× as efficient as after 3 on the Cornell box, the bunny and Sponza, 0.94× on
+/// the conference room, within noise on most small scenes; after 5, 0.85–1.15×).
+pub const DEFAULT_ROULETTE_DEPTH: u32 = 4;
 
 impl Default for RenderSettings {
     fn default() -> Self {
@@ -70,7 +76,7 @@ impl Default for RenderSettings {
             integrator: IntegratorKind::Mis,
             sampler: SamplerKind::default(),
             roulette: RouletteKind::Throughput,
-            roulette_depth: 3,
+            roulette_depth: DEFAULT_ROULETTE_DEPTH,
             exposure: 0.0,
             texture_filter: crate::texture::TextureFilter::Mip,
             light_choice: crate::light::LightChoice::Spatial,

@@ -40,6 +40,11 @@ fn renders_the_builtin_scene_to_png_and_exr() {
     let img = renderer::film::read_exr(&dir.path().join("a.exr")).unwrap();
     assert_eq!((img.width, img.height), (32, 24));
     assert!(img.metadata.contains(&("ember.spp".into(), "2".into())));
+    // The settings that make the image, defaults included.
+    let depth = renderer::scene::DEFAULT_ROULETTE_DEPTH.to_string();
+    assert!(img
+        .metadata
+        .contains(&("ember.roulette_depth".into(), depth)));
     assert!(img.pixels.iter().any(|p| p.max_element() > 0.0));
 }
 

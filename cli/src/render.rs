@@ -758,6 +758,7 @@ fn base_metadata(scene: &Scene, a: &RenderArgs) -> Vec<(String, String)> {
         ("integrator", format!("{:?}", s.integrator).to_lowercase()),
         ("sampler", format!("{:?}", s.sampler).to_lowercase()),
         ("roulette", format!("{:?}", s.roulette).to_lowercase()),
+        ("roulette_depth", s.roulette_depth.to_string()),
         // As resolved for the scene's lights (`spatial` resolves to power for some).
         ("light_choice", scene.lights.sampler().choice().to_string()),
         ("engine", a.engine.to_string()),

@@ -69,7 +69,7 @@ import tomllib
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 VENV = ROOT / "target" / "mitsuba-venv"
-RR_DEPTH = 4  # Ember's default roulette depth (segments), Mitsuba's rr_depth
+RR_DEPTH = 4  # roulette depth (segments) of both: Ember's default, Mitsuba's rr_depth
 
 
 def newest_libllvm():
@@ -176,8 +176,11 @@ def ember_toml(desc, manifest, folder, notes, width, height, max_depth):
     and the compared render settings (so that `ember bench` records the same ray mix)."""
     cam = desc["camera"]
     # Mitsuba 3's bitmap textures filter bilinearly (no MIP levels): equal settings.
+    # The roulette depth written out, so both renderers get `RR_DEPTH` whatever Ember's
+    # default.
     lines = ["version = 1", "[render]", f"resolution = [{width}, {height}]", f"max_depth = {max_depth}",
-             'sampler = "independent"', 'texture_filter = "bilinear"', "[camera]"]
+             f"roulette_depth = {RR_DEPTH}", 'sampler = "independent"', 'texture_filter = "bilinear"',
+             "[camera]"]
     for k in ("look_from", "look_at", "up", "fov"):
         if k in cam:
             lines.append(f"{k} = {json.dumps(cam[k])}")

@@ -60,9 +60,11 @@ pub struct RenderSettings {
 }
 
 /// Path segments before Russian roulette may end a path, by default: chosen by measured
-/// efficiency, 1/(relMSE × time) (README, "Speed against error": after 4 segments,
-/// 1.08–1.11× as efficient as after 3 on the Cornell box, the bunny and Sponza, 0.94× on
-/// the conference room, within noise on most small scenes; after 5, 0.85–1.15×).
+/// efficiency, 1/(relMSE × time) (README, "Speed against error"). On the four benchmark
+/// scenes, after 4 segments is 1.08–1.11× as efficient as after 3 on the Cornell box, the
+/// bunny and Sponza and 0.94× on the conference room, and after 5 is 0.85–1.15×; on the
+/// small scenes in `scenes/` both are within noise of 3 except under a sky (1.36×, 1.67×).
+/// A marginal choice: single figures move by about ±10 % from run to run.
 pub const DEFAULT_ROULETTE_DEPTH: u32 = 4;
 
 impl Default for RenderSettings {

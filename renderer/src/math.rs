@@ -207,27 +207,66 @@ impl AliasTable {
     /// about log2(n) bits of `u`.
     #[inline(always)]
     pub fn sample_remapped(&self, u: f32) -> Option<(usize, f32)> {
-        let n = self.pmf.len();
-        if n == 0 {
+        if self.pmf.is_empty() {
             return None;
         }
-        let x = u * n as f32;
-        let i = (x as usize).min(n - 1);
-        let up = (x - i as f32).min(1.0);
-        let q = self.prob[i];
-        let (chosen, remapped) = if up < q {
-            (i, up / q)
-        } else {
-            (self.alias[i] as usize, (up - q) / (1.0 - q))
-        };
-        // Rounding can reach 1 (and 0/0 a NaN where `up` = `q` = 1, which `min` drops).
-        Some((chosen, remapped.min(ONE_MINUS_EPSILON)))
+        let (i, _, remapped) = self.sample_lane(u);
+        Some((i as usize, remapped))
+    }
+
+    /// [`AliasTable::sample_remapped`] of a table that is not empty, with the chosen
+    /// index's probability: `(index, pmf, remapped u)` ([`alias_draw`]).
+    #[inline(always)]
+    pub fn sample_lane(&self, u: f32) -> (u32, f32, f32) {
+        // A load out of range (none is, in a table that is not empty) answers a default.
+        alias_draw(
+            self.prob.len() as u32,
+            u,
+            |i| self.prob.get(i as usize).copied().unwrap_or(1.0),
+            |i| self.alias.get(i as usize).copied().unwrap_or(i),
+            |i| self.pmf.get(i as usize).copied().unwrap_or(0.0),
+        )
+    }
+
+    /// The table's slots: `(prob, alias, pmf)` of each index, for a copy in another
+    /// layout ([`alias_draw`] samples it).
+    pub fn slots(&self) -> impl Iterator<Item = (f32, u32, f32)> + '_ {
+        self.prob
+            .iter()
+            .zip(&self.alias)
+            .zip(&self.pmf)
+            .map(|((&p, &a), &m)| (p, a, m))
     }
 
     /// Probability of index `i`.
     pub fn pmf(&self, i: usize) -> f32 {
         self.pmf.get(i).copied().unwrap_or(0.0)
     }
+}
+
+/// One draw from an alias table of `n` ≥ 1 slots whose entries `prob`, `alias` and `pmf`
+/// return by index ([`AliasTable`]'s, or a copy of them): `(index, pmf, u remapped)`, as
+/// [`AliasTable::sample_remapped`] describes. Branch free (both cases computed, one
+/// taken), so that a loop of it across SIMD lanes vectorises where the entries load
+/// without bounds checks (the lane kernel's light choice); the same bits as one call.
+#[inline(always)]
+pub fn alias_draw(
+    n: u32,
+    u: f32,
+    prob: impl Fn(u32) -> f32,
+    alias: impl Fn(u32) -> u32,
+    pmf: impl Fn(u32) -> f32,
+) -> (u32, f32, f32) {
+    let x = u * n as f32;
+    let i = (x as u32).min(n.wrapping_sub(1));
+    let up = (x - i as f32).min(1.0);
+    let q = prob(i);
+    // The slot's own index, or its alias.
+    let own = up < q;
+    let chosen = if own { i } else { alias(i) };
+    let remapped = if own { up / q } else { (up - q) / (1.0 - q) };
+    // Rounding can reach 1 (and 0/0 a NaN where `up` = `q` = 1, which `min` drops).
+    (chosen, pmf(chosen), remapped.min(ONE_MINUS_EPSILON))
 }
 
 /// A piecewise-constant density on [0, 1) over `n` equal cells, sampled by inverting its

@@ -45,7 +45,7 @@ use crate::interaction::{
 };
 use crate::light::{solid_angle_pdf, ChoiceSampler, Light, TriangleShape, SPATIAL_MAX_LIGHTS};
 use crate::material::{Material, MaterialModel, NormalMap, TextureLookup};
-use crate::math::{power_heuristic, Frame, Rgb};
+use crate::math::{alias_draw, power_heuristic, Frame, Rgb};
 use crate::sampler::{independent_vertex, sobol_vertex, SamplerKind};
 use crate::scene::{IntegratorKind, RenderSettings, Scene};
 use crate::spawn::SurfacePoint;
@@ -86,6 +86,14 @@ impl V3s {
         self.x[k] = v.x;
         self.y[k] = v.y;
         self.z[k] = v.z;
+    }
+
+    /// Sets lane `k` to `v` where `here`, as a select (no branch: a blend across lanes).
+    #[inline(always)]
+    fn set_where(&mut self, k: usize, here: bool, v: Vec3) {
+        self.x[k] = if here { v.x } else { self.x[k] };
+        self.y[k] = if here { v.y } else { self.y[k] };
+        self.z[k] = if here { v.z } else { self.z[k] };
     }
 }
 
@@ -293,6 +301,80 @@ pub struct LaneScene<'s> {
     scene: &'s Scene,
     /// Per scene mesh: how the lanes shade it.
     meshes: Vec<LaneMesh<'s>>,
+    /// The lights, where the light choice is one loop across lanes ([`FixedLights`]).
+    fixed_lights: Option<FixedLights>,
+}
+
+/// A scene's lights where there are at most [`LANES`] and every one is a triangle that
+/// never moves and exists over the whole shutter, chosen by power: their alias table and
+/// shapes in arrays of [`LANES`] slots, so that a chunk chooses and loads its lanes'
+/// lights in one loop without bounds checks, which LLVM vectorises (gathers), instead of
+/// lane by lane through the [`Light`] enum.
+#[derive(Default)]
+struct FixedLights {
+    n: u32,
+    prob: Lanes<f32>,
+    alias: Lanes<u32>,
+    pmf: Lanes<f32>,
+    c0: V3s,
+    c1: V3s,
+    c2: V3s,
+    normal: V3s,
+    area: Lanes<f32>,
+    le: V3s,
+    two_sided: Lanes<bool>,
+}
+
+impl FixedLights {
+    /// The lights of `scene`, if they are at most [`LANES`] fixed triangles chosen by power.
+    fn of(scene: &Scene) -> Option<FixedLights> {
+        let ChoiceSampler::Power(choice) = scene.lights.sampler() else {
+            return None;
+        };
+        let n = scene.lights.triangle_count();
+        if choice.is_empty() || scene.lights.environment().is_some() || n > LANES {
+            return None;
+        }
+        let mut f = FixedLights {
+            n: n as u32,
+            ..FixedLights::default()
+        };
+        for (i, (prob, alias, pmf)) in choice.table().slots().enumerate() {
+            (f.prob[i], f.alias[i], f.pmf[i]) = (prob, alias, pmf);
+        }
+        for i in 0..n {
+            let Some(Light::Triangle(t)) = scene.lights.get(i as u32) else {
+                return None;
+            };
+            let always = scene.geometry.meshes[t.mesh as usize].time_range == (0.0, 1.0);
+            let shape = t.fixed.filter(|_| always)?;
+            let [c0, c1, c2] = shape.corners;
+            f.c0.set(i, c0);
+            f.c1.set(i, c1);
+            f.c2.set(i, c2);
+            f.normal.set(i, shape.n);
+            f.area[i] = shape.area;
+            f.le.set(i, t.radiance);
+            f.two_sided[i] = t.two_sided;
+        }
+        Some(f)
+    }
+
+    /// The choice for the light number `u`: `(light, pmf, u remapped)`, as
+    /// [`crate::light::Lights::choose`] makes it.
+    #[inline(always)]
+    fn choose(&self, u: f32) -> (u32, f32, f32) {
+        // Indices below `n` ≤ LANES: the mask changes none, and drops the bounds checks.
+        let slot = |i: u32| i as usize % LANES;
+        let (i, pmf, ux) = alias_draw(
+            self.n,
+            u,
+            |i| self.prob[slot(i)],
+            |i| self.alias[slot(i)],
+            |i| self.pmf[slot(i)],
+        );
+        (slot(i) as u32, pmf, ux)
+    }
 }
 
 impl<'s> LaneScene<'s> {
@@ -335,7 +417,11 @@ impl<'s> LaneScene<'s> {
                 }
             })
             .collect();
-        LaneScene { scene, meshes }
+        LaneScene {
+            scene,
+            meshes,
+            fixed_lights: FixedLights::of(scene),
+        }
     }
 
     /// How the lanes shade `hit`: None when they leave it to the per-path shading, else
@@ -894,6 +980,44 @@ fn choose<const KIND: u8>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut 
         ChoiceSampler::Spatial(s) => Some(s),
         ChoiceSampler::Power(_) => None,
     };
+    if let Some(fixed) = &ls.fixed_lights {
+        // Every lane computes its choice; the lanes that sample none (past the chunk's end,
+        // at the depth limit, on a mirror) are marked so.
+        let mut light = [0u32; LANES];
+        for (k, light) in light.iter_mut().enumerate() {
+            let (i, pmf, ux) = fixed.choose(g.u_light[0][k]);
+            let mirror = KIND != LAMBERTIAN && g.mirror[k];
+            *light = i;
+            ch.pmf[k] = pmf;
+            ch.u_point_x[k] = ux;
+            ch.chosen[k] = (k < g.n) & g.deep[k] & !mirror;
+            ch.infinite[k] = false;
+        }
+        // Each light is loaded into the lanes that chose it: per light one select across
+        // the lanes (vector blends), where loads by each lane's index stay scalar.
+        for j in 0..fixed.n {
+            let f = |v: &V3s| v.get(j as usize);
+            let (c0, c1, c2, n, le) = (
+                f(&fixed.c0),
+                f(&fixed.c1),
+                f(&fixed.c2),
+                f(&fixed.normal),
+                f(&fixed.le),
+            );
+            let (area, two_sided) = (fixed.area[j as usize], fixed.two_sided[j as usize]);
+            for (k, &light) in light.iter().enumerate() {
+                let here = light == j;
+                ch.c0.set_where(k, here, c0);
+                ch.c1.set_where(k, here, c1);
+                ch.c2.set_where(k, here, c2);
+                ch.n.set_where(k, here, n);
+                ch.le.set_where(k, here, le);
+                ch.area[k] = if here { area } else { ch.area[k] };
+                ch.two_sided[k] = if here { two_sided } else { ch.two_sided[k] };
+            }
+        }
+        return;
+    }
     if let Some(s) = spatial {
         for (l, weights) in ch.weights[..s.count()].iter_mut().enumerate() {
             for (k, w) in weights.iter_mut().enumerate() {

@@ -45,12 +45,24 @@ impl PowerLightSampler {
     pub fn is_empty(&self) -> bool {
         self.table.is_empty()
     }
+
+    /// [`LightSampler::sample`] where there is a light with power (not
+    /// [`PowerLightSampler::is_empty`]), branch free for loops across SIMD lanes
+    /// ([`AliasTable::sample_lane`]): `(light, pmf, remapped u)`.
+    #[inline(always)]
+    pub fn sample_lane(&self, u: f32) -> (u32, f32, f32) {
+        self.table.sample_lane(u)
+    }
+
+    /// The alias table the choice draws from.
+    pub fn table(&self) -> &AliasTable {
+        &self.table
+    }
 }
 
 impl LightSampler for PowerLightSampler {
     fn sample(&self, _: &SurfacePoint, u: f32) -> Option<(u32, f32, f32)> {
-        let (i, remapped) = self.table.sample_remapped(u)?;
-        Some((i as u32, self.table.pmf(i), remapped))
+        (!self.table.is_empty()).then(|| self.sample_lane(u))
     }
 
     fn pmf(&self, _: &SurfacePoint, light: u32) -> f32 {

@@ -28,7 +28,9 @@
 //! ones with their delta lobes and no light sampling; BSDF samples pass as (sample,
 //! valid) pairs, not `Option`s (see `bsdf_sample`). Only the loads that depend on a lane's
 //! data (the triangle, the chosen light, texture lookups: a textured material's
-//! parameters and a normal map's normal) are gathered in scalar loops.
+//! parameters and a normal map's normal) are gathered in scalar loops; where the lights
+//! are a few fixed triangles, the chosen light is blended in across lanes
+//! ([`FixedLights`]).
 //!
 //! Conventions are the estimator's ([`super`]) and the BSDFs' ([`crate::bsdf`]):
 //! world-space directions, `_local` in the shading frame, solid-angle pdfs; reflective
@@ -969,8 +971,9 @@ fn reconstruct<const KIND: u8>(settings: &RenderSettings, g: &Gathered, sf: &mut
     }
 }
 
-/// Picks each deep lane's light (scalar: the choice reads the light table). Mirror lanes
-/// sample no light (a delta BSDF is not lit by light sampling). A spatial choice weighs
+/// Picks each deep lane's light: across lanes for [`FixedLights`], else lane by lane (the
+/// choice reads the light table). Mirror lanes sample no light (a delta BSDF is not lit
+/// by light sampling). A spatial choice weighs
 /// the lights first, across lanes: one light for 16 lanes per vector, where the per-path
 /// choice weighs one lane's 16 light slots, most of them empty (the same bits).
 #[inline(always)]

@@ -210,14 +210,14 @@ impl AliasTable {
         if self.pmf.is_empty() {
             return None;
         }
-        let (i, _, remapped) = self.sample_lane(u);
+        let (i, _, remapped) = self.sample_with_pmf(u);
         Some((i as usize, remapped))
     }
 
     /// [`AliasTable::sample_remapped`] of a table that is not empty, with the chosen
     /// index's probability: `(index, pmf, remapped u)` ([`alias_draw`]).
     #[inline(always)]
-    pub fn sample_lane(&self, u: f32) -> (u32, f32, f32) {
+    pub fn sample_with_pmf(&self, u: f32) -> (u32, f32, f32) {
         // A load out of range (none is, in a table that is not empty) answers a default.
         alias_draw(
             self.prob.len() as u32,

@@ -325,7 +325,8 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
 /// roughness texture makes mirror points too), a bump map and a normal map; the sixth is
 /// the shipped cut-outs scene (a textured floor, a normal-mapped sphere and a glossy fence
 /// with an alpha mask), at a resolution whose ray cones are narrow enough for the MIP
-/// level to depend on the width the lanes carry.
+/// level to depend on the width the lanes carry. One more chooses among three lamps of
+/// unequal power across the lanes (six fixed triangles, no environment).
 #[test]
 fn the_lane_kernel_makes_the_per_path_image() {
     use renderer::scene::IntegratorKind;
@@ -549,6 +550,81 @@ fn the_lane_kernel_makes_the_per_path_image() {
         corners = [[-0.6, 2.6, -0.6], [0.6, 2.6, -0.6], [0.6, 2.6, 0.6], [-0.6, 2.6, 0.6]]
         material = "lamp"
         emission = [15, 14, 12]
+        "#,
+        // Lights chosen by power in one loop across the lanes (at most 16 fixed triangles,
+        // no environment): three lamps of unequal power, so that the alias table's aliases
+        // are taken, one of them two-sided; mirror points of a textured conductor in the
+        // reflective chunks, which sample no light.
+        r#"
+        version = 1
+        [render]
+        resolution = [32, 24]
+        spp = 4
+        max_depth = 6
+        light_choice = "power"
+        [camera]
+        look_from = [0, 1.6, 4.5]
+        look_at = [0, 0.6, 0]
+        fov = 45
+        [materials.floor]
+        type = "diffuse"
+        reflectance = 0.6
+        [materials.rough]
+        type = "conductor"
+        f0 = { texture = "cut-outs/tiles.png" }
+        roughness = { texture = "cut-outs/tiles.png", channel = "g" }
+        [materials.plastic]
+        type = "glossy"
+        diffuse = [0.5, 0.2, 0.1]
+        specular = 0.04
+        roughness = 0.2
+        [materials.mirror]
+        type = "mirror"
+        [materials.glass]
+        type = "dielectric"
+        eta = 1.5
+        [materials.lamp]
+        type = "diffuse"
+        reflectance = 0
+        [[shapes]]
+        type = "quad"
+        corners = [[-3, 0, 3], [3, 0, 3], [3, 0, -3], [-3, 0, -3]]
+        material = "floor"
+        [[shapes]]
+        type = "quad"
+        corners = [[-3, 0, -1.5], [3, 0, -1.5], [3, 2.5, -1.5], [-3, 2.5, -1.5]]
+        material = "mirror"
+        [[shapes]]
+        type = "sphere"
+        center = [-0.8, 0.5, 0.3]
+        radius = 0.5
+        material = "rough"
+        [[shapes]]
+        type = "sphere"
+        center = [0.8, 0.5, 0.6]
+        radius = 0.5
+        material = "plastic"
+        [[shapes]]
+        type = "sphere"
+        center = [0, 0.3, 1.2]
+        radius = 0.3
+        material = "glass"
+        [[shapes]]
+        type = "quad"
+        corners = [[-0.6, 2.6, -0.6], [0.6, 2.6, -0.6], [0.6, 2.6, 0.6], [-0.6, 2.6, 0.6]]
+        material = "lamp"
+        emission = [15, 14, 12]
+        [[shapes]]
+        type = "quad"
+        corners = [[1.5, 0.2, -1], [2.0, 0.2, -1], [2.0, 1.2, -0.8], [1.5, 1.2, -0.8]]
+        material = "lamp"
+        emission = [2, 4, 8]
+        two_sided = true
+        [[shapes]]
+        type = "quad"
+        corners = [[-2.2, 1.8, 0.5], [-2.0, 1.8, 0.5], [-2.0, 1.8, 0.3], [-2.2, 1.8, 0.3]]
+        material = "lamp"
+        emission = [60, 40, 20]
         "#,
     ];
     let mut scenes: Vec<_> = texts.iter().map(|t| common::scene(t)).collect();

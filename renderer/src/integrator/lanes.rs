@@ -309,12 +309,14 @@ pub struct LaneScene<'s> {
 
 /// A scene's lights where there are at most [`LANES`] and every one is a triangle that
 /// never moves and exists over the whole shutter, chosen by power: their alias table and
-/// shapes in arrays of [`LANES`] slots, so that a chunk chooses and loads its lanes'
-/// lights in one loop without bounds checks, which LLVM vectorises (gathers), instead of
-/// lane by lane through the [`Light`] enum.
+/// shapes in arrays of [`LANES`] slots. A chunk then chooses its lanes' lights in one loop
+/// across the lanes (loads from the slots without bounds checks) and blends each light
+/// into the lanes that chose it (one select per light), where other scenes' lights are
+/// loaded lane by lane through the [`Light`] enum.
 #[derive(Default)]
 struct FixedLights {
-    n: u32,
+    /// Lights in use (the slots past it are empty).
+    count: u32,
     prob: Lanes<f32>,
     alias: Lanes<u32>,
     pmf: Lanes<f32>,
@@ -330,18 +332,20 @@ struct FixedLights {
 impl FixedLights {
     /// The lights of `scene`, if they are at most [`LANES`] fixed triangles chosen by power.
     fn of(scene: &Scene) -> Option<FixedLights> {
-        let ChoiceSampler::Power(choice) = scene.lights.sampler() else {
+        let ChoiceSampler::Power(power) = scene.lights.sampler() else {
             return None;
         };
         let n = scene.lights.triangle_count();
-        if choice.is_empty() || scene.lights.environment().is_some() || n > LANES {
+        if power.is_empty() || scene.lights.environment().is_some() || n > LANES {
             return None;
         }
+        // Without an environment, the table has a slot per triangle light.
+        debug_assert_eq!(power.table().slots().count(), n);
         let mut f = FixedLights {
-            n: n as u32,
+            count: n as u32,
             ..FixedLights::default()
         };
-        for (i, (prob, alias, pmf)) in choice.table().slots().enumerate() {
+        for (i, (prob, alias, pmf)) in power.table().slots().enumerate() {
             (f.prob[i], f.alias[i], f.pmf[i]) = (prob, alias, pmf);
         }
         for i in 0..n {
@@ -366,10 +370,10 @@ impl FixedLights {
     /// [`crate::light::Lights::choose`] makes it.
     #[inline(always)]
     fn choose(&self, u: f32) -> (u32, f32, f32) {
-        // Indices below `n` ≤ LANES: the mask changes none, and drops the bounds checks.
+        // Indices below `count` ≤ LANES: the mask changes none, and drops the bounds checks.
         let slot = |i: u32| i as usize % LANES;
         let (i, pmf, ux) = alias_draw(
-            self.n,
+            self.count,
             u,
             |i| self.prob[slot(i)],
             |i| self.alias[slot(i)],
@@ -973,9 +977,9 @@ fn reconstruct<const KIND: u8>(settings: &RenderSettings, g: &Gathered, sf: &mut
 
 /// Picks each deep lane's light: across lanes for [`FixedLights`], else lane by lane (the
 /// choice reads the light table). Mirror lanes sample no light (a delta BSDF is not lit
-/// by light sampling). A spatial choice weighs
-/// the lights first, across lanes: one light for 16 lanes per vector, where the per-path
-/// choice weighs one lane's 16 light slots, most of them empty (the same bits).
+/// by light sampling). A spatial choice weighs the lights first, across lanes: one light
+/// for 16 lanes per vector, where the per-path choice weighs one lane's 16 light slots,
+/// most of them empty (the same bits).
 #[inline(always)]
 fn choose<const KIND: u8>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut Chosen) {
     let (lights, geometry) = (&ls.scene.lights, &ls.scene.geometry);
@@ -986,8 +990,8 @@ fn choose<const KIND: u8>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut 
     if let Some(fixed) = &ls.fixed_lights {
         // Every lane computes its choice; the lanes that sample none (past the chunk's end,
         // at the depth limit, on a mirror) are marked so.
-        let mut light = [0u32; LANES];
-        for (k, light) in light.iter_mut().enumerate() {
+        let mut chosen_light = [0u32; LANES];
+        for (k, light) in chosen_light.iter_mut().enumerate() {
             let (i, pmf, ux) = fixed.choose(g.u_light[0][k]);
             let mirror = KIND != LAMBERTIAN && g.mirror[k];
             *light = i;
@@ -998,7 +1002,7 @@ fn choose<const KIND: u8>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut 
         }
         // Each light is loaded into the lanes that chose it: per light one select across
         // the lanes (vector blends), where loads by each lane's index stay scalar.
-        for j in 0..fixed.n {
+        for j in 0..fixed.count {
             let f = |v: &V3s| v.get(j as usize);
             let (c0, c1, c2, n, le) = (
                 f(&fixed.c0),
@@ -1008,7 +1012,7 @@ fn choose<const KIND: u8>(ls: &LaneScene, g: &Gathered, sf: &Surfaces, ch: &mut 
                 f(&fixed.le),
             );
             let (area, two_sided) = (fixed.area[j as usize], fixed.two_sided[j as usize]);
-            for (k, &light) in light.iter().enumerate() {
+            for (k, &light) in chosen_light.iter().enumerate() {
                 let here = light == j;
                 ch.c0.set_where(k, here, c0);
                 ch.c1.set_where(k, here, c1);

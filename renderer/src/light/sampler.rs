@@ -46,15 +46,8 @@ impl PowerLightSampler {
         self.table.is_empty()
     }
 
-    /// [`LightSampler::sample`] where there is a light with power (not
-    /// [`PowerLightSampler::is_empty`]), branch free for loops across SIMD lanes
-    /// ([`AliasTable::sample_lane`]): `(light, pmf, remapped u)`.
-    #[inline(always)]
-    pub fn sample_lane(&self, u: f32) -> (u32, f32, f32) {
-        self.table.sample_lane(u)
-    }
-
-    /// The alias table the choice draws from.
+    /// The alias table the choice draws from (a copy of it in another layout draws the
+    /// same choices through [`crate::math::alias_draw`]).
     pub fn table(&self) -> &AliasTable {
         &self.table
     }
@@ -62,7 +55,7 @@ impl PowerLightSampler {
 
 impl LightSampler for PowerLightSampler {
     fn sample(&self, _: &SurfacePoint, u: f32) -> Option<(u32, f32, f32)> {
-        (!self.table.is_empty()).then(|| self.sample_lane(u))
+        (!self.table.is_empty()).then(|| self.table.sample_with_pmf(u))
     }
 
     fn pmf(&self, _: &SurfacePoint, light: u32) -> f32 {

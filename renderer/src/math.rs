@@ -246,9 +246,11 @@ impl AliasTable {
 
 /// One draw from an alias table of `n` ≥ 1 slots whose entries `prob`, `alias` and `pmf`
 /// return by index ([`AliasTable`]'s, or a copy of them): `(index, pmf, u remapped)`, as
-/// [`AliasTable::sample_remapped`] describes. Branch free (both cases computed, one
-/// taken), so that a loop of it across SIMD lanes vectorises where the entries load
-/// without bounds checks (the lane kernel's light choice); the same bits as one call.
+/// [`AliasTable::sample_remapped`] describes. Written branch free (both cases computed,
+/// one taken) for the lane kernel's loop over a chunk's lanes, which loads the entries
+/// without bounds checks; the same bits as one call. (LLVM still compiles that loop to
+/// scalar code with a branch, on this build: the light choice's gain is elsewhere, see
+/// `integrator::lanes::FixedLights`.)
 #[inline(always)]
 pub fn alias_draw(
     n: u32,

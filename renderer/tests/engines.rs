@@ -553,8 +553,9 @@ fn the_lane_kernel_makes_the_per_path_image() {
         "#,
         // Lights chosen by power in one loop across the lanes (at most 16 fixed triangles,
         // no environment): three lamps of unequal power, so that the alias table's aliases
-        // are taken, one of them two-sided; mirror points of a textured conductor in the
-        // reflective chunks, which sample no light.
+        // are taken, one of them two-sided. The textured conductor has mirror points in the
+        // reflective chunks; they sample no light, though no pixel would show it if they
+        // did (their BSDF is zero towards a light point, so no shadow ray goes out).
         r#"
         version = 1
         [render]

@@ -310,9 +310,10 @@ pub struct LaneScene<'s> {
 /// A scene's lights where there are at most [`LANES`] and every one is a triangle that
 /// never moves and exists over the whole shutter, chosen by power: their alias table and
 /// shapes in arrays of [`LANES`] slots. A chunk then chooses its lanes' lights in one loop
-/// across the lanes (loads from the slots without bounds checks) and blends each light
-/// into the lanes that chose it (one select per light), where other scenes' lights are
-/// loaded lane by lane through the [`Light`] enum.
+/// across the lanes (loads from the slots without bounds checks; LLVM keeps this one
+/// scalar) and blends each light into the lanes that chose it (one select per light,
+/// masked vector stores), where other scenes' lights are loaded lane by lane through the
+/// [`Light`] enum.
 #[derive(Default)]
 struct FixedLights {
     /// Lights in use (the slots past it are empty).

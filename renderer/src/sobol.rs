@@ -267,11 +267,15 @@ fn coordinate_seed(pad_seed: u32, c: u32) -> u32 {
 #[inline(always)]
 pub fn pad_coords<const N: usize>(reversed_index: u32, pad_seed: u32) -> [f32; N] {
     let t = laine_karras_permutation(reversed_index, pad_seed);
+    // Bit `b` is bit `b` of the shuffled index (its 24 low bits).
+    let shuffled = t.reverse_bits() & 0xff_ffff;
     let mut y = [0u32; N];
     for (c, y) in y.iter_mut().enumerate() {
         if c == 0 {
             // Dimension 0 is van der Corput's: its reversed coordinate is the index.
-            *y = t.reverse_bits() & 0xff_ffff;
+            *y = shuffled;
+        } else if c == 1 {
+            *y = pascal_product(shuffled);
         } else {
             for (b, &direction) in REVERSED_DIRECTIONS[c].iter().enumerate() {
                 // All ones where bit `b` of the shuffled index (bit 31 − b of `t`) is set.
@@ -288,6 +292,24 @@ pub fn pad_coords<const N: usize>(reversed_index: u32, pad_seed: u32) -> [f32; N
         *out = x as i32 as f32 * (1.0 / (1u32 << 24) as f32);
     }
     out
+}
+
+/// Sobol dimension 1's coordinate of the index whose bits are `x`, reversed (as
+/// [`REVERSED_DIRECTIONS`]`[1]` makes it, in five steps rather than one per index bit).
+/// That dimension's generator matrix is Pascal's triangle mod 2: by Lucas' theorem the
+/// binomial coefficient `C(b, j)` is odd exactly where the bits of `j` are a subset of
+/// those of `b`, so bit `j` of the reversed coordinate is the XOR of the index bits `b`
+/// whose positions are supersets of `j`'s. That superset sum is taken over one bit of the
+/// position at a time: in step `k`, every position `j` without bit `k` takes in position
+/// `j + 2^k`.
+#[inline(always)]
+fn pascal_product(mut x: u32) -> u32 {
+    x ^= (x >> 1) & 0x5555_5555;
+    x ^= (x >> 2) & 0x3333_3333;
+    x ^= (x >> 4) & 0x0f0f_0f0f;
+    x ^= (x >> 8) & 0x00ff_00ff;
+    x ^= (x >> 16) & 0x0000_ffff;
+    x
 }
 
 /// One mix of a 64-bit state with a word (a bijection in `w` for fixed `h`), cheaper than
@@ -421,6 +443,30 @@ mod tests {
         let four: [f32; 4] = pad_coords(r, s);
         let two: [f32; 2] = pad_coords(r, s);
         assert_eq!(&four[..2], &two[..]);
+    }
+
+    /// The five-step product is the direction numbers' one-bit-at-a-time product, for
+    /// every 24-bit index with at most three bits set and for random ones.
+    #[test]
+    fn dimension_one_in_five_steps_is_the_direction_product() {
+        let by_directions = |x: u32| {
+            (0..INDEX_BITS)
+                .filter(|&b| x >> b & 1 == 1)
+                .fold(0, |y, b| y ^ REVERSED_DIRECTIONS[1][b])
+        };
+        let mut indices: Vec<u32> = vec![0];
+        for a in 0..INDEX_BITS {
+            for b in a..INDEX_BITS {
+                for c in b..INDEX_BITS {
+                    indices.push(1 << a | 1 << b | 1 << c);
+                }
+            }
+        }
+        let mut rng = SplitMix64(11);
+        indices.extend((0..100_000).map(|_| (rng.next_f64() * 16_777_216.0) as u32));
+        for x in indices {
+            assert_eq!(pascal_product(x), by_directions(x), "index bits {x:#08x}");
+        }
     }
 
     #[test]

@@ -341,11 +341,27 @@ fn bench_reports_rates_shares_and_the_traversal_ceiling() {
             (f(&c["ceiling_msamples_s"]) * floor - 1.0).abs() < 1e-9,
             "{r}"
         );
-        for mode in ["packets", "sorted_packets"] {
+        for mode in ["single", "packets", "sorted_packets"] {
             for kind in ["camera", "bounce", "shadow"] {
                 assert!(f(&c[mode][kind]) > 0.0, "{mode} {kind}: {r}");
             }
         }
+        // The render beyond the packets' traversal of its rays in recorded order.
+        let rays = report["rays"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(f)
+            .collect::<Vec<_>>();
+        let per_camera = |n: f64| n / rays[0];
+        let p = &c["packets"];
+        let packets_us = 1.0 / f(&p["camera"])
+            + per_camera(rays[1]) / f(&p["bounce"])
+            + per_camera(rays[2]) / f(&p["shadow"]);
+        assert!(
+            (f(&c["above_packets_us_per_sample"]) - (render - packets_us)).abs() < 1e-9,
+            "{r}"
+        );
     }
 }
 

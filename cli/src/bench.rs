@@ -145,6 +145,9 @@ impl MixRates {
 /// The traversal ceiling of one thread count (`--ceiling`).
 #[derive(Serialize, Default, Clone)]
 struct Ceiling {
+    /// The mix traced one ray at a time (with `--batched`, the rates `Rates` holds are
+    /// the packets').
+    single: MixRates,
     /// The mix traced in packets, in recorded order.
     packets: MixRates,
     /// The mix traced in packets after sorting for coherence.
@@ -155,6 +158,10 @@ struct Ceiling {
     /// Samples/s at that traversal time and zero cost for everything else: no renderer
     /// tracing this mix through this backend can be faster, in M samples/s.
     ceiling_msamples_s: f64,
+    /// The render's time per camera sample beyond the packets' traversal of its rays in
+    /// recorded order (the query mode the wavefront engine uses): its shading, sampling,
+    /// light selection and film, in µs (None without a render).
+    above_packets_us_per_sample: Option<f64>,
 }
 
 #[derive(Serialize, Default, Clone)]
@@ -184,11 +191,14 @@ impl Rates {
         let measured = self.mix_rates();
         self.traversal_us_per_sample = measured.us_per_sample(mix);
         if let Some(c) = &mut self.ceiling {
-            let best = measured.best(&c.packets).best(&c.sorted_packets);
+            let best = c.single.best(&c.packets).best(&c.sorted_packets);
             c.floor_us_per_sample = best.us_per_sample(mix);
             c.ceiling_msamples_s = 1.0 / c.floor_us_per_sample;
         }
         self.render_us_per_sample = self.render_msamples_s.map(|r| 1.0 / r);
+        if let (Some(c), Some(r)) = (&mut self.ceiling, self.render_us_per_sample) {
+            c.above_packets_us_per_sample = Some(r - c.packets.us_per_sample(mix));
+        }
         self.traversal_share = self
             .render_us_per_sample
             .map(|r| self.traversal_us_per_sample / r);
@@ -265,6 +275,11 @@ fn rates<A: Accel>(accel: &A, scene: &Scene, plan: Plan) -> Rates {
         bounce_mrays_s: measured.bounce,
         shadow_mrays_s: measured.shadow,
         ceiling: plan.sorted.map(|sorted| Ceiling {
+            single: if plan.batched {
+                MixRates::measure(accel, plan.mix, false)
+            } else {
+                measured
+            },
             packets: MixRates::measure(accel, plan.mix, true),
             sorted_packets: MixRates::measure(accel, sorted, true),
             ..Ceiling::default()
@@ -346,6 +361,7 @@ fn median_rates(t: usize, r: &[Rates]) -> Rates {
                 )
             };
             Ceiling {
+                single: of(|c| c.single),
                 packets: of(|c| c.packets),
                 sorted_packets: of(|c| c.sorted_packets),
                 ..Ceiling::default()
@@ -553,29 +569,31 @@ fn print_ceiling(results: &[BackendResult]) {
         return;
     }
     println!();
-    println!("| backend | threads | camera Mrays/s (single / packets / sorted packets) | bounce | shadow | traversal floor (µs/sample) | ceiling (M samples/s) | render (M samples/s) |");
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+    println!("| backend | threads | camera Mrays/s (single / packets / sorted packets) | bounce | shadow | traversal floor (µs/sample) | ceiling (M samples/s) | render (M samples/s) | render beyond packets' traversal (µs/sample) |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in results {
         for x in &r.rates {
             if let Some(c) = &x.ceiling {
-                let modes = |single: f64, f: fn(&MixRates) -> f64| {
+                let modes = |f: fn(&MixRates) -> f64| {
                     format!(
-                        "{single:.2} / {:.2} / {:.2}",
+                        "{:.2} / {:.2} / {:.2}",
+                        f(&c.single),
                         f(&c.packets),
                         f(&c.sorted_packets)
                     )
                 };
+                let or_dash = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
                 println!(
-                    "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {} |",
+                    "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {} | {} |",
                     r.backend,
                     x.threads,
-                    modes(x.camera_mrays_s, |m| m.camera),
-                    modes(x.bounce_mrays_s, |m| m.bounce),
-                    modes(x.shadow_mrays_s, |m| m.shadow),
+                    modes(|m| m.camera),
+                    modes(|m| m.bounce),
+                    modes(|m| m.shadow),
                     c.floor_us_per_sample,
                     c.ceiling_msamples_s,
-                    x.render_msamples_s
-                        .map_or("-".into(), |v| format!("{v:.3}"))
+                    or_dash(x.render_msamples_s),
+                    or_dash(c.above_packets_us_per_sample)
                 );
             }
         }

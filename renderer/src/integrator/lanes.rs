@@ -808,8 +808,10 @@ fn write_back(
             state.prev_pdf = out.pdf[k];
             state.cone_width = g.cone_width[k];
             state.segment += 1;
-            state.ray = out.next.get(k);
-            next_live.push(i, &state.ray);
+            // Pushed from the lanes, not read back from the path just written.
+            let next = out.next.get(k);
+            state.ray = next;
+            next_live.push(i, &next);
             // The normal on the side lit, as `PathState::prev_sp` keeps it. Stored after
             // the push, whose branch parts these stores from those above: together, LLVM
             // loaded their 16 floats from 16 lists with two AVX-512 gathers, slower than

@@ -419,10 +419,15 @@ const _: () = {
 /// The independent sampler's numbers of vertex `k` of the sample whose seed is
 /// `sample_seed` ([`PixelSampler::seeds`]), in [`VertexSamples`]' field order (light point
 /// x, y, roulette, BSDF direction x, y, lobe): exactly [`PixelSampler::vertex`]'s, but the
-/// lobe number only where `LOBE` (else 0, for kernels whose BSDFs have one lobe). Integer
-/// hashing without branches, for loops across paths ([`VertexBatch`], the lane kernel).
+/// lobe number only where `LOBE` (else 0, for kernels whose BSDFs have one lobe) and the
+/// roulette number only where `ROULETTE` (else 0, for vertices that roulette cannot end:
+/// [`crate::integrator::RouletteRule::may_end`]). Integer hashing without branches, for
+/// loops across paths ([`VertexBatch`], the lane kernel).
 #[inline(always)]
-pub fn independent_vertex<const LOBE: bool>(sample_seed: u64, k: u32) -> [f32; 6] {
+pub fn independent_vertex<const LOBE: bool, const ROULETTE: bool>(
+    sample_seed: u64,
+    k: u32,
+) -> [f32; 6] {
     // The dimension of each use relative to the vertex's first one (the table is affine
     // in k, so vertex 0 gives the offsets).
     let v0 = sample_dims::vertex(0);
@@ -431,7 +436,7 @@ pub fn independent_vertex<const LOBE: bool>(sample_seed: u64, k: u32) -> [f32; 6
     [
         u(v0.light_point),
         u(v0.light_point + 1),
-        u(v0.roulette),
+        if ROULETTE { u(v0.roulette) } else { 0.0 },
         u(v0.bsdf_direction),
         u(v0.bsdf_direction + 1),
         if LOBE { u(v0.bsdf_lobe) } else { 0.0 },
@@ -441,15 +446,27 @@ pub fn independent_vertex<const LOBE: bool>(sample_seed: u64, k: u32) -> [f32; 6
 /// The Sobol sampler's numbers of vertex `k` of the sample whose Sobol seed and reversed
 /// index are `sobol_seed` and `reversed_index` ([`PixelSampler::seeds`]), in
 /// [`VertexSamples`]' field order: exactly [`PixelSampler::vertex`]'s (the lobe number
-/// only where `LOBE`), as [`independent_vertex`] for the independent sampler.
+/// only where `LOBE`, the roulette number only where `ROULETTE`), as
+/// [`independent_vertex`] for the independent sampler.
 #[inline(always)]
-pub fn sobol_vertex<const LOBE: bool>(sobol_seed: u32, reversed_index: u32, k: u32) -> [f32; 6] {
+pub fn sobol_vertex<const LOBE: bool, const ROULETTE: bool>(
+    sobol_seed: u32,
+    reversed_index: u32,
+    k: u32,
+) -> [f32; 6] {
     // The layout is checked at compile time (above).
     let light_pad = sample_dims::vertex(k).light_point / 4;
-    let [a, b, c]: [f32; 3] = pad_coords(reversed_index, pad_seed(sobol_seed, light_pad));
-    let bsdf_pad = pad_seed(sobol_seed, light_pad + 1);
+    let light_seed = pad_seed(sobol_seed, light_pad);
     // A pad's coordinates are computed independently, so its first two are the same
-    // without the third (the costly part of each is the Sobol matrix product).
+    // without the third (the costly part of each is the Sobol matrix product: the
+    // roulette number's is the pad's one 24-step loop).
+    let [a, b, c] = if ROULETTE {
+        pad_coords(reversed_index, light_seed)
+    } else {
+        let [a, b]: [f32; 2] = pad_coords(reversed_index, light_seed);
+        [a, b, 0.0]
+    };
+    let bsdf_pad = pad_seed(sobol_seed, light_pad + 1);
     let [d, e, f] = if LOBE {
         pad_coords(reversed_index, bsdf_pad)
     } else {
@@ -534,13 +551,16 @@ impl VertexBatch {
             SamplerKind::Independent => {
                 for j in 0..n {
                     [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =
-                        independent_vertex::<true>(seeds[j], vertices[j]);
+                        independent_vertex::<true, true>(seeds[j], vertices[j]);
                 }
             }
             SamplerKind::Sobol => {
                 for j in 0..n {
-                    [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =
-                        sobol_vertex::<true>(sobol_seeds[j], reversed_indices[j], vertices[j]);
+                    [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] = sobol_vertex::<true, true>(
+                        sobol_seeds[j],
+                        reversed_indices[j],
+                        vertices[j],
+                    );
                 }
             }
         }

@@ -714,11 +714,16 @@ fn shade_chunk<const KIND: u8>(
     g.n = chunk.len();
     gather::<KIND>(ls, paths, live, hits, chunk, g);
     if draw_across {
-        // Lambertian chunks read no lobe number.
-        if KIND == LAMBERTIAN {
-            draw_numbers::<false>(settings.sampler, g);
-        } else {
-            draw_numbers::<true>(settings.sampler, g);
+        // Lambertian chunks read no lobe number, and chunks whose paths roulette cannot
+        // end here (every path of a step has come as far: in all steps before the
+        // roulette depth) no roulette number.
+        let roulette = RouletteRule::of(settings);
+        let rouletted = (0..g.n).any(|k| g.deep[k] & roulette.may_end(g.segment[k] + 1));
+        match (KIND == LAMBERTIAN, rouletted) {
+            (true, false) => draw_numbers::<false, false>(settings.sampler, g),
+            (true, true) => draw_numbers::<false, true>(settings.sampler, g),
+            (false, false) => draw_numbers::<true, false>(settings.sampler, g),
+            (false, true) => draw_numbers::<true, true>(settings.sampler, g),
         }
     } else {
         for (k, &j) in chunk.iter().enumerate() {
@@ -753,20 +758,22 @@ fn set_numbers(g: &mut Gathered, k: usize, u: [f32; 6]) {
 
 /// Draws every lane's vertex numbers from its gathered seeds, one loop across lanes (the
 /// sampler's hashing in SIMD: the same bits as per path); the lobe number only where
-/// `LOBE` (a Lambertian chunk reads none). Padding lanes draw from stale seeds,
-/// harmlessly: nothing reads them.
+/// `LOBE` (a Lambertian chunk reads none), the roulette number only where `ROULETTE` (no
+/// lane's roulette survival is below 1 without it: `shade` does not read it). Padding
+/// lanes draw from stale seeds, harmlessly: nothing reads them.
 #[inline(always)]
-fn draw_numbers<const LOBE: bool>(kind: SamplerKind, g: &mut Gathered) {
+fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(kind: SamplerKind, g: &mut Gathered) {
     match kind {
         SamplerKind::Sobol => {
             for k in 0..LANES {
-                let u = sobol_vertex::<LOBE>(g.sobol_seed[k], g.reversed_index[k], g.vertex[k]);
+                let (seed, index) = (g.sobol_seed[k], g.reversed_index[k]);
+                let u = sobol_vertex::<LOBE, ROULETTE>(seed, index, g.vertex[k]);
                 set_numbers(g, k, u);
             }
         }
         SamplerKind::Independent => {
             for k in 0..LANES {
-                let u = independent_vertex::<LOBE>(g.sample_seed[k], g.vertex[k]);
+                let u = independent_vertex::<LOBE, ROULETTE>(g.sample_seed[k], g.vertex[k]);
                 set_numbers(g, k, u);
             }
         }

@@ -372,6 +372,13 @@ impl RouletteRule {
         }
     }
 
+    /// Whether roulette can end a path with `segment` segments ([`RouletteRule::survival`]
+    /// below 1 for some throughput): where it cannot, its number is not read.
+    #[inline(always)]
+    pub fn may_end(&self, segment: u32) -> bool {
+        segment > self.depth && (self.throughput || self.fixed < 1.0)
+    }
+
     /// The survival probability of a path with `segment` segments and throughput `beta`.
     #[inline(always)]
     pub fn survival(&self, segment: u32, beta: Rgb) -> f32 {
@@ -399,5 +406,41 @@ pub fn resolve_shadow<A: Accel>(
     counts.shadow += 1;
     if !accel.occluded(&q.ray, q.t_max) {
         state.l += q.contribution;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{RenderSettings, RouletteKind};
+
+    /// `may_end` is true exactly where some throughput survives with probability below 1,
+    /// for every policy and segment count around the roulette depth.
+    #[test]
+    fn roulette_may_end_a_path_exactly_where_survival_can_be_below_one() {
+        let throughputs = [0.0, 1e-3, 0.5, 0.95, 1.0, 7.0].map(Rgb::splat);
+        for kind in [
+            RouletteKind::Off,
+            RouletteKind::Fixed(0.6),
+            RouletteKind::Fixed(1.0),
+            RouletteKind::Throughput,
+        ] {
+            for depth in [0, 1, 4] {
+                let s = RenderSettings {
+                    roulette: kind,
+                    roulette_depth: depth,
+                    ..RenderSettings::default()
+                };
+                let rule = RouletteRule::of(&s);
+                for segment in 0..8 {
+                    let below = throughputs.iter().any(|&b| rule.survival(segment, b) < 1.0);
+                    assert_eq!(
+                        rule.may_end(segment),
+                        below,
+                        "{kind:?}, depth {depth}, segment {segment}"
+                    );
+                }
+            }
+        }
     }
 }

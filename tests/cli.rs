@@ -346,6 +346,8 @@ fn bench_reports_rates_shares_and_the_traversal_ceiling() {
                 assert!(f(&c[mode][kind]) > 0.0, "{mode} {kind}: {r}");
             }
         }
+        // Without `--batched` the rates measured are the single rays'.
+        assert_eq!(f(&c["single"]["camera"]), f(&r["camera_mrays_s"]), "{r}");
         // The render beyond the packets' traversal of its rays in recorded order.
         let rays = report["rays"]
             .as_array()
@@ -362,6 +364,36 @@ fn bench_reports_rates_shares_and_the_traversal_ceiling() {
             (f(&c["above_packets_us_per_sample"]) - (render - packets_us)).abs() < 1e-9,
             "{r}"
         );
+    }
+    // With `--batched` the rates measured are the packets', and the ceiling's single rays
+    // a measurement of their own (not a copy of those rates).
+    let o = run(&[
+        "bench",
+        "--accel",
+        "embree",
+        "--threads",
+        "1",
+        "--runs",
+        "1",
+        "--rays",
+        "2000",
+        "--res",
+        "32x32",
+        "--render-spp",
+        "0",
+        "--ceiling",
+        "--batched",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let r = &report["backends"][0]["rates"][0];
+    for kind in ["camera", "bounce", "shadow"] {
+        let single = r["ceiling"]["single"][kind].as_f64().unwrap();
+        let measured = r[format!("{kind}_mrays_s")].as_f64().unwrap();
+        assert!(single > 0.0 && single != measured, "{kind}: {r}");
     }
 }
 

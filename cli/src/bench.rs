@@ -159,8 +159,9 @@ struct Ceiling {
     /// tracing this mix through this backend can be faster, in M samples/s.
     ceiling_msamples_s: f64,
     /// The render's time per camera sample beyond the packets' traversal of its rays in
-    /// recorded order (the query mode the wavefront engine uses): its shading, sampling,
-    /// light selection and film, in µs (None without a render).
+    /// recorded order, in µs (None without a render): for the wavefront engine, which
+    /// traces packets, an estimate of its shading, sampling, light selection and film (the
+    /// recorded order is path by path, not the engine's).
     above_packets_us_per_sample: Option<f64>,
 }
 

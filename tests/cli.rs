@@ -290,33 +290,30 @@ fn assert_renders_alike(dir: &Path, scene: &Path, reimported: &Path, res: &str) 
     );
 }
 
-#[test]
-fn bench_reports_rates_shares_and_the_traversal_ceiling() {
+/// `ember bench` of the built-in scene with the traversal ceiling, a small ray mix and
+/// `args`: its standard output and JSON report.
+fn bench_with_ceiling(args: &[&str]) -> (String, serde_json::Value) {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("bench.json");
-    let o = run(&[
-        "bench",
-        "--accel",
-        "embree,bvh",
-        "--threads",
-        "1",
-        "--runs",
-        "1",
-        "--rays",
-        "2000",
+    let mut all = vec!["bench", "--threads", "1", "--runs", "1", "--rays", "2000"];
+    all.extend([
         "--res",
         "32x32",
-        "--render-spp",
-        "1",
         "--ceiling",
         "--json",
         json.to_str().unwrap(),
     ]);
+    all.extend(args);
+    let o = run(&all);
     assert!(o.status.success(), "{}", stderr(&o));
-    let stdout = String::from_utf8_lossy(&o.stdout);
+    let report = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    (String::from_utf8_lossy(&o.stdout).into_owned(), report)
+}
+
+#[test]
+fn bench_reports_rates_shares_and_the_traversal_ceiling() {
+    let (stdout, report) = bench_with_ceiling(&["--accel", "embree,bvh", "--render-spp", "1"]);
     assert!(stdout.contains("ceiling (M samples/s)"), "{stdout}");
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let backends = report["backends"].as_array().unwrap();
     assert_eq!(backends.len(), 2);
     for b in backends {
@@ -367,28 +364,7 @@ fn bench_reports_rates_shares_and_the_traversal_ceiling() {
     }
     // With `--batched` the rates measured are the packets', and the ceiling's single rays
     // a measurement of their own (not a copy of those rates).
-    let o = run(&[
-        "bench",
-        "--accel",
-        "embree",
-        "--threads",
-        "1",
-        "--runs",
-        "1",
-        "--rays",
-        "2000",
-        "--res",
-        "32x32",
-        "--render-spp",
-        "0",
-        "--ceiling",
-        "--batched",
-        "--json",
-        json.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let (_, report) = bench_with_ceiling(&["--accel", "embree", "--render-spp", "0", "--batched"]);
     let r = &report["backends"][0]["rates"][0];
     for kind in ["camera", "bounce", "shadow"] {
         let single = r["ceiling"]["single"][kind].as_f64().unwrap();

@@ -258,7 +258,9 @@ fn coordinate_seed(pad_seed: u32, c: u32) -> u32 {
 /// `x`, `reverse(LK(reverse(x)))`, is one Laine–Karras permutation `LK`):
 /// * the index shuffle `t = LK(reverse(index))` is the reversed shuffled index;
 /// * Sobol coordinate `c` of the shuffled index is the XOR of the direction numbers of
-///   its set bits; with the directions reversed, the result is the reversed coordinate;
+///   its set bits; with the directions reversed, the result is the reversed coordinate
+///   (coordinate 0 is the shuffled index itself, coordinate 1 takes five steps:
+///   `pascal_product`; only coordinates 2 and 3 loop over the bits);
 /// * the coordinate's own scramble is then `LK` with its seed, and one reversal gives the
 ///   value. Its top 24 bits are the `f32` result, and they depend only on the 24 low bits
 ///   of the reversed coordinate, hence only on the shuffled index's 24 low bits: the

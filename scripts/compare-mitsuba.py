@@ -402,6 +402,9 @@ def main():
                     help=argparse.SUPPRESS)  # one Mitsuba render in this process (end-to-end timing)
     ap.add_argument("--export", help=argparse.SUPPRESS)  # the parent's export (with --child)
     a = ap.parse_args()
+    if a.save_images:
+        # Made before the renders, not found missing after them.
+        pathlib.Path(a.save_images).mkdir(parents=True, exist_ok=True)
     ensure_venv()
     import drjit as dr
     import mitsuba as mi

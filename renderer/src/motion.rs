@@ -108,11 +108,20 @@ impl Trs {
     }
 
     /// Interpolation as Embree does for quaternion motion: scale and translation linearly,
-    /// rotation by slerp, so a rotating object keeps its shape.
+    /// rotation by slerp, so a rotating object keeps its shape. A scale or rotation the two
+    /// keys share is kept as it is (exact, and no slerp for a translating object).
     pub fn lerp(&self, o: &Trs, w: f32) -> Trs {
         Trs {
-            scale: self.scale.lerp(o.scale, w),
-            rotation: self.rotation.slerp(o.rotation, w),
+            scale: if self.scale == o.scale {
+                self.scale
+            } else {
+                self.scale.lerp(o.scale, w)
+            },
+            rotation: if self.rotation == o.rotation {
+                self.rotation
+            } else {
+                self.rotation.slerp(o.rotation, w)
+            },
             translation: self.translation.lerp(o.translation, w),
         }
     }
@@ -120,6 +129,64 @@ impl Trs {
     /// Equally spaced TRS keys (over the whole shutter) at `time`.
     pub fn at_time(keys: &[Trs], time: f32) -> Trs {
         interpolate_keys(keys, time, Trs::lerp)
+    }
+
+    /// The placement this key makes: its matrix and normal matrix.
+    pub fn placement(&self) -> Placement {
+        let m = self.matrix();
+        let normal = m.matrix3.inverse().transpose();
+        Placement {
+            m: [m.matrix3.x_axis, m.matrix3.y_axis, m.matrix3.z_axis].map(Vec3::from),
+            translation: Vec3::from(m.translation),
+            normal: [normal.x_axis, normal.y_axis, normal.z_axis].map(Vec3::from),
+        }
+    }
+}
+
+/// An object-to-world transform at one time, in the form the hit reconstruction applies
+/// it: the 3×3 matrix's columns, the translation, and the normal matrix's columns (the
+/// inverse transpose). Plain `Vec3` arithmetic in a fixed order, so that the scalar
+/// reconstruction ([`crate::scene::Scene::interaction`]) and the lane kernel's loops
+/// over lanes compute the same bits.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Placement {
+    /// Columns of the linear part.
+    pub m: [Vec3; 3],
+    /// The translation, applied after `m`.
+    pub translation: Vec3,
+    /// Columns of the normal matrix, `(m⁻¹)ᵀ`.
+    pub normal: [Vec3; 3],
+}
+
+/// `cols · v`, summed in column order (as glam's matrix products do).
+#[inline(always)]
+fn columns_times(cols: &[Vec3; 3], v: Vec3) -> Vec3 {
+    cols[0] * v.x + cols[1] * v.y + cols[2] * v.z
+}
+
+impl Placement {
+    /// A point and its absolute error bound, placed (pbrt-v4 §6.8.5: the bound grows by
+    /// the rounding of the transform itself).
+    #[inline(always)]
+    pub fn point_with_error(&self, p: Vec3, err: Vec3) -> (Vec3, Vec3) {
+        let abs = self.m.map(Vec3::abs);
+        let out = columns_times(&self.m, p) + self.translation;
+        let g3 = crate::spawn::gamma(3);
+        let out_err = (g3 + 1.0) * columns_times(&abs, err)
+            + g3 * (columns_times(&abs, p.abs()) + self.translation.abs());
+        (out, out_err)
+    }
+
+    /// A direction (a tangent such as `dpdu`), placed: the linear part alone.
+    #[inline(always)]
+    pub fn vector(&self, v: Vec3) -> Vec3 {
+        columns_times(&self.m, v)
+    }
+
+    /// A normal, placed by the normal matrix and made unit (zero stays zero).
+    #[inline(always)]
+    pub fn normal(&self, n: Vec3) -> Vec3 {
+        columns_times(&self.normal, n).normalize_or_zero()
     }
 }
 
@@ -149,6 +216,52 @@ impl Instance {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `Placement` computes what glam's affine transform computes (the reconstruction's
+    /// earlier code: `Affine3A`, `Mat3A` products), bit for bit, on random TRS keys.
+    #[test]
+    fn placement_is_glams_affine_transform_bit_for_bit() {
+        use glam::{Mat3A, Vec3A};
+        let mut state = 1u32;
+        let mut r = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+        };
+        let bits = |v: Vec3| v.to_array().map(f32::to_bits);
+        for _ in 0..2000 {
+            let mut v3 = |s: f32| Vec3::new(r(), r(), r()) * s;
+            let axis = v3(1.0).normalize_or(Vec3::X);
+            let (scale, translation) = (v3(2.0).abs() + Vec3::splat(0.1), v3(100.0));
+            let (p, err, n, d) = (v3(10.0), v3(1e-5).abs(), v3(1.0), v3(3.0));
+            let t = Trs {
+                scale,
+                rotation: Quat::from_axis_angle(axis, 3.0 * r()),
+                translation,
+            };
+            let m = t.matrix();
+            let am = Mat3A::from_cols(
+                m.matrix3.x_axis.abs(),
+                m.matrix3.y_axis.abs(),
+                m.matrix3.z_axis.abs(),
+            );
+            let g3 = crate::spawn::gamma(3);
+            let out = m.transform_point3(p);
+            let out_err = (g3 + 1.0) * Vec3::from(am * Vec3A::from(err))
+                + g3 * (Vec3::from(am * Vec3A::from(p.abs())) + Vec3::from(m.translation.abs()));
+            let nm = m.matrix3.inverse().transpose();
+            let normal = Vec3::from(nm * Vec3A::from(n)).normalize_or_zero();
+            let placed = t.placement();
+            let (q, q_err) = placed.point_with_error(p, err);
+            assert_eq!(bits(q), bits(out), "{t:?}");
+            assert_eq!(bits(q_err), bits(out_err), "{t:?}");
+            assert_eq!(bits(placed.normal(n)), bits(normal), "{t:?}");
+            assert_eq!(
+                bits(placed.vector(d)),
+                bits(m.transform_vector3(d)),
+                "{t:?}"
+            );
+        }
+    }
 
     #[test]
     fn key_blend_maps_equally_spaced_keys() {

@@ -317,12 +317,18 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
 /// surface and the two-sided BSDF mirrors both directions). Batches of 37 paths leave chunks part
 /// full; roulette from the second segment and a depth limit end paths at every step; a
 /// camera shutter gives every lane its own time. A third scene deforms: the killeroo
-/// pair's two keys (hit reconstruction at each lane's time), with a lamp that shines only
+/// pair's two keys traced as deformation (`rigid_keys = false`: hit reconstruction at each
+/// lane's time), with a lamp that shines only
 /// for part of the shutter. A fourth mixes every BSDF the lanes model (diffuse, glossy on
-/// an icosahedron, rough conductor, mirror, glass) with hits they leave to the per-path
-/// shading (a moving instance); the fifth has textured parameters in every chunk kind,
-/// MIP-mapped through the ray cones the lanes carry (a conductor whose
-/// roughness texture makes mirror points too), a bump map and a normal map; the sixth is
+/// an icosahedron, rough conductor, mirror, glass) with an instance translating over
+/// three keys and a lamp moving rigidly (a light reached through an instance); the fifth
+/// has textured parameters in every chunk kind, MIP-mapped through the ray cones the
+/// lanes carry (a conductor whose roughness texture makes mirror points too), a bump map
+/// and a normal map, and the same materials on a prototype's instances (one fixed, one
+/// moving, turned and unevenly scaled: hits placed from object space; two translating
+/// over three keys, one of them with rotations that differ only in the sign of a zero:
+/// none, and 0° about −z);
+/// the sixth is
 /// the shipped cut-outs scene (a textured floor, a normal-mapped sphere and a glossy fence
 /// with an alpha mask), at a resolution whose ray cones are narrow enough for the MIP
 /// level to depend on the width the lanes carry. One more chooses among three lamps of
@@ -409,6 +415,7 @@ fn the_lane_kernel_makes_the_per_path_image() {
         [[shapes]]
         type = "mesh"
         keys = ["killeroo-moving/killeroo-moving_t0.obj", "killeroo-moving/killeroo-moving_t1.obj"]
+        rigid_keys = false
         material = "grey"
         [[shapes]]
         type = "quad"
@@ -485,16 +492,25 @@ fn the_lane_kernel_makes_the_per_path_image() {
         center = [0, 0, 0]
         radius = 0.3
         material = "plastic"
-        motion = [{ translate = [-0.5, 1.6, 0.3] }, { translate = [0.5, 1.6, 0.3] }]
+        motion = [{ translate = [-0.5, 1.6, 0.3] }, { translate = [0.0, 1.7, 0.3] }, { translate = [0.5, 1.6, 0.3] }]
         [[shapes]]
         type = "quad"
         corners = [[-0.5, 2.8, -0.5], [0.5, 2.8, -0.5], [0.5, 2.8, 0.5], [-0.5, 2.8, 0.5]]
         material = "lamp"
         emission = [20, 20, 20]
+        [[shapes]]
+        type = "quad"
+        corners = [[-0.2, 0, -0.2], [0.2, 0, -0.2], [0.2, 0, 0.2], [-0.2, 0, 0.2]]
+        material = "lamp"
+        emission = [10, 8, 6]
+        two_sided = true
+        motion = [{ translate = [1.5, 2.2, 0.5] }, { translate = [1.8, 2.3, 0.5], rotate = [1, 0, 0, 30] }]
         "#,
         // Textured parameters in both chunk kinds (MIP-mapped: the cone's footprint), a
         // conductor whose roughness texture makes mirror points too, a bump map and a
-        // tangent-space normal map.
+        // tangent-space normal map; the same materials and glass on a prototype placed
+        // twice, turned and stretched unevenly (its normals placed by the normal
+        // matrix), once fixed and once moving.
         r#"
         version = 1
         [render]
@@ -505,6 +521,7 @@ fn the_lane_kernel_makes_the_per_path_image() {
         look_from = [0, 1.6, 4.5]
         look_at = [0, 0.6, 0]
         fov = 45
+        shutter = [0, 1]
         [environment]
         radiance = [0.3, 0.3, 0.35]
         [materials.tiles]
@@ -524,9 +541,35 @@ fn the_lane_kernel_makes_the_per_path_image() {
         [materials.mirror]
         type = "mirror"
         reflectance = { texture = "cut-outs/tiles.png" }
+        [materials.glass]
+        type = "dielectric"
+        eta = 1.5
         [materials.lamp]
         type = "diffuse"
         reflectance = 0
+        [prototypes.piece]
+        shapes = [
+          { type = "sphere", center = [0, 0, 0], radius = 0.3, material = "plastic" },
+          { type = "sphere", center = [0.5, 0, 0], radius = 0.2, subdivisions = 1, material = "glass" },
+          { type = "quad", corners = [[-0.3, -0.3, -0.4], [0.3, -0.3, -0.4], [0.3, 0.3, -0.4], [-0.3, 0.3, -0.4]], material = "rough" },
+          { type = "quad", corners = [[-0.3, -0.4, -0.3], [0.3, -0.4, -0.3], [0.3, -0.4, 0.3], [-0.3, -0.4, 0.3]], material = "tiles" },
+        ]
+        [[shapes]]
+        type = "instance"
+        prototype = "piece"
+        transform = { translate = [0.2, 1.5, 0.4], rotate = [0.3, 1, 0.2, 35], scale = [1.4, 0.8, 1.1] }
+        [[shapes]]
+        type = "instance"
+        prototype = "piece"
+        motion = [{ translate = [-1.4, 1.2, 0.8] }, { translate = [-1.0, 1.3, 0.8], rotate = [0, 1, 0, 60], scale = [1.2, 0.9, 1.0] }]
+        [[shapes]]
+        type = "instance"
+        prototype = "piece"
+        motion = [{ translate = [1.3, 0.6, -0.6], rotate = [0, 0, -1, 0] }, { translate = [1.5, 0.7, -0.6] }, { translate = [1.6, 0.6, -0.4], rotate = [0, 0, -1, 0] }]
+        [[shapes]]
+        type = "instance"
+        prototype = "piece"
+        motion = [{ translate = [-0.4, 1.9, -0.8] }, { translate = [0.0, 2.0, -0.8] }, { translate = [0.4, 1.9, -0.8] }]
         [[shapes]]
         type = "quad"
         corners = [[-3, 0, 3], [3, 0, 3], [3, 0, -3], [-3, 0, -3]]

@@ -1,10 +1,9 @@
 //! The lane kernel: the shading of one wavefront step, [`LANES`] paths at a time in SIMD
 //! lanes, for the hits it covers ([`LaneScene`]: meshes, still or deforming over the
-//! shutter, with or without shading normals, reached without an instance; every material
-//! kind (Lambertian, glossy (Lambert + GGX), rough conductor, mirror and smooth
-//! dielectric), constant or textured, with or without a normal or bump map; area lights
-//! and any environment). The step's other hits (those through instances) are shaded path
-//! by path beside it.
+//! shutter, with or without shading normals, placed directly or through an instance, fixed
+//! or moving rigidly; every material kind (Lambertian, glossy (Lambert + GGX), rough
+//! conductor, mirror and smooth dielectric), constant or textured, with or without a
+//! normal or bump map; area lights and any environment): every hit of the step.
 //!
 //! A step's covered hits are shaded in chunks of [`LANES`]. Each chunk is gathered into
 //! structure-of-arrays form (one array per coordinate: the hit triangles' corners, the
@@ -28,7 +27,8 @@
 //! ones with their delta lobes and no light sampling; BSDF samples pass as (sample,
 //! valid) pairs, not `Option`s (see `bsdf_sample`). Only the loads that depend on a lane's
 //! data (the triangle, the chosen light, texture lookups: a textured material's
-//! parameters and a normal map's normal) are gathered in scalar loops; where the lights
+//! parameters and a normal map's normal, an instance's placement at the lane's time) are
+//! gathered in scalar loops; where the lights
 //! are a few fixed triangles, the chosen light is blended in across lanes
 //! ([`FixedLights`]).
 //!
@@ -48,6 +48,7 @@ use crate::interaction::{
 use crate::light::{solid_angle_pdf, ChoiceSampler, Light, TriangleShape, SPATIAL_MAX_LIGHTS};
 use crate::material::{Material, MaterialModel, NormalMap, TextureLookup};
 use crate::math::{alias_draw, power_heuristic, Frame, Rgb};
+use crate::motion::Placement;
 use crate::sampler::{independent_vertex, sobol_vertex, SamplerKind};
 use crate::scene::{IntegratorKind, RenderSettings, Scene};
 use crate::spawn::SurfacePoint;
@@ -96,6 +97,40 @@ impl V3s {
         self.x[k] = if here { v.x } else { self.x[k] };
         self.y[k] = if here { v.y } else { self.y[k] };
         self.z[k] = if here { v.z } else { self.z[k] };
+    }
+}
+
+/// A [`Placement`] per lane, in parts.
+#[derive(Clone, Copy, Default)]
+struct Placements {
+    m: [V3s; 3],
+    translation: V3s,
+    normal: [V3s; 3],
+}
+
+impl Placements {
+    #[inline(always)]
+    fn get(&self, k: usize) -> Placement {
+        Placement {
+            m: [self.m[0].get(k), self.m[1].get(k), self.m[2].get(k)],
+            translation: self.translation.get(k),
+            normal: [
+                self.normal[0].get(k),
+                self.normal[1].get(k),
+                self.normal[2].get(k),
+            ],
+        }
+    }
+
+    #[inline(always)]
+    fn set(&mut self, k: usize, p: &Placement) {
+        for (soa, v) in self.m.iter_mut().zip(p.m) {
+            soa.set(k, v);
+        }
+        self.translation.set(k, p.translation);
+        for (soa, v) in self.normal.iter_mut().zip(p.normal) {
+            soa.set(k, v);
+        }
     }
 }
 
@@ -261,8 +296,10 @@ impl LaneMesh<'_> {
     /// not textured) and the shading normal its normal map makes (None without one), as
     /// [`crate::scene::Scene::interaction`] and [`super::Vertex::new`] make them: scalar,
     /// for the chunk's gather (texture lookups are loads that depend on each lane's data).
-    /// `corners` and `normals` are the hit triangle's at the ray's time, `cone_width` the
-    /// path's ray cone's width at the hit (0 without MIP-mapping).
+    /// `corners` and `normals` are the hit triangle's at the ray's time (in object space
+    /// where the hit is an instance's, placed by `placement`), `cone_width` the path's ray
+    /// cone's width at the hit (0 without MIP-mapping).
+    #[allow(clippy::too_many_arguments)]
     fn maps(
         &self,
         state: &super::PathState,
@@ -270,16 +307,24 @@ impl LaneMesh<'_> {
         idx: [u32; 3],
         corners: [Vec3; 3],
         normals: [Vec3; 3],
+        placement: Option<&Placement>,
         cone_width: f32,
     ) -> (LaneBsdf, Option<Vec3>) {
         let (b1, b2) = (hit.b1, hit.b2);
-        let (uv, dpdu, dpdv) = surface_uv(self.uvs, idx, corners, b1, b2);
+        let (uv, mut dpdu, mut dpdv) = surface_uv(self.uvs, idx, corners, b1, b2);
         let wo = -state.ray.d.normalize();
-        let ns0 = match self.normals {
+        let mut ns0 = match self.normals {
             Some(_) => interpolated_normal(normals, b1, b2),
             None => Vec3::ZERO,
         };
-        let (ng, ns) = oriented_normals(winding_normal(corners), ns0, || wo);
+        let mut ng0 = winding_normal(corners);
+        if let Some(placed) = placement {
+            ng0 = placed.normal(ng0);
+            ns0 = placed.normal(ns0);
+            dpdu = placed.vector(dpdu);
+            dpdv = placed.vector(dpdv);
+        }
+        let (ng, ns) = oriented_normals(ng0, ns0, || wo);
         let ns = self
             .normal_map
             .map(|map| map.shading_normal(ns, ng, uv, dpdu, dpdv));
@@ -305,6 +350,32 @@ pub struct LaneScene<'s> {
     meshes: Vec<LaneMesh<'s>>,
     /// The lights, where the light choice is one loop across lanes ([`FixedLights`]).
     fixed_lights: Option<FixedLights>,
+    /// Per instance, what of its placement is made once.
+    placements: Vec<LanePlacement>,
+}
+
+/// Whether two keys hold the same scale and rotation, bit for bit.
+fn same_bits(a: &crate::motion::Trs, b: &crate::motion::Trs) -> bool {
+    let bits = |t: &crate::motion::Trs| {
+        (
+            t.scale.to_array().map(f32::to_bits),
+            t.rotation.to_array().map(f32::to_bits),
+        )
+    };
+    bits(a) == bits(b)
+}
+
+/// What the lane kernel makes once of an instance's placement.
+enum LanePlacement {
+    /// One transform: its placement.
+    Fixed(Placement),
+    /// Keys that share their scale and rotation: the first key's placement, whose
+    /// translation each lane's time replaces (the bits of the whole placement at that
+    /// time, since [`crate::motion::Trs::lerp`] keeps a shared scale and rotation as
+    /// they are).
+    Translating(Placement),
+    /// Keys that turn or scale: placed at each lane's time.
+    Moving,
 }
 
 /// A scene's lights where there are at most [`LANES`] and every one is a triangle that
@@ -386,8 +457,7 @@ impl FixedLights {
 
 impl<'s> LaneScene<'s> {
     /// The lane kernel's view of `scene`: it shades the hits on every mesh, whatever its
-    /// material, except those reached through an instance, which are shaded path by path
-    /// in the same step.
+    /// material, whether reached directly or through an instance.
     pub fn new(scene: &'s Scene) -> LaneScene<'s> {
         let g = &scene.geometry;
         let meshes: Vec<_> = g
@@ -424,21 +494,47 @@ impl<'s> LaneScene<'s> {
                 }
             })
             .collect();
+        let placements = g
+            .instances
+            .iter()
+            .map(|i| match i.keys.as_slice() {
+                [fixed] => LanePlacement::Fixed(fixed.placement()),
+                // Bit for bit (not `==`, for which −0 is 0): `Trs::lerp` keeps a shared
+                // scale and rotation as the earlier key holds them.
+                [first, ..] if i.keys.iter().all(|k| same_bits(k, first)) => {
+                    LanePlacement::Translating(first.placement())
+                }
+                _ => LanePlacement::Moving,
+            })
+            .collect();
         LaneScene {
             scene,
             meshes,
             fixed_lights: FixedLights::of(scene),
+            placements,
         }
     }
 
-    /// How the lanes shade `hit`: None when they leave it to the per-path shading, else
-    /// the kind of chunk ([`LAMBERTIAN`], [`REFLECTIVE`], [`SPECULAR`]).
+    /// Instance `instance`'s placement at `time`, as the scene's hit reconstruction
+    /// makes it ([`Scene::interaction`]).
     #[inline(always)]
-    fn lane_kind(&self, hit: &Hit) -> Option<u8> {
-        if hit.instance.is_some() {
-            return None;
+    fn placement(&self, instance: u32, time: f32) -> Placement {
+        let at_time = || self.scene.geometry.instances[instance as usize].transform_at(time);
+        match &self.placements[instance as usize] {
+            LanePlacement::Fixed(fixed) => *fixed,
+            LanePlacement::Translating(first) => Placement {
+                translation: at_time().translation,
+                ..*first
+            },
+            LanePlacement::Moving => at_time().placement(),
         }
-        Some(self.meshes[hit.mesh as usize].bsdf.kind.chunk())
+    }
+
+    /// The kind of chunk the lanes shade `hit` in ([`LAMBERTIAN`], [`REFLECTIVE`],
+    /// [`SPECULAR`]).
+    #[inline(always)]
+    fn chunk_kind(&self, hit: &Hit) -> u8 {
+        self.meshes[hit.mesh as usize].bsdf.kind.chunk()
     }
 }
 
@@ -454,9 +550,15 @@ struct Gathered {
     time: Lanes<f32>,
     b1: Lanes<f32>,
     b2: Lanes<f32>,
+    /// The hit triangle's corners (in object space where `placed`).
     p0: V3s,
     p1: V3s,
     p2: V3s,
+    /// The hit is an instance's, placed by `placement` (at the lane's time); whether any
+    /// lane's is.
+    placed: Lanes<bool>,
+    placement: Placements,
+    any_placed: bool,
     /// The hit triangle's vertex normals, where its mesh has them.
     has_normals: Lanes<bool>,
     n0: V3s,
@@ -588,8 +690,7 @@ pub(super) struct Chunk {
 /// [`LANES`]: emission is added to the paths, the NEE shadow rays are queued in
 /// `shadows`, and the paths that go on are pushed to `next_live` with their next ray.
 /// The same state changes as the per-path steps ([`super::escaped`], [`super::emission`],
-/// [`super::next_event`], [`super::scatter`]) make, bit for bit. The positions in `live`
-/// of the hits left to shade path by path go to `deferred`. `c` is the chunk scratch,
+/// [`super::next_event`], [`super::scatter`]) make, bit for bit. `c` is the chunk scratch,
 /// made once per tile ([`Chunk`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -601,10 +702,8 @@ pub(super) fn shade_lanes<B: MaterialModel>(
     draw_across: bool,
     shadows: &mut ShadowQueue,
     next_live: &mut LivePaths,
-    deferred: &mut Vec<u32>,
     c: &mut Chunk,
 ) {
-    deferred.clear();
     // The positions of the hits waiting for a chunk, by chunk kind.
     let mut chunks = [[0u32; LANES]; CHUNK_KINDS];
     let mut filled = [0usize; CHUNK_KINDS];
@@ -614,16 +713,11 @@ pub(super) fn shade_lanes<B: MaterialModel>(
             super::escaped(ls.scene, &mut paths[live[j] as usize].state);
             continue;
         };
-        // (The Lambertian-only kernel has no other kind to meet; it would shade one per
-        // path rather than compile the other lobes.)
-        let lambertian_only = B::LAMBERTIAN_ONLY;
-        let Some(kind) = ls
-            .lane_kind(hit)
-            .filter(|&kind| kind == LAMBERTIAN || !lambertian_only)
-        else {
-            deferred.push(j as u32);
-            continue;
-        };
+        // The Lambertian-only kernel is chosen only for scenes whose materials are all
+        // Lambertian (`SceneFeatures::diffuse_only`), and compiles no other chunk kind.
+        let kind = ls.chunk_kind(hit);
+        debug_assert!(!B::LAMBERTIAN_ONLY || kind == LAMBERTIAN);
+        let kind = if B::LAMBERTIAN_ONLY { LAMBERTIAN } else { kind };
         let (chunk, n) = (&mut chunks[kind as usize], &mut filled[kind as usize]);
         chunk[*n] = j as u32;
         *n += 1;
@@ -734,7 +828,11 @@ fn shade_chunk<const KIND: u8>(
             }
         }
     }
-    reconstruct::<KIND>(settings, &c.g, &mut c.sf);
+    // Chunks without an instance's hit skip the placement's arithmetic.
+    match c.g.any_placed {
+        true => reconstruct::<KIND, true>(settings, &c.g, &mut c.sf),
+        false => reconstruct::<KIND, false>(settings, &c.g, &mut c.sf),
+    }
     // Delta lobes are not lit by light sampling.
     if settings.integrator != IntegratorKind::Bsdf && KIND != SPECULAR {
         choose::<KIND>(ls, &c.g, &c.sf, &mut c.ch);
@@ -846,6 +944,7 @@ fn gather<const KIND: u8>(
 ) {
     let max_depth = ls.scene.settings.max_depth;
     let (lights, geometry) = (&ls.scene.lights, &ls.scene.geometry);
+    g.any_placed = false;
     for (k, &j) in chunk.iter().enumerate() {
         let lane = &paths[live[j as usize] as usize];
         let state = &lane.state;
@@ -872,6 +971,12 @@ fn gather<const KIND: u8>(
         g.p0.set(k, p0);
         g.p1.set(k, p1);
         g.p2.set(k, p2);
+        let placement = hit.instance.map(|i| ls.placement(i, time));
+        g.placed[k] = placement.is_some();
+        g.any_placed |= placement.is_some();
+        if let Some(placed) = &placement {
+            g.placement.set(k, placed);
+        }
         g.has_normals[k] = mesh.normals.is_some();
         let mut normals = [Vec3::ZERO; 3];
         if let Some(keys) = mesh.normals {
@@ -890,7 +995,16 @@ fn gather<const KIND: u8>(
         g.beta.set(k, state.beta);
         let (bsdf, mapped_normal) = if mesh.textured.is_some() | mesh.normal_map.is_some() {
             let corners = [p0, p1, p2];
-            mesh.maps(state, hit, idx, corners, normals, g.cone_width[k])
+            let placement = placement.as_ref();
+            mesh.maps(
+                state,
+                hit,
+                idx,
+                corners,
+                normals,
+                placement,
+                g.cone_width[k],
+            )
         } else {
             (mesh.bsdf, None)
         };
@@ -936,10 +1050,15 @@ fn gather<const KIND: u8>(
 
 /// Hit reconstruction, the side shaded, the shading frame and emission, across lanes
 /// ([`crate::scene::Scene::interaction`], [`super::Vertex::new`], [`super::emission`]) for
-/// a chunk of kind `KIND`. No switch and no conditional store in the loop: LLVM
-/// vectorises only loops whose branches become selects.
+/// a chunk of kind `KIND`; `PLACED`: some of its hits are instances', placed from object
+/// space. No switch and no conditional store in the loop: LLVM vectorises only loops
+/// whose branches become selects.
 #[inline(always)]
-fn reconstruct<const KIND: u8>(settings: &RenderSettings, g: &Gathered, sf: &mut Surfaces) {
+fn reconstruct<const KIND: u8, const PLACED: bool>(
+    settings: &RenderSettings,
+    g: &Gathered,
+    sf: &mut Surfaces,
+) {
     let mode = settings.integrator;
     let (bsdf_only, nee_only) = (mode == IntegratorKind::Bsdf, mode == IntegratorKind::Nee);
     for k in 0..LANES {
@@ -948,8 +1067,22 @@ fn reconstruct<const KIND: u8>(settings: &RenderSettings, g: &Gathered, sf: &mut
         let (p, p_error) = hit_point(corners, g.b1[k], g.b2[k]);
         let ns0 = interpolated_normal([g.n0.get(k), g.n1.get(k), g.n2.get(k)], g.b1[k], g.b2[k]);
         let ns0 = if g.has_normals[k] { ns0 } else { Vec3::ZERO };
+        let ng0 = winding_normal(corners);
+        // An instance's hit, placed as `Scene::interaction` places it (selects of values
+        // every lane computed).
+        let (p, p_error, ng0, ns0) = if PLACED {
+            let placed = g.placement.get(k);
+            let (pw, pw_error) = placed.point_with_error(p, p_error);
+            let (ngw, nsw) = (placed.normal(ng0), placed.normal(ns0));
+            match g.placed[k] {
+                true => (pw, pw_error, ngw, nsw),
+                false => (p, p_error, ng0, ns0),
+            }
+        } else {
+            (p, p_error, ng0, ns0)
+        };
         let wo = -d.normalize();
-        let (ng, ns) = oriented_normals(winding_normal(corners), ns0, || wo);
+        let (ng, ns) = oriented_normals(ng0, ns0, || wo);
         // A normal map's normal, made in the gather from the same `ns`.
         let ns = if g.mapped[k] { g.ns_mapped.get(k) } else { ns };
         // Reflective surfaces are shaded on the side the path arrives from; a dielectric

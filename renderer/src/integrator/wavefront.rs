@@ -219,10 +219,8 @@ struct Buffers {
     hits: Vec<Option<Hit>>,
     shadows: ShadowQueue,
     occluded: Vec<bool>,
-    /// Positions in `live` of the hits the lane kernel leaves to per-path shading.
-    deferred: Vec<u32>,
-    /// The vertex numbers of the paths shaded path by path, structure of arrays (the lane
-    /// kernel draws its own chunks').
+    /// The vertex numbers of the paths shaded path by path (without the lane kernel),
+    /// structure of arrays (the lane kernel draws its own chunks').
     numbers: VertexBatch,
     /// The pixel of each path of the batch.
     pixels: Vec<(u32, u32)>,
@@ -513,35 +511,17 @@ fn step<A: Accel, B: MaterialModel>(
     // numbers are a pure function of (pixel, sample, dimension), so drawing them for
     // paths that escape or end here changes nothing.
     match lane_scene {
-        // The lanes shade the hits they cover, drawing their numbers across each chunk;
-        // the rest, path by path, with their numbers drawn across them.
-        Some(ls) => {
-            shade_lanes::<B>(
-                ls,
-                lanes,
-                &buf.live.paths,
-                &buf.hits,
-                batch_numbers,
-                &mut buf.shadows,
-                &mut buf.next_live,
-                &mut buf.deferred,
-                scratch,
-            );
-            let paths = buf.deferred.iter().map(|&j| buf.live.paths[j as usize]);
-            let numbers = draw_across(batch_numbers, &mut buf.numbers, lanes, paths);
-            for (d, &j) in buf.deferred.iter().enumerate() {
-                shade_path::<B>(
-                    scene,
-                    lanes,
-                    buf.live.paths[j as usize],
-                    &buf.hits[j as usize],
-                    numbers,
-                    d,
-                    &mut buf.shadows,
-                    &mut buf.next_live,
-                );
-            }
-        }
+        // The lanes shade every hit, drawing their numbers across each chunk.
+        Some(ls) => shade_lanes::<B>(
+            ls,
+            lanes,
+            &buf.live.paths,
+            &buf.hits,
+            batch_numbers,
+            &mut buf.shadows,
+            &mut buf.next_live,
+            scratch,
+        ),
         None => {
             let numbers = draw_across(
                 batch_numbers,

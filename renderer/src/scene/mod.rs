@@ -26,8 +26,8 @@ use crate::material::{Material, SurfaceMaps};
 use crate::math::Rgb;
 use crate::motion::Trs;
 use crate::sampler::SamplerKind;
-use crate::spawn::{gamma, SurfacePoint};
-use glam::{Affine3A, Mat3A, Vec2, Vec3};
+use crate::spawn::SurfacePoint;
+use glam::{Vec2, Vec3};
 
 /// Render settings after defaults (and after any CLI overrides the caller applies).
 #[derive(Clone, Debug)]
@@ -172,21 +172,6 @@ impl Scene {
     }
 }
 
-/// `|M|` of a 3×3 matrix.
-fn abs_mat(m: &Mat3A) -> Mat3A {
-    Mat3A::from_cols(m.x_axis.abs(), m.y_axis.abs(), m.z_axis.abs())
-}
-
-/// Transforms a point and its error bound (pbrt-v4 §6.8.5).
-pub fn transform_point_with_error(m: &Affine3A, p: Vec3, err: Vec3) -> (Vec3, Vec3) {
-    let am = abs_mat(&m.matrix3);
-    let out = m.transform_point3(p);
-    let g3 = gamma(3);
-    let out_err = (g3 + 1.0) * Vec3::from(am * glam::Vec3A::from(err))
-        + g3 * (Vec3::from(am * glam::Vec3A::from(p.abs())) + Vec3::from(m.translation.abs()));
-    (out, out_err)
-}
-
 impl Scene {
     /// The object-to-world transform of instance `instance` at `time` (None: world space).
     pub fn instance_transform(&self, instance: Option<u32>, time: f32) -> Option<Trs> {
@@ -218,13 +203,12 @@ impl Scene {
         let (uv, mut dpdu, mut dpdv) =
             surface_uv(shading.uvs.as_deref(), idx, [p0, p1, p2], b1, b2);
         if let Some(t) = self.instance_transform(hit.instance, time) {
-            let m = t.matrix();
-            (p, p_error) = transform_point_with_error(&m, p, p_error);
-            let normal_m = m.matrix3.inverse().transpose();
-            ng = Vec3::from(normal_m * glam::Vec3A::from(ng)).normalize_or_zero();
-            ns = Vec3::from(normal_m * glam::Vec3A::from(ns)).normalize_or_zero();
-            dpdu = m.transform_vector3(dpdu);
-            dpdv = m.transform_vector3(dpdv);
+            let placed = t.placement();
+            (p, p_error) = placed.point_with_error(p, p_error);
+            ng = placed.normal(ng);
+            ns = placed.normal(ns);
+            dpdu = placed.vector(dpdu);
+            dpdv = placed.vector(dpdv);
         }
         // The winding defines the front side (the loader orients windings to agree with
         // given normals); the shading normal is kept on the same side.

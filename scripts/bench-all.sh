@@ -24,6 +24,7 @@ scenes=(
     "shared/armadillo-1m.toml"
     "killeroo-moving/killeroo-frozen.toml"
     "killeroo-moving/killeroo-moving.toml"
+    "killeroo-moving/killeroo-deforming.toml"
 )
 for s in "${scenes[@]}"; do
     if ! ./target/release/ember check "scenes/$s" >/dev/null 2>&1; then
@@ -32,7 +33,8 @@ for s in "${scenes[@]}"; do
     fi
     name=$(basename "$s" .toml)
     modes=("" "--motion")
-    # The killeroo scenes are the authored static/moving pair: no synthetic motion.
+    # The killeroo scenes are the authored static/moving pair (moving: as moving instances,
+    # and as deforming meshes): no synthetic motion.
     case "$name" in killeroo-*) modes=("") ;; esac
     for motion in "${modes[@]}"; do
         tag="$name${motion:+-motion}"

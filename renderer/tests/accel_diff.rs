@@ -470,6 +470,7 @@ fn renders_agree_between_backends() {
         "cornell-box/cornell-box-sphere.toml",
         "motion-rigid.toml",
         "killeroo-moving/killeroo-moving.toml",
+        "killeroo-moving/killeroo-deforming.toml",
         "instancing.toml",
     ] {
         let mut s = renderer::scene::load_scene(&dir.join(file)).unwrap();

@@ -36,8 +36,9 @@ fn grid_obj(n: usize, z: impl Fn(f64, f64) -> f64) -> String {
     s
 }
 
-/// A scene of one grid mesh of `2n²` triangles through `keys` key shapes (each key lifted a
-/// little more, so that every vertex moves), at `res` × `res` pixels.
+/// A scene of one grid mesh of `2n²` triangles through `keys` key shapes (each key lifted
+/// and tilted a little more, so that every vertex moves, and not by one translation: the
+/// mesh deforms), at `res` × `res` pixels.
 fn grid_scene(dir: &Path, n: usize, keys: usize, res: u32) -> Scene {
     let mut names = Vec::new();
     for k in 0..keys {
@@ -45,7 +46,9 @@ fn grid_scene(dir: &Path, n: usize, keys: usize, res: u32) -> Scene {
         let lift = 0.1 * k as f64;
         std::fs::write(
             dir.join(&name),
-            grid_obj(n, |x, y| lift + 0.05 * (3.0 * x).sin() * (2.0 * y).cos()),
+            grid_obj(n, |x, y| {
+                lift * (1.0 + 0.5 * x) + 0.05 * (3.0 * x).sin() * (2.0 * y).cos()
+            }),
         )
         .unwrap();
         names.push(format!("\"{name}\""));

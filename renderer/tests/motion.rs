@@ -167,6 +167,120 @@ fn deforming_keys_that_are_equal_are_static(
     );
 }
 
+/// The shipped killeroo pair loaded as authored (two key shapes) with and without
+/// `rigid_keys`: its two killeroos only translate, so by default each is its first key
+/// under a moving instance whose translation carries every vertex onto its second key
+/// (within the detection's bound), while the floor, wall and lamp stay static. Rendered
+/// with the same seed, the two forms make the same image but where a path grazes an edge
+/// (their hit points differ in the last bits), on either engine and backend.
+#[rstest]
+fn key_shapes_that_only_translate_are_traced_as_moving_instances(
+    #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
+    #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
+) {
+    let path = common::scenes_dir().join("killeroo-moving/killeroo-moving.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let load = |text: &str| {
+        let mut s = renderer::scene::load_scene_str(text, &path).unwrap_or_else(|e| panic!("{e}"));
+        s.set_resolution(48, 48);
+        s.settings.spp = 8;
+        s
+    };
+    let rigid = load(&text);
+    let deforming = load(&text.replace("type = \"mesh\"", "type = \"mesh\"\nrigid_keys = false"));
+    let (rg, dg) = (&rigid.geometry, &deforming.geometry);
+    assert!(dg.instances.is_empty());
+    assert_eq!(rg.instances.len(), 2, "the two killeroos");
+    assert_eq!(rg.meshes.len(), dg.meshes.len());
+    assert!(rg.meshes.iter().all(|m| m.keys.len() == 1));
+    let shading = &rigid.shading;
+    for (m, (r, d)) in rg.meshes.iter().zip(&dg.meshes).enumerate() {
+        assert_eq!(r.keys[0], d.keys[0], "mesh {m}: the first key");
+        let Some(i) = shading[m].instance else {
+            assert_eq!(d.keys.len(), 1, "mesh {m}: static in both forms");
+            continue;
+        };
+        let t = rg.instances[i as usize].keys[1].translation;
+        assert!(t.length() > 10.0, "mesh {m}: a killeroo moves ({t})");
+        let largest = d
+            .keys
+            .iter()
+            .flatten()
+            .fold(0f32, |a, p| a.max(p.abs().max_element()));
+        for (a, b) in d.keys[0].iter().zip(&d.keys[1]) {
+            let off = (*a + t - *b).abs().max_element();
+            assert!(
+                off <= 9.0 * f32::EPSILON * largest,
+                "mesh {m}: {a} + {t} is {off} from {b}"
+            );
+        }
+    }
+    let (a, _) = render_on(&rigid, engine, accel);
+    let (b, _) = render_on(&deforming, engine, accel);
+    let (ma, mb) = (a.mean(), b.mean());
+    let close = |x: &Vec3, y: &Vec3| {
+        (*x - *y).abs().max_element() <= 1e-4 * x.max_element().max(y.max_element()).max(1e-3)
+    };
+    let near = ma.iter().zip(&mb).filter(|(x, y)| close(x, y)).count() as f64 / ma.len() as f64;
+    assert!(
+        near > 0.95,
+        "only {:.1} % of the pixels within 1e-4",
+        100.0 * near
+    );
+    let z = ImageStats::of(&a).z_against(&ImageStats::of(&b));
+    assert!(z.abs() < Z_MAX, "z = {z}");
+}
+
+/// Key shapes are traced as a moving instance (by their offset) only where every vertex's
+/// offset agrees with the mean offset within the bound (16 ulps of the largest
+/// coordinate): one vertex
+/// off by 1e-3 of the mesh's size, or normals that turn, keep the mesh deforming.
+#[test]
+fn key_shapes_that_deform_even_slightly_stay_deforming() {
+    let dir = tempfile::tempdir().unwrap();
+    let quad = |dx: f32, last: f32, nz: f32| {
+        format!(
+            "v {} 0 0\nv {} 0 0\nv {} 1 0\nv {} 1 {last}\nvn 0 0 1\nvn 0 0 1\nvn 0 0 1\nvn 0 {} {nz}\n\
+             f 1//1 2//2 3//3\nf 2//2 4//4 3//3\n",
+            dx,
+            1.0 + dx,
+            dx,
+            1.0 + dx,
+            (1.0 - nz * nz).sqrt(),
+        )
+    };
+    let load = |second: &str| {
+        std::fs::write(dir.path().join("a.obj"), quad(0.0, 0.0, 1.0)).unwrap();
+        std::fs::write(dir.path().join("b.obj"), second).unwrap();
+        let text = r#"
+            version = 1
+            [camera]
+            look_from = [0.5, 0.5, 3]
+            look_at = [0.5, 0.5, 0]
+            shutter = [0, 1]
+            [[shapes]]
+            type = "mesh"
+            keys = ["a.obj", "b.obj"]
+        "#;
+        let s = renderer::scene::load_scene_str(text, &dir.path().join("s.toml"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let g = &s.geometry;
+        if let Some(i) = g.instances.first() {
+            let t = i.keys[1].translation;
+            assert!(
+                (t - Vec3::new(0.25, 0.0, 0.0)).length() < 1e-6,
+                "translation {t}"
+            );
+        }
+        (g.instances.len(), g.meshes[0].keys.len())
+    };
+    // A translation by 0.25, to the files' rounding: one instance over a one-key mesh.
+    assert_eq!(load(&quad(0.25, 0.0, 1.0)), (1, 1));
+    // The same but for one vertex 1e-3 out of the plane, or one normal turned.
+    assert_eq!(load(&quad(0.25, 1e-3, 1.0)), (0, 2));
+    assert_eq!(load(&quad(0.25, 0.0, 0.96)), (0, 2));
+}
+
 #[rstest]
 fn spinning_bar_keeps_its_length_at_every_time(
     #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,

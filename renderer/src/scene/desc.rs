@@ -376,6 +376,10 @@ pub struct ShapeDesc {
     /// `mesh`: times of the key shapes, increasing, in [0, 1]; unequal spacing is
     /// resampled onto equal steps.
     pub key_times: Option<Spanned<Vec<f32>>>,
+    /// `mesh`, deformation: trace a part whose key shapes differ only by a translation
+    /// (to float rounding) as a rigidly moving instance of its first key, not as a
+    /// deforming mesh (default true; false keeps every part deforming).
+    pub rigid_keys: Option<Spanned<bool>>,
     /// `quad`: corners in order (counter-clockwise seen from the front).
     pub corners: Option<Spanned<[Vec3Desc; 4]>>,
     /// `sphere`: centre.

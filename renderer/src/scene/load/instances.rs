@@ -22,6 +22,7 @@ impl Builder<'_> {
                 ("file", s.file.as_ref().map(Spanned::span)),
                 ("keys", s.keys.as_ref().map(Spanned::span)),
                 ("key_times", s.key_times.as_ref().map(Spanned::span)),
+                ("rigid_keys", s.rigid_keys.as_ref().map(Spanned::span)),
                 ("corners", s.corners.as_ref().map(Spanned::span)),
                 ("center", s.center.as_ref().map(Spanned::span)),
                 ("radius", s.radius.as_ref().map(Spanned::span)),

@@ -88,6 +88,7 @@ impl Builder<'_> {
             ("file", s.file.as_ref().map(Spanned::span)),
             ("keys", s.keys.as_ref().map(Spanned::span)),
             ("key_times", s.key_times.as_ref().map(Spanned::span)),
+            ("rigid_keys", s.rigid_keys.as_ref().map(Spanned::span)),
             ("normal_maps", s.normal_maps.as_ref().map(Spanned::span)),
         ];
         let quad_keys = [("corners", s.corners.as_ref().map(Spanned::span))];

@@ -63,10 +63,7 @@ impl Builder<'_> {
             }
         }
         for part in parts {
-            for (piece, deforming) in split_static(part, s.flip_normals) {
-                if deforming {
-                    self.features.insert("deformation motion blur".into());
-                }
+            for piece in split_static(part, s.flip_normals) {
                 self.add_piece(s, piece, &placement, time_range);
             }
         }
@@ -122,7 +119,36 @@ impl Builder<'_> {
         }
         orient_to_normals(&mut piece);
         let mesh = self.geometry.meshes.len() as u32;
+        // Key shapes that only translate: a static mesh under a moving transform, which
+        // Embree traverses faster than a deforming one (README, "Motion blur"). Not within
+        // a time range (an instance's keys span the whole shutter), and not for emitters:
+        // a moving instance can be a light, but emitters' light sampling was not measured
+        // or checked in that form.
+        let rigid = match placement {
+            Placement::Fixed(_)
+                if s.rigid_keys.as_ref().is_none_or(|r| *r.get_ref())
+                    && self.in_prototype.is_none()
+                    && piece.emission.is_none()
+                    && time_range == (0.0, 1.0) =>
+            {
+                rigid_translation(&piece)
+            }
+            _ => None,
+        };
+        if let Some(keys) = &rigid {
+            piece.keys.truncate(1);
+            if let Some(n) = &mut piece.normals {
+                n.truncate(1);
+            }
+            self.features.insert("rigid motion blur".into());
+            self.features
+                .insert("key shapes that only translate traced as moving instances".into());
+            self.geometry.instance_mesh(mesh, keys.clone());
+        } else if piece.keys.len() > 1 {
+            self.features.insert("deformation motion blur".into());
+        }
         let instance = match placement {
+            _ if rigid.is_some() => Some(self.geometry.instances.len() as u32 - 1),
             Placement::Moving(keys) => Some(self.geometry.instance_mesh(mesh, keys.clone())),
             Placement::StillMotion(t) => {
                 if *t != Trs::IDENTITY {
@@ -240,6 +266,50 @@ impl Builder<'_> {
             translation: t.translate.map_or(Vec3::ZERO, |v| Vec3::from(v.0)),
         })
     }
+}
+
+/// The translations that move a piece's first key shape onto each of its keys, where
+/// its keys differ by nothing else (None otherwise, or with one key): every vertex's
+/// offset within 16 ulps of the piece's largest coordinate (1.9e-6 of it) of the mean
+/// offset, every vertex finite, and every key's normals equal to the first key's. The
+/// bound covers the rounding of files that print 7 significant digits: two such roundings
+/// and the f32 parse deviate by up to about 9.4 ulps (the killeroo pair's offsets deviate
+/// from their mean by up to 4.2).
+fn rigid_translation(piece: &Part) -> Option<Vec<Trs>> {
+    let (first, rest) = piece.keys.split_first()?;
+    if rest.is_empty() || first.is_empty() || !piece.keys.iter().flatten().all(|p| p.is_finite()) {
+        return None;
+    }
+    if let Some(normals) = &piece.normals {
+        if normals.iter().any(|n| n != &normals[0]) {
+            return None;
+        }
+    }
+    let largest = piece
+        .keys
+        .iter()
+        .flatten()
+        .fold(0.0f32, |m, p| m.max(p.abs().max_element()));
+    let tolerance = Vec3::splat(16.0 * f32::EPSILON * largest);
+    let mut keys = vec![Trs::IDENTITY];
+    for key in rest {
+        let sum = first.iter().zip(key).fold(glam::DVec3::ZERO, |s, (a, b)| {
+            s + (b.as_dvec3() - a.as_dvec3())
+        });
+        let offset = (sum / first.len() as f64).as_vec3();
+        let rigid = first
+            .iter()
+            .zip(key)
+            .all(|(a, b)| ((*b - *a) - offset).abs().cmple(tolerance).all());
+        if !rigid {
+            return None;
+        }
+        keys.push(Trs {
+            translation: offset,
+            ..Trs::IDENTITY
+        });
+    }
+    Some(keys)
 }
 
 /// The rotation `[axis_x, axis_y, axis_z, degrees]` (the `rotate` of a transform).

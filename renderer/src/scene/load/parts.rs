@@ -7,8 +7,8 @@ use glam::Vec3;
 use std::collections::HashMap;
 
 /// Splits a part into its static triangles (identical in every key: one key) and its moving
-/// ones; returns `(piece, deforming)` pairs. Also applies `flip` (reverse orientation).
-pub(super) fn split_static(mut part: Part, flip: bool) -> Vec<(Part, bool)> {
+/// ones (every key). Also applies `flip` (reverse orientation).
+pub(super) fn split_static(mut part: Part, flip: bool) -> Vec<Part> {
     if flip {
         for t in &mut part.indices {
             t.swap(1, 2);
@@ -18,7 +18,7 @@ pub(super) fn split_static(mut part: Part, flip: bool) -> Vec<(Part, bool)> {
         }
     }
     if part.keys.len() < 2 {
-        return vec![(part, false)];
+        return vec![part];
     }
     let vertex_static: Vec<bool> = (0..part.keys[0].len())
         .map(|v| part.keys.iter().all(|k| k[v] == part.keys[0][v]))
@@ -32,10 +32,10 @@ pub(super) fn split_static(mut part: Part, flip: bool) -> Vec<(Part, bool)> {
         if let Some(n) = &mut part.normals {
             n.truncate(1);
         }
-        return vec![(part, false)];
+        return vec![part];
     }
     if stat.is_empty() {
-        return vec![(part, true)];
+        return vec![part];
     }
     let sub = |tris: Vec<[u32; 3]>, nkeys: usize, suffix: &str| -> Part {
         let mut remap = HashMap::new();
@@ -69,10 +69,7 @@ pub(super) fn split_static(mut part: Part, flip: bool) -> Vec<(Part, bool)> {
         }
     };
     let n = part.keys.len();
-    vec![
-        (sub(stat, 1, " (static part)"), false),
-        (sub(moving, n, ""), true),
-    ]
+    vec![sub(stat, 1, " (static part)"), sub(moving, n, "")]
 }
 
 /// Drops triangles with a non-finite vertex in any key, or zero area in every key; returns

@@ -482,12 +482,9 @@ fn renders_agree_between_backends() {
         // Hit points differ in their last bits (the two triangle tests round differently),
         // so most pixels differ in their last bits too; a pixel whose path took another
         // turn at an edge differs by more.
-        let close = |x: &glam::Vec3, y: &glam::Vec3| {
-            (*x - *y).abs().max_element() <= 1e-4 * x.max_element().max(y.max_element()).max(1e-3)
-        };
         let n = me.len() as f64;
         let identical = me.iter().zip(&mb).filter(|(x, y)| x == y).count() as f64 / n;
-        let near = me.iter().zip(&mb).filter(|(x, y)| close(x, y)).count() as f64 / n;
+        let near = common::fraction_within_1e4(&fe, &fb);
         eprintln!(
             "{file}: {:.1}% of pixels bit-identical, {:.1}% within 1e-4 relative",
             100.0 * identical,

@@ -170,7 +170,8 @@ fn deforming_keys_that_are_equal_are_static(
 /// The shipped killeroo pair loaded as authored (two key shapes) with and without
 /// `rigid_keys`: its two killeroos only translate, so by default each is its first key
 /// under a moving instance whose translation carries every vertex onto its second key
-/// (within the detection's bound), while the floor, wall and lamp stay static. Rendered
+/// (within 9 ulps of the largest coordinate: the pair deviates by up to 4.2, the detection
+/// allows 16), while the floor, wall and lamp stay static. Rendered
 /// with the same seed, the two forms make the same image but where a path grazes an edge
 /// (their hit points differ in the last bits), on either engine and backend.
 #[rstest]
@@ -217,11 +218,7 @@ fn key_shapes_that_only_translate_are_traced_as_moving_instances(
     }
     let (a, _) = render_on(&rigid, engine, accel);
     let (b, _) = render_on(&deforming, engine, accel);
-    let (ma, mb) = (a.mean(), b.mean());
-    let close = |x: &Vec3, y: &Vec3| {
-        (*x - *y).abs().max_element() <= 1e-4 * x.max_element().max(y.max_element()).max(1e-3)
-    };
-    let near = ma.iter().zip(&mb).filter(|(x, y)| close(x, y)).count() as f64 / ma.len() as f64;
+    let near = common::fraction_within_1e4(&a, &b);
     assert!(
         near > 0.95,
         "only {:.1} % of the pixels within 1e-4",

@@ -48,7 +48,7 @@ use crate::interaction::{
 use crate::light::{solid_angle_pdf, ChoiceSampler, Light, TriangleShape, SPATIAL_MAX_LIGHTS};
 use crate::material::{Material, MaterialModel, NormalMap, TextureLookup};
 use crate::math::{alias_draw, power_heuristic, Frame, Rgb};
-use crate::motion::Placement;
+use crate::motion::{Placement, Trs};
 use crate::sampler::{independent_vertex, sobol_vertex, SamplerKind};
 use crate::scene::{IntegratorKind, RenderSettings, Scene};
 use crate::spawn::SurfacePoint;
@@ -355,8 +355,8 @@ pub struct LaneScene<'s> {
 }
 
 /// Whether two keys hold the same scale and rotation, bit for bit.
-fn same_bits(a: &crate::motion::Trs, b: &crate::motion::Trs) -> bool {
-    let bits = |t: &crate::motion::Trs| {
+fn same_bits(a: &Trs, b: &Trs) -> bool {
+    let bits = |t: &Trs| {
         (
             t.scale.to_array().map(f32::to_bits),
             t.rotation.to_array().map(f32::to_bits),

@@ -66,6 +66,18 @@ pub fn render_both(scene: &Scene, engine: EngineKind) -> [Film; 2] {
     [fe, fb]
 }
 
+/// The fraction of pixels whose means agree within 1e-4 of the larger (at least 1e-3)
+/// in every channel: for two renders with the same seeds whose hit points differ only in
+/// their last bits, all but the pixels where a path grazed an edge and turned another way.
+pub fn fraction_within_1e4(a: &Film, b: &Film) -> f64 {
+    let (ma, mb) = (a.mean(), b.mean());
+    let close = |x: &glam::Vec3, y: &glam::Vec3| {
+        (*x - *y).abs().max_element() <= 1e-4 * x.max_element().max(y.max_element()).max(1e-3)
+    };
+    let near = ma.iter().zip(&mb).filter(|(x, y)| close(x, y)).count();
+    near as f64 / ma.len() as f64
+}
+
 /// Renders with an engine chosen at run time on whichever backend it is run on.
 struct KindTask<'a> {
     scene: &'a Scene,

@@ -135,7 +135,7 @@ impl Builder<'_> {
             }
             _ => None,
         };
-        if let Some(keys) = &rigid {
+        let rigid_instance = rigid.map(|keys| {
             piece.keys.truncate(1);
             if let Some(n) = &mut piece.normals {
                 n.truncate(1);
@@ -143,12 +143,13 @@ impl Builder<'_> {
             self.features.insert("rigid motion blur".into());
             self.features
                 .insert("key shapes that only translate traced as moving instances".into());
-            self.geometry.instance_mesh(mesh, keys.clone());
-        } else if piece.keys.len() > 1 {
+            self.geometry.instance_mesh(mesh, keys)
+        });
+        if rigid_instance.is_none() && piece.keys.len() > 1 {
             self.features.insert("deformation motion blur".into());
         }
         let instance = match placement {
-            _ if rigid.is_some() => Some(self.geometry.instances.len() as u32 - 1),
+            _ if rigid_instance.is_some() => rigid_instance,
             Placement::Moving(keys) => Some(self.geometry.instance_mesh(mesh, keys.clone())),
             Placement::StillMotion(t) => {
                 if *t != Trs::IDENTITY {

@@ -385,7 +385,7 @@ def main():
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--res", help="WxH (default: the scene's)")
     ap.add_argument("--max-depth", type=int, default=8)
-    ap.add_argument("--ember-sampler", default="independent", choices=["independent", "sobol"],
+    ap.add_argument("--ember-sampler", default="independent", choices=["independent", "sobol", "multijitter"],
                     help="Ember's sampler for the checked and timed renders (the reference is always independent)")
     ap.add_argument("--mitsuba-sampler", default="independent",
                     help="Mitsuba's sampler plugin: independent, stratified, multijitter, orthogonal or ldsampler")

@@ -47,7 +47,7 @@ pub struct RenderArgs {
     /// Estimator: bsdf, nee or mis.
     #[arg(long)]
     pub integrator: Option<IntegratorKind>,
-    /// Sampler: independent or sobol.
+    /// Sampler: independent, sobol or multijitter.
     #[arg(long)]
     pub sampler: Option<SamplerKind>,
     /// Russian roulette: off, throughput, or a fixed survival probability.

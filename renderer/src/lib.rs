@@ -22,6 +22,7 @@ pub mod math;
 pub mod memory;
 pub mod metrics;
 pub mod motion;
+pub mod multijitter;
 mod names;
 pub mod ray_order;
 pub mod render;

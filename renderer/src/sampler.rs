@@ -5,6 +5,7 @@
 //! which dimension serves which use is defined in one place,
 //! [`sample_dims`](crate::sample_dims).
 
+use crate::multijitter::{self, Pattern};
 use crate::sample_dims;
 use crate::sobol::{hash_u64s, mix_word, pad_coords, pad_seed, sobol_seed};
 use glam::Vec2;
@@ -21,6 +22,11 @@ pub enum SamplerKind {
     /// mean 1.41×; README, "Speed against error").
     #[default]
     Sobol,
+    /// Correlated multi-jittered patterns (Kensler 2013; Mitsuba 3's `multijitter`), one
+    /// per pair of dimensions of each pixel, of the render's sample count
+    /// ([`crate::multijitter`]): less variance than Sobol where edges dominate (the Cornell
+    /// box, the bunny), more where one number is split between many lights.
+    Multijitter,
 }
 
 impl std::str::FromStr for SamplerKind {
@@ -29,8 +35,9 @@ impl std::str::FromStr for SamplerKind {
         match s {
             "independent" => Ok(SamplerKind::Independent),
             "sobol" => Ok(SamplerKind::Sobol),
+            "multijitter" => Ok(SamplerKind::Multijitter),
             _ => Err(format!(
-                "unknown sampler `{s}` (expected independent or sobol)"
+                "unknown sampler `{s}` (expected independent, sobol or multijitter)"
             )),
         }
     }
@@ -41,9 +48,10 @@ impl std::str::FromStr for SamplerKind {
 pub struct SampleSeeds {
     /// The independent sampler's seed of the sample (0 for Sobol).
     pub sample_seed: u64,
-    /// The Sobol sampler's seed of the pixel ([`sobol_seed`]; 0 for independent).
+    /// The pixel's 32-bit seed of the Sobol and multi-jittered samplers ([`sobol_seed`];
+    /// 0 for independent).
     pub sobol_seed: u32,
-    /// The sample's index, bit-reversed (Sobol; 0 for independent).
+    /// The sample's index, bit-reversed (Sobol, multi-jittered; 0 for independent).
     pub reversed_index: u32,
 }
 
@@ -53,10 +61,14 @@ pub struct PixelSampler {
     kind: SamplerKind,
     /// Seed of this sample (independent sampler; 0 for Sobol).
     sample_seed: u64,
-    /// The pixel's Sobol seed ([`sobol_seed`]) and this sample's index bit-reversed (Sobol;
-    /// 0 for the independent sampler): made once per sample, read at every vertex.
+    /// The pixel's 32-bit seed ([`sobol_seed`]) and this sample's index bit-reversed
+    /// (Sobol and multi-jittered; 0 for the independent sampler): made once per sample,
+    /// read at every vertex.
     sobol_seed: u32,
     reversed_index: u32,
+    /// The multi-jittered sampler's pattern size (the render's sample count): a count,
+    /// not the [`Pattern`], which would double the size of every path's state.
+    count: u32,
     /// The next dimension of the stream interface ([`PixelSampler::next_1d`]).
     cursor: u32,
     /// The Sobol pad of the last dimension drawn (dimensions come in runs within a pad),
@@ -66,27 +78,38 @@ pub struct PixelSampler {
 }
 
 impl PixelSampler {
-    /// The sampler of sample `index` of pixel `(x, y)` under `seed`.
+    /// The sampler of sample `index` of pixel `(x, y)` under `seed`, in a render of
+    /// `count` samples per pixel (the multi-jittered sampler's pattern size: the render's
+    /// `spp`, also for pieces of it; the other kinds do not read it).
     #[inline(always)]
-    pub fn new(kind: SamplerKind, seed: u64, x: u32, y: u32, index: u32) -> PixelSampler {
-        Self::of_pixel(kind, pixel_seed(seed, x, y), index)
+    pub fn new(
+        kind: SamplerKind,
+        seed: u64,
+        (x, y): (u32, u32),
+        index: u32,
+        count: u32,
+    ) -> PixelSampler {
+        Self::of_pixel(kind, pixel_seed(seed, x, y), index, count)
     }
 
     /// The sampler of sample `index` of the pixel whose seed is `pixel_seed`
     /// ([`pixel_seed`]): the same as [`PixelSampler::new`], for callers that take many
     /// samples of one pixel and hash its seed once.
     #[inline(always)]
-    pub fn of_pixel(kind: SamplerKind, pixel_seed: u64, index: u32) -> PixelSampler {
+    pub fn of_pixel(kind: SamplerKind, pixel_seed: u64, index: u32, count: u32) -> PixelSampler {
         // Only the kind's own seeds: the other's hashing is not paid per sample.
         let (sample_seed, sobol_seed, reversed_index) = match kind {
             SamplerKind::Independent => (mix_word(pixel_seed, index as u64), 0, 0),
-            SamplerKind::Sobol => (0, sobol_seed(pixel_seed), index.reverse_bits()),
+            SamplerKind::Sobol | SamplerKind::Multijitter => {
+                (0, sobol_seed(pixel_seed), index.reverse_bits())
+            }
         };
         PixelSampler {
             kind,
             sample_seed,
             sobol_seed,
             reversed_index,
+            count,
             cursor: 0,
             pad: u32::MAX,
             pad_numbers: [0.0; 4],
@@ -115,6 +138,23 @@ impl PixelSampler {
                     self.pad = pad;
                     self.pad_numbers =
                         pad_coords(self.reversed_index, pad_seed(self.sobol_seed, pad));
+                }
+                self.pad_numbers[(d % 4) as usize]
+            }
+            SamplerKind::Multijitter => {
+                let pad = d / 4;
+                if pad != self.pad {
+                    self.pad = pad;
+                    let (i, seed) = (
+                        self.reversed_index.reverse_bits(),
+                        pad_seed(self.sobol_seed, pad),
+                    );
+                    let pattern = Pattern::new(self.count);
+                    self.pad_numbers = if pad == sample_dims::FILM / 4 {
+                        multijitter::pad_coords::<4, true>(i, pattern, seed)
+                    } else {
+                        multijitter::pad_coords::<4, false>(i, pattern, seed)
+                    };
                 }
                 self.pad_numbers[(d % 4) as usize]
             }
@@ -211,6 +251,8 @@ impl VertexSamples {
 #[derive(Clone, Debug, Default)]
 struct SampleInputs {
     kind: SamplerKind,
+    /// The multi-jittered sampler's pattern size, shared by every sample of a render.
+    count: u32,
     /// Per sample: its sample seed (independent; 0 for Sobol).
     seeds: Vec<u64>,
     /// Per sample: its Sobol seed ([`sobol_seed`]; 0 for the independent sampler).
@@ -246,7 +288,8 @@ impl SampleInputs {
     fn push(&mut self, sampler: &PixelSampler) -> bool {
         if self.seeds.is_empty() {
             self.kind = sampler.kind;
-        } else if sampler.kind != self.kind {
+            self.count = sampler.count;
+        } else if sampler.kind != self.kind || sampler.count != self.count {
             return false;
         }
         self.seeds.push(sampler.sample_seed);
@@ -386,6 +429,39 @@ impl CameraBatch {
                     [t[j]] = pad_coords(r, pad_seed(seed, TIME / 4));
                 }
             }
+            (SamplerKind::Multijitter, _) => {
+                let pattern = Pattern::new(inputs.count);
+                // The loop-free form where it applies, so that the loops vectorise.
+                if pattern.is_power_of_two() {
+                    for j in 0..n {
+                        let (seed, i) = (sobol_seeds[j], reversed_indices[j].reverse_bits());
+                        let pad = pad_seed(seed, FILM / 4);
+                        [fx[j], fy[j]] = multijitter::pad_coords_fast::<2, true>(i, pattern, pad);
+                        let time = pad_seed(seed, TIME / 4);
+                        [t[j]] = multijitter::pad_coords_fast::<1, false>(i, pattern, time);
+                    }
+                } else {
+                    for j in 0..n {
+                        let (seed, i) = (sobol_seeds[j], reversed_indices[j].reverse_bits());
+                        let pad = pad_seed(seed, FILM / 4);
+                        [fx[j], fy[j]] = multijitter::pad_coords::<2, true>(i, pattern, pad);
+                        let time = pad_seed(seed, TIME / 4);
+                        [t[j]] = multijitter::pad_coords::<1, false>(i, pattern, time);
+                    }
+                }
+                if lens {
+                    // The lens pair is the film pad's second pattern.
+                    for j in 0..n {
+                        let (seed, i) = (sobol_seeds[j], reversed_indices[j].reverse_bits());
+                        let [_, _, a, b]: [f32; 4] = multijitter::pad_coords::<4, true>(
+                            i,
+                            pattern,
+                            pad_seed(seed, FILM / 4),
+                        );
+                        (lx[j], ly[j]) = (a, b);
+                    }
+                }
+            }
         }
         if !lens {
             lx.fill(0.0);
@@ -471,6 +547,47 @@ pub fn sobol_vertex<const LOBE: bool, const ROULETTE: bool>(
         pad_coords(reversed_index, bsdf_pad)
     } else {
         let [d, e]: [f32; 2] = pad_coords(reversed_index, bsdf_pad);
+        [d, e, 0.0]
+    };
+    [a, b, c, d, e, f]
+}
+
+/// The multi-jittered sampler's numbers of vertex `k` of the sample whose pixel seed and
+/// reversed index are `seed` ([`PixelSampler::seeds`]: `sobol_seed`, `reversed_index`)
+/// in a render whose pattern is `pattern`, in [`VertexSamples`]' field order: exactly
+/// [`PixelSampler::vertex`]'s (the lobe number only where `LOBE`, the roulette number
+/// only where `ROULETTE`), as [`sobol_vertex`] for the Sobol sampler. `FAST`: the
+/// pattern's lengths are powers of two ([`Pattern::is_power_of_two`]), and the numbers
+/// come from the loop-free form ([`multijitter::pad_coords_fast`]), which vectorises.
+#[inline(always)]
+pub fn multijitter_vertex<const LOBE: bool, const ROULETTE: bool, const FAST: bool>(
+    (seed, reversed_index): (u32, u32),
+    pattern: Pattern,
+    k: u32,
+) -> [f32; 6] {
+    let index = reversed_index.reverse_bits();
+    let light_pad = sample_dims::vertex(k).light_point / 4;
+    #[inline(always)]
+    fn coords<const N: usize, const FAST: bool>(i: u32, pattern: Pattern, seed: u32) -> [f32; N] {
+        if FAST {
+            multijitter::pad_coords_fast::<N, false>(i, pattern, seed)
+        } else {
+            multijitter::pad_coords::<N, false>(i, pattern, seed)
+        }
+    }
+    // As `sobol_vertex`: the third number of a pad only where it is read.
+    let light_seed = pad_seed(seed, light_pad);
+    let [a, b, c] = if ROULETTE {
+        coords::<3, FAST>(index, pattern, light_seed)
+    } else {
+        let [a, b]: [f32; 2] = coords::<2, FAST>(index, pattern, light_seed);
+        [a, b, 0.0]
+    };
+    let bsdf_seed = pad_seed(seed, light_pad + 1);
+    let [d, e, f] = if LOBE {
+        coords::<3, FAST>(index, pattern, bsdf_seed)
+    } else {
+        let [d, e]: [f32; 2] = coords::<2, FAST>(index, pattern, bsdf_seed);
         [d, e, 0.0]
     };
     [a, b, c, d, e, f]
@@ -563,6 +680,21 @@ impl VertexBatch {
                     );
                 }
             }
+            SamplerKind::Multijitter => {
+                let pattern = Pattern::new(inputs.count);
+                let seeds = |j: usize| (sobol_seeds[j], reversed_indices[j]);
+                if pattern.is_power_of_two() {
+                    for j in 0..n {
+                        [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =
+                            multijitter_vertex::<true, true, true>(seeds(j), pattern, vertices[j]);
+                    }
+                } else {
+                    for j in 0..n {
+                        [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =
+                            multijitter_vertex::<true, true, false>(seeds(j), pattern, vertices[j]);
+                    }
+                }
+            }
         }
     }
 
@@ -583,12 +715,18 @@ impl VertexBatch {
 mod tests {
     use super::*;
 
+    const ALL: [SamplerKind; 3] = [
+        SamplerKind::Independent,
+        SamplerKind::Sobol,
+        SamplerKind::Multijitter,
+    ];
+
     #[test]
     fn same_coordinates_same_numbers() {
-        for kind in [SamplerKind::Independent, SamplerKind::Sobol] {
-            let mut a = PixelSampler::new(kind, 7, 3, 4, 9);
-            let mut b = PixelSampler::new(kind, 7, 3, 4, 9);
-            let mut c = PixelSampler::new(kind, 7, 4, 3, 9);
+        for kind in ALL {
+            let mut a = PixelSampler::new(kind, 7, (3, 4), 9, 16);
+            let mut b = PixelSampler::new(kind, 7, (3, 4), 9, 16);
+            let mut c = PixelSampler::new(kind, 7, (4, 3), 9, 16);
             let va: Vec<f32> = (0..20).map(|d| a.get_1d(d)).collect();
             let vb: Vec<f32> = (0..20).map(|d| b.get_1d(d)).collect();
             let vc: Vec<f32> = (0..20).map(|d| c.get_1d(d)).collect();
@@ -605,8 +743,12 @@ mod tests {
         // paths ended), more than one SIMD register's worth and not a multiple of one.
         let mut batch = VertexBatch::default();
         let mut expected = Vec::new();
-        for (round, kind) in [SamplerKind::Independent, SamplerKind::Sobol]
+        // The multi-jittered sampler at a power-of-two count (its loop-free form) and at
+        // another.
+        for (round, (kind, count)) in ALL
             .into_iter()
+            .map(|k| (k, 16))
+            .chain([(SamplerKind::Multijitter, 10)])
             .flat_map(|k| [(0, k), (1, k)])
         {
             batch.clear();
@@ -614,7 +756,7 @@ mod tests {
             for i in 0..37u32 {
                 let (x, y, index) = ((i * 7) % 5, (i * 3) % 4, i * 11 + round);
                 let k = (i * 5 + round) % 9;
-                let mut scalar = PixelSampler::new(kind, 9, x, y, index);
+                let mut scalar = PixelSampler::new(kind, 9, (x, y), index, count);
                 assert!(batch.push(&scalar, k));
                 expected.push(scalar.vertex(k));
             }
@@ -624,25 +766,33 @@ mod tests {
                 assert_eq!(batch.get(j), *e, "path {j} of round {round}, {kind:?}");
             }
         }
-        // A batch holds one sampler's paths.
-        let sobol = PixelSampler::new(SamplerKind::Sobol, 9, 0, 0, 0);
-        let independent = PixelSampler::new(SamplerKind::Independent, 9, 0, 0, 0);
+        // A batch holds one sampler's paths, of one pattern.
+        let sobol = PixelSampler::new(SamplerKind::Sobol, 9, (0, 0), 0, 16);
+        let independent = PixelSampler::new(SamplerKind::Independent, 9, (0, 0), 0, 16);
         batch.clear();
         assert!(batch.push(&sobol, 0));
         assert!(!batch.push(&independent, 0));
         assert_eq!(batch.len(), 1);
+        let jittered = |count| PixelSampler::new(SamplerKind::Multijitter, 9, (0, 0), 0, count);
+        batch.clear();
+        assert!(batch.push(&jittered(16), 0));
+        assert!(!batch.push(&jittered(15), 0));
     }
 
     #[test]
     fn the_camera_batch_gives_each_sample_its_scalar_numbers() {
         let mut batch = CameraBatch::default();
-        for kind in [SamplerKind::Independent, SamplerKind::Sobol] {
+        for (kind, count) in ALL
+            .map(|k| (k, 16))
+            .into_iter()
+            .chain([(SamplerKind::Multijitter, 7)])
+        {
             for lens in [false, true] {
                 batch.clear();
                 let mut expected = Vec::new();
                 for i in 0..37u32 {
                     let (x, y, index) = ((i * 7) % 5, (i * 3) % 4, i * 11);
-                    let mut scalar = PixelSampler::new(kind, 9, x, y, index);
+                    let mut scalar = PixelSampler::new(kind, 9, (x, y), index, count);
                     assert!(batch.push(&scalar));
                     expected.push(scalar.camera(lens));
                 }
@@ -661,7 +811,8 @@ mod tests {
         let n = 100_000;
         let xs: Vec<f64> = (0..n)
             .map(|i| {
-                PixelSampler::new(SamplerKind::Independent, 1, i % 317, i / 317, i).get_1d(0) as f64
+                PixelSampler::new(SamplerKind::Independent, 1, (i % 317, i / 317), i, 1).get_1d(0)
+                    as f64
             })
             .collect();
         let mean = xs.iter().sum::<f64>() / n as f64;

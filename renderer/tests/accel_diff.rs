@@ -37,7 +37,13 @@ fn t_tolerance(ray: &Ray, t: f32, moving_instance: bool) -> f32 {
 struct Rng(PixelSampler);
 impl Rng {
     fn new(seed: u64) -> Rng {
-        Rng(PixelSampler::new(SamplerKind::Independent, seed, 0, 0, 0))
+        Rng(PixelSampler::new(
+            SamplerKind::Independent,
+            seed,
+            (0, 0),
+            0,
+            1,
+        ))
     }
     fn f(&mut self) -> f32 {
         self.0.next_1d()

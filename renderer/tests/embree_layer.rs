@@ -64,7 +64,7 @@ fn single_triangle_hit_matches_hand_computation() {
 }
 
 fn soup(n: usize, seed: u64) -> SceneGeometry {
-    let mut s = PixelSampler::new(SamplerKind::Independent, seed, 0, 0, 0);
+    let mut s = PixelSampler::new(SamplerKind::Independent, seed, (0, 0), 0, 1);
     let mut v = Vec::new();
     for _ in 0..n {
         let c = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 10.0 - 5.0;
@@ -82,7 +82,7 @@ fn soup(n: usize, seed: u64) -> SceneGeometry {
 }
 
 fn random_rays(n: usize, seed: u64) -> Vec<(Ray, f32)> {
-    let mut s = PixelSampler::new(SamplerKind::Independent, seed, 1, 1, 0);
+    let mut s = PixelSampler::new(SamplerKind::Independent, seed, (1, 1), 0, 1);
     (0..n)
         .map(|_| {
             let o = Vec3::new(s.next_1d(), s.next_1d(), s.next_1d()) * 14.0 - 7.0;

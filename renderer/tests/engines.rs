@@ -35,16 +35,21 @@ fn wavefront_engine_matches_the_path_engine_on_every_shipped_scene() {
     for (file, mut scene) in scenes {
         scene.set_resolution(24, 24);
         scene.settings.spp = 4;
-        // The scene's own sampler, then the other one.
+        // The scene's own sampler, then the others.
         let own = scene.settings.sampler;
-        let other = match own {
-            SamplerKind::Independent => SamplerKind::Sobol,
-            SamplerKind::Sobol => SamplerKind::Independent,
-        };
+        let samplers = [own].into_iter().chain(
+            [
+                SamplerKind::Independent,
+                SamplerKind::Sobol,
+                SamplerKind::Multijitter,
+            ]
+            .into_iter()
+            .filter(|&s| s != own),
+        );
         for kind in AccelKind::ALL {
             let backend = Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0)
                 .expect("backend");
-            for sampler in [own, other] {
+            for sampler in samplers.clone() {
                 scene.settings.sampler = sampler;
                 let (a, sa) = render(&scene, &backend, &PathEngine);
                 let (b, sb) = render(&scene, &backend, &wavefront);
@@ -282,11 +287,20 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
     for kind in AccelKind::ALL {
         let backend =
             Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0).expect("backend");
-        for (sampler, dispatch) in [SamplerKind::Independent, SamplerKind::Sobol]
-            .into_iter()
-            .flat_map(|s| [(s, false), (s, true)])
+        // The multi-jittered sampler at a power-of-two count (its loop-free form) and at
+        // another (its permutations walk).
+        let spp = scene.settings.spp;
+        for ((sampler, count), dispatch) in [
+            (SamplerKind::Independent, spp),
+            (SamplerKind::Sobol, spp),
+            (SamplerKind::Multijitter, 4),
+            (SamplerKind::Multijitter, 3),
+        ]
+        .into_iter()
+        .flat_map(|s| [(s, false), (s, true)])
         {
             scene.settings.sampler = sampler;
+            scene.settings.spp = count;
             let engine = |vertex_numbers| WavefrontEngine {
                 batch: 64,
                 dispatch,
@@ -686,16 +700,21 @@ fn the_lane_kernel_makes_the_per_path_image() {
         for kind in AccelKind::ALL {
             let backend = Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0)
                 .expect("backend");
-            // Each integrator once, MIS with both samplers (the Sobol sampler's numbers
-            // drawn across paths too).
-            for (integrator, sampler) in [
-                (IntegratorKind::Bsdf, SamplerKind::Independent),
-                (IntegratorKind::Nee, SamplerKind::Sobol),
-                (IntegratorKind::Mis, SamplerKind::Independent),
-                (IntegratorKind::Mis, SamplerKind::Sobol),
+            // Each integrator once, MIS with every sampler (the numbers drawn across paths
+            // too); the multi-jittered one at the scene's count (a power of two: its
+            // loop-free form) and at 3 (its permutations walk).
+            let spp = scene.settings.spp;
+            for (integrator, sampler, count) in [
+                (IntegratorKind::Bsdf, SamplerKind::Independent, spp),
+                (IntegratorKind::Nee, SamplerKind::Sobol, spp),
+                (IntegratorKind::Mis, SamplerKind::Independent, spp),
+                (IntegratorKind::Mis, SamplerKind::Sobol, spp),
+                (IntegratorKind::Mis, SamplerKind::Multijitter, spp),
+                (IntegratorKind::Mis, SamplerKind::Multijitter, 3),
             ] {
                 scene.settings.integrator = integrator;
                 scene.settings.sampler = sampler;
+                scene.settings.spp = count;
                 for (dispatch, numbers) in [
                     (false, VertexNumbers::PerPath),
                     (true, VertexNumbers::AcrossPaths),

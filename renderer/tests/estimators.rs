@@ -324,7 +324,11 @@ fn images_are_identical_for_any_thread_count(
     #[values(EngineKind::Path, EngineKind::Wavefront)] engine: EngineKind,
     #[values(AccelKind::Embree, AccelKind::Bvh)] accel: AccelKind,
 ) {
-    for sampler in [SamplerKind::Sobol, SamplerKind::Independent] {
+    for sampler in [
+        SamplerKind::Sobol,
+        SamplerKind::Independent,
+        SamplerKind::Multijitter,
+    ] {
         let mut s = cornell(8);
         s.settings.sampler = sampler;
         let (a, _) = render_threads(&s, engine, accel, 1);

@@ -8,6 +8,7 @@ use renderer::engine::Tile;
 use renderer::farm::{merge, read_piece, write_piece, FarmError, JobIdentity, Piece};
 use renderer::film::Film;
 use renderer::render::{render_job, EngineKind, RenderControl, RenderJob};
+use renderer::sampler::SamplerKind;
 use renderer::scene::{builtin_cornell_box, Scene};
 use std::path::PathBuf;
 
@@ -94,7 +95,6 @@ fn bits(v: &[renderer::math::Rgb]) -> Vec<[u32; 3]> {
 /// engines agree with each other bit for bit too.
 #[test]
 fn pieces_merge_to_the_one_run_image_bit_for_bit() {
-    let scene = scene();
     let full = Tile::full(W, H);
     let left = Tile {
         x0: 0,
@@ -115,40 +115,47 @@ fn pieces_merge_to_the_one_run_image_bit_for_bit() {
         job(3..5, right),
         job(5..SPP, full),
     ];
-    let mut means = Vec::new();
-    for accel in [AccelKind::Embree, AccelKind::Bvh] {
-        for engine in [EngineKind::Path, EngineKind::Wavefront] {
-            let whole = job(0..SPP, full);
-            let one = render(&scene, accel, engine, vec![(whole.clone(), empty(&whole))]);
-            let films = render(
-                &scene,
-                accel,
-                engine,
-                jobs.iter().map(|j| (j.clone(), empty(j))).collect(),
-            );
-            // Pieces merged in an order other than their sample order.
-            let pieces: Vec<(PathBuf, Piece)> = films
-                .into_iter()
-                .zip(&jobs)
-                .rev()
-                .enumerate()
-                .map(|(i, (f, j))| (PathBuf::from(format!("p{i}")), piece(&scene, f, j.clone())))
-                .collect();
-            let merged = merge(&pieces).unwrap();
-            assert!(merged.gaps.is_empty(), "{:?}", merged.gaps);
-            assert_eq!(merged.spp_range(), (SPP, SPP));
-            assert_eq!(merged.sum, one[0].sums(), "{accel} {engine}: sums");
-            assert_eq!(
-                bits(&merged.mean()),
-                bits(&one[0].mean()),
-                "{accel} {engine}: mean"
-            );
-            means.push((accel, bits(&one[0].mean())));
+    // The multi-jittered sampler too: its pattern is the whole render's, in every piece.
+    for sampler in [SamplerKind::Sobol, SamplerKind::Multijitter] {
+        let mut scene = scene();
+        scene.settings.sampler = sampler;
+        let mut means = Vec::new();
+        for accel in [AccelKind::Embree, AccelKind::Bvh] {
+            for engine in [EngineKind::Path, EngineKind::Wavefront] {
+                let whole = job(0..SPP, full);
+                let one = render(&scene, accel, engine, vec![(whole.clone(), empty(&whole))]);
+                let films = render(
+                    &scene,
+                    accel,
+                    engine,
+                    jobs.iter().map(|j| (j.clone(), empty(j))).collect(),
+                );
+                // Pieces merged in an order other than their sample order.
+                let pieces: Vec<(PathBuf, Piece)> = films
+                    .into_iter()
+                    .zip(&jobs)
+                    .rev()
+                    .enumerate()
+                    .map(|(i, (f, j))| {
+                        (PathBuf::from(format!("p{i}")), piece(&scene, f, j.clone()))
+                    })
+                    .collect();
+                let merged = merge(&pieces).unwrap();
+                assert!(merged.gaps.is_empty(), "{:?}", merged.gaps);
+                assert_eq!(merged.spp_range(), (SPP, SPP));
+                assert_eq!(merged.sum, one[0].sums(), "{accel} {engine}: sums");
+                assert_eq!(
+                    bits(&merged.mean()),
+                    bits(&one[0].mean()),
+                    "{accel} {engine}: mean"
+                );
+                means.push((accel, bits(&one[0].mean())));
+            }
         }
+        // Per backend, the path and wavefront engines give the same image bit for bit.
+        assert_eq!(means[0].1, means[1].1, "engines differ on embree");
+        assert_eq!(means[2].1, means[3].1, "engines differ on bvh");
     }
-    // Per backend, the path and wavefront engines give the same image bit for bit.
-    assert_eq!(means[0].1, means[1].1, "engines differ on embree");
-    assert_eq!(means[2].1, means[3].1, "engines differ on bvh");
 }
 
 /// A render stopped after some passes and resumed from its checkpoint (written to a file

@@ -12,7 +12,7 @@ use renderer::sampler::{PixelSampler, SamplerKind};
 use renderer::spawn::{gamma, SurfacePoint};
 
 fn check<A: Accel>(name: &str, build: impl Fn(&SceneGeometry) -> A) {
-    let mut r = PixelSampler::new(SamplerKind::Independent, 99, 0, 0, 0);
+    let mut r = PixelSampler::new(SamplerKind::Independent, 99, (0, 0), 0, 1);
     let mut self_hits = 0;
     let trials = 200;
     let dirs = 500;

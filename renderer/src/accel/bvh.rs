@@ -744,8 +744,13 @@ mod tests {
     /// axis, and from random points, towards each triangle.
     fn check_against_brute_force(g: &SceneGeometry, accel: &BvhAccel) {
         let brute = BruteForce::new(g);
-        let mut rng =
-            crate::sampler::PixelSampler::new(crate::sampler::SamplerKind::Independent, 7, 0, 0, 0);
+        let mut rng = crate::sampler::PixelSampler::new(
+            crate::sampler::SamplerKind::Independent,
+            7,
+            (0, 0),
+            0,
+            1,
+        );
         let mut rays = Vec::new();
         for k in 0..300 {
             let s = 0.8f32.powi(k);

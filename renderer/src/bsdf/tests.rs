@@ -183,8 +183,13 @@ fn sample_agrees_with_eval_and_pdf() {
     // are sampled. `sample` builds its f and pdf by calling `eval` and `pdf`, so comparing
     // with those alone would compare them with themselves: both are also checked against
     // the independent lobe formulas of `reference`.
-    let mut sampler =
-        crate::sampler::PixelSampler::new(crate::sampler::SamplerKind::Independent, 11, 0, 0, 0);
+    let mut sampler = crate::sampler::PixelSampler::new(
+        crate::sampler::SamplerKind::Independent,
+        11,
+        (0, 0),
+        0,
+        1,
+    );
     // The implementation evaluates in f32 at directions near grazing (θo = 89°), where
     // 1/cos amplifies rounding: the worst relative difference from the f64 reference is
     // 5e-5 on these samples; 1e-3 (the tolerance of the checks above) leaves a factor 20.
@@ -277,8 +282,13 @@ fn reciprocity() {
 
 /// Mean of `f·cos/pdf` over `n` samples with its standard error.
 fn albedo(bsdf: &Bsdf, wo: Vec3, n: u32) -> (f64, f64) {
-    let mut sampler =
-        crate::sampler::PixelSampler::new(crate::sampler::SamplerKind::Independent, 3, 0, 0, 0);
+    let mut sampler = crate::sampler::PixelSampler::new(
+        crate::sampler::SamplerKind::Independent,
+        3,
+        (0, 0),
+        0,
+        1,
+    );
     let (mut s, mut s2) = (0.0f64, 0.0f64);
     for _ in 0..n {
         let uc = sampler.next_1d();

@@ -49,7 +49,8 @@ use crate::light::{solid_angle_pdf, ChoiceSampler, Light, TriangleShape, SPATIAL
 use crate::material::{Material, MaterialModel, NormalMap, TextureLookup};
 use crate::math::{alias_draw, power_heuristic, Frame, Rgb};
 use crate::motion::{Placement, Trs};
-use crate::sampler::{independent_vertex, sobol_vertex, SamplerKind};
+use crate::multijitter::Pattern;
+use crate::sampler::{independent_vertex, multijitter_vertex, sobol_vertex, SamplerKind};
 use crate::scene::{IntegratorKind, RenderSettings, Scene};
 use crate::spawn::SurfacePoint;
 use crate::texture::footprint;
@@ -814,10 +815,10 @@ fn shade_chunk<const KIND: u8>(
         let roulette = RouletteRule::of(settings);
         let rouletted = (0..g.n).any(|k| g.deep[k] & roulette.may_end(g.segment[k] + 1));
         match (KIND == LAMBERTIAN, rouletted) {
-            (true, false) => draw_numbers::<false, false>(settings.sampler, g),
-            (true, true) => draw_numbers::<false, true>(settings.sampler, g),
-            (false, false) => draw_numbers::<true, false>(settings.sampler, g),
-            (false, true) => draw_numbers::<true, true>(settings.sampler, g),
+            (true, false) => draw_numbers::<false, false>(settings, g),
+            (true, true) => draw_numbers::<false, true>(settings, g),
+            (false, false) => draw_numbers::<true, false>(settings, g),
+            (false, true) => draw_numbers::<true, true>(settings, g),
         }
     } else {
         for (k, &j) in chunk.iter().enumerate() {
@@ -860,13 +861,33 @@ fn set_numbers(g: &mut Gathered, k: usize, u: [f32; 6]) {
 /// lane's roulette survival is below 1 without it: `shade` does not read it). Padding
 /// lanes draw from stale seeds, harmlessly: nothing reads them.
 #[inline(always)]
-fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(kind: SamplerKind, g: &mut Gathered) {
-    match kind {
+fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(
+    settings: &RenderSettings,
+    g: &mut Gathered,
+) {
+    match settings.sampler {
         SamplerKind::Sobol => {
             for k in 0..LANES {
                 let (seed, index) = (g.sobol_seed[k], g.reversed_index[k]);
                 let u = sobol_vertex::<LOBE, ROULETTE>(seed, index, g.vertex[k]);
                 set_numbers(g, k, u);
+            }
+        }
+        SamplerKind::Multijitter => {
+            let pattern = Pattern::new(settings.spp);
+            if pattern.is_power_of_two() {
+                for k in 0..LANES {
+                    let seeds = (g.sobol_seed[k], g.reversed_index[k]);
+                    let u = multijitter_vertex::<LOBE, ROULETTE, true>(seeds, pattern, g.vertex[k]);
+                    set_numbers(g, k, u);
+                }
+            } else {
+                for k in 0..LANES {
+                    let seeds = (g.sobol_seed[k], g.reversed_index[k]);
+                    let u =
+                        multijitter_vertex::<LOBE, ROULETTE, false>(seeds, pattern, g.vertex[k]);
+                    set_numbers(g, k, u);
+                }
             }
         }
         SamplerKind::Independent => {

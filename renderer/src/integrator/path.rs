@@ -76,7 +76,7 @@ pub fn sample_pixel<A: Accel>(
     counts: &mut RayCounts,
 ) -> PathState {
     let s = &scene.settings;
-    let mut sampler = PixelSampler::new(s.sampler, s.seed, x, y, index);
+    let mut sampler = PixelSampler::new(s.sampler, s.seed, (x, y), index, s.spp);
     let ray = camera_ray(&scene.camera, x, y, &mut sampler);
     radiance(
         scene,

@@ -366,7 +366,7 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
             let isa = multiversion::target::selected_target!();
             match scene.settings.sampler {
                 SamplerKind::Independent => isa.supports_feature_str("avx512dq"),
-                SamplerKind::Sobol => isa.supports_feature_str("avx2"),
+                SamplerKind::Sobol | SamplerKind::Multijitter => isa.supports_feature_str("avx2"),
             }
         }
         VertexNumbers::PerPath => false,
@@ -433,8 +433,10 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
             };
             last = Some(((x, y), seed));
             buf.pixels.push((x, y));
+            // The render's whole sample count (the multi-jittered pattern's size), in a
+            // piece of it too, so that pieces merge to the one-process image.
             buf.samplers
-                .push(PixelSampler::of_pixel(s.sampler, seed, index));
+                .push(PixelSampler::of_pixel(s.sampler, seed, index, s.spp));
         }
         lanes.clear();
         buf.live.clear();

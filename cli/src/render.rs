@@ -193,6 +193,16 @@ fn apply_overrides(scene: &mut Scene, a: &RenderArgs) -> Result<()> {
         // With a time limit, spp is the cap: render until the time is used up.
         if a.spp.is_none() {
             scene.settings.spp = u32::MAX / 2;
+            if scene.settings.sampler == SamplerKind::Multijitter {
+                // Its patterns are sized by spp: here the largest, of which a render
+                // stopped early uses a part (unbiased, but little stratified).
+                scene.info.warnings.push(
+                    "the multi-jittered sampler stratifies over the render's spp: with \
+                     --time-limit and no --spp its patterns are 65536 samples long, and a \
+                     render stopped early is barely stratified (give --spp as the cap)"
+                        .into(),
+                );
+            }
         }
     }
     Ok(())

@@ -2,7 +2,9 @@
 //! Pixar Technical Memo 13-01, 2013), the pattern of Mitsuba 3's `multijitter` sampler.
 //!
 //! A pixel's `count` samples form one pattern per pair of dimensions. With the cells of a
-//! `cols × rows` grid (`rows = ⌊√count⌋`, `cols = ⌈count / rows⌉`), sample `i` takes the
+//! `cols × rows` grid (`2^⌈k/2⌉ × 2^⌊k/2⌋` for `count = 2^k`, else `rows = ⌊√count⌋`,
+//! `cols = ⌈count / rows⌉`; where `cols · rows > count`, the samples take a random subset
+//! of the cells: Mitsuba rounds the count up instead), sample `i` takes the
 //! cell of its shuffled index, and within the cell a sub-cell that makes the pattern
 //! n-rooks too: when `count = cols · rows`, each cell holds one point and each of the
 //! `count` columns and rows of width `1/count` holds one point. The point is jittered
@@ -30,6 +32,7 @@
 //! the same bits as one call.
 
 use crate::math::ONE_MINUS_EPSILON;
+use crate::sobol::hash32;
 
 /// Pattern sizes above this are split into patterns of this size (each whole block of
 /// it stratified): it keeps every value the arithmetic below divides below 2²⁰, where
@@ -122,16 +125,6 @@ fn permute<const WALK: bool>(index: u32, n: Len, p: u32) -> u32 {
     }
 }
 
-/// A 32-bit integer hash (Wellons' `lowbias32`, a bijection).
-#[inline(always)]
-fn hash32(mut x: u32) -> u32 {
-    x ^= x >> 16;
-    x = x.wrapping_mul(0x7feb_352d);
-    x ^= x >> 15;
-    x = x.wrapping_mul(0x846c_a68b);
-    x ^ (x >> 16)
-}
-
 /// The shape of one pattern of `count` samples: the grid and the permutation domains.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pattern {
@@ -178,9 +171,9 @@ impl Pattern {
             (count.div_ceil(rows), rows)
         };
         let cells = cols * rows;
-        // Bits of the fine position (`cells - 1`, `count - 1`), and two of headroom for
-        // the rounding of the scaling (22 bits in all, under f32's 24).
-        let jitter_bits = |n: u32| (22 - (32 - (n - 1).leading_zeros())).min(16);
+        // Bits of the fine position (`cells - 1`, `count - 1`), and three of headroom
+        // for the rounding of the scaling (21 bits in all, under f32's 24: `place`).
+        let jitter_bits = |n: u32| (21 - (32 - (n - 1).leading_zeros())).min(16);
         Pattern {
             count: Len::new(count),
             cols: Len::new(cols),
@@ -197,7 +190,7 @@ impl Pattern {
         self.count.len
     }
 
-    /// Whether the pattern needs no permutation walks ([`pad_coords_fast`] applies).
+    /// Whether the pattern needs no permutation walks ([`pad_coords_with`]'s loop-free form applies).
     pub fn is_power_of_two(&self) -> bool {
         self.powers_of_two
     }
@@ -217,25 +210,16 @@ pub fn pad_coords<const N: usize, const TWO_PAIRS: bool>(
     pad_coords_with::<N, TWO_PAIRS, true>(index, pattern, pad_seed)
 }
 
-/// [`pad_coords`] for a pattern whose lengths are powers of two
-/// ([`Pattern::is_power_of_two`]), without loops: the same numbers, in code that
-/// vectorises across paths.
+/// [`pad_coords`], in its loop-free form where `!WALK`: exact only for a pattern whose
+/// lengths are powers of two ([`Pattern::is_power_of_two`]), where it gives the same
+/// numbers in code that vectorises across paths.
 #[inline(always)]
-pub fn pad_coords_fast<const N: usize, const TWO_PAIRS: bool>(
+pub fn pad_coords_with<const N: usize, const TWO_PAIRS: bool, const WALK: bool>(
     index: u32,
     pattern: Pattern,
     pad_seed: u32,
 ) -> [f32; N] {
-    debug_assert!(pattern.powers_of_two);
-    pad_coords_with::<N, TWO_PAIRS, false>(index, pattern, pad_seed)
-}
-
-#[inline(always)]
-fn pad_coords_with<const N: usize, const TWO_PAIRS: bool, const WALK: bool>(
-    index: u32,
-    pattern: Pattern,
-    pad_seed: u32,
-) -> [f32; N] {
+    debug_assert!(WALK || pattern.powers_of_two);
     // Index `i` is position `i mod count` of pattern `i / count`; pattern 0 keeps the
     // pad's seed. The quotient in f64, exact for every u32 (as `div` is below 2²⁰), and
     // without a branch to an integer division, which would keep the loops scalar.
@@ -271,13 +255,16 @@ fn pad_coords_with<const N: usize, const TWO_PAIRS: bool, const WALK: bool>(
     out
 }
 
-/// `(fine + jitter) / (len · 2^bits)` for a jitter of `bits` bits: the sum is exact
-/// (below 2²²), and the scaling errs by less than the jitter's last step, so the number
-/// stays in the fine interval `[fine / len, (fine + 1) / len)`.
+/// `(fine + (jitter + ½) / 2^bits) / len` for a jitter of `bits` bits (`fine < len`,
+/// `len · 2^bits ≤ 2²¹`: [`Pattern::new`]): the sum is exact, and the scaling errs by
+/// less than a quarter of the jitter's step, so the number stays in the fine interval
+/// `[fine / len, (fine + 1) / len)`.
 #[inline(always)]
 fn place(fine: u32, jitter: u32, bits: u32, inv_len: f32) -> f32 {
     let scale = (1u32 << bits) as f32;
-    let v = fine as i32 as f32 * scale + jitter as i32 as f32;
+    // The jitter's midpoint: half a step from either end of the interval, more than the
+    // scaling's error (below 2²¹ steps, under a quarter of one).
+    let v = fine as i32 as f32 * scale + jitter as i32 as f32 + 0.5;
     (v * (inv_len / scale)).min(ONE_MINUS_EPSILON)
 }
 
@@ -414,14 +401,19 @@ mod tests {
             for i in 0..3 * count {
                 for seed in [1u32, 0x8765_4321] {
                     let a: [f32; 4] = pad_coords::<4, true>(i, pattern, seed);
-                    let b: [f32; 4] = pad_coords_fast::<4, true>(i, pattern, seed);
+                    let b: [f32; 4] = pad_coords_with::<4, true, false>(i, pattern, seed);
                     assert_eq!(a, b, "{count}, {i}");
                     let a: [f32; 3] = pad_coords::<3, false>(i, pattern, seed);
-                    let b: [f32; 3] = pad_coords_fast::<3, false>(i, pattern, seed);
+                    let b: [f32; 3] = pad_coords_with::<3, false, false>(i, pattern, seed);
                     assert_eq!(a, b, "{count}, {i}");
                     // Fewer coordinates are the first of more.
-                    let c: [f32; 1] = pad_coords_fast::<1, false>(i, pattern, seed);
+                    let c: [f32; 1] = pad_coords_with::<1, false, false>(i, pattern, seed);
                     assert_eq!(c[0], a[0]);
+                    let d: [f32; 4] = pad_coords::<4, false>(i, pattern, seed);
+                    assert_eq!(d[..3], a);
+                    let e: [f32; 2] = pad_coords::<2, true>(i, pattern, seed);
+                    let f: [f32; 4] = pad_coords::<4, true>(i, pattern, seed);
+                    assert_eq!(e, f[..2]);
                 }
             }
         }
@@ -433,7 +425,7 @@ mod tests {
     /// pattern and a later one.
     #[test]
     fn full_patterns_are_multi_jittered() {
-        for count in [1u32, 4, 6, 12, 16, 64, 100, 110] {
+        for count in [1u32, 2, 4, 6, 8, 12, 16, 32, 64, 100, 110] {
             let p = Pattern::new(count);
             assert_eq!(p.cols.len * p.rows.len, count);
             for (seed, first) in [(7u32, 0u32), (0xfeed_f00d, 3 * count)] {

@@ -253,11 +253,11 @@ struct SampleInputs {
     kind: SamplerKind,
     /// The multi-jittered sampler's pattern size, shared by every sample of a render.
     count: u32,
-    /// Per sample: its sample seed (independent; 0 for Sobol).
+    /// Per sample: its sample seed (independent; 0 for the others).
     seeds: Vec<u64>,
     /// Per sample: its Sobol seed ([`sobol_seed`]; 0 for the independent sampler).
     sobol_seeds: Vec<u32>,
-    /// Per sample: its index, bit-reversed (Sobol; 0 for the independent sampler).
+    /// Per sample: its index, bit-reversed (Sobol, multi-jittered; 0 for the independent sampler).
     reversed_indices: Vec<u32>,
 }
 
@@ -283,7 +283,7 @@ impl SampleInputs {
     }
 
     /// Adds `sampler`'s inputs; false (nothing added) when the batch holds samples of
-    /// another sampler kind.
+    /// another sampler kind or pattern size.
     #[inline(always)]
     fn push(&mut self, sampler: &PixelSampler) -> bool {
         if self.seeds.is_empty() {
@@ -347,7 +347,7 @@ const _: () = assert!(
 
 /// The camera numbers of many samples at once, structure of arrays, as [`VertexBatch`]
 /// draws vertex numbers: entry `j` is exactly [`PixelSampler::camera`] of the `j`-th
-/// sampler pushed. A batch holds samples of one sampler kind, the first one pushed.
+/// sampler pushed. A batch holds samples of one sampler kind and pattern size: the first one's.
 #[derive(Clone, Debug, Default)]
 pub struct CameraBatch {
     inputs: SampleInputs,
@@ -365,7 +365,7 @@ impl CameraBatch {
     }
 
     /// Adds sample `sampler`; false (nothing added) when the batch holds samples of
-    /// another sampler kind.
+    /// another sampler kind or pattern size.
     #[inline(always)]
     pub fn push(&mut self, sampler: &PixelSampler) -> bool {
         self.inputs.push(sampler)
@@ -431,23 +431,17 @@ impl CameraBatch {
             }
             (SamplerKind::Multijitter, _) => {
                 let pattern = Pattern::new(inputs.count);
-                // The loop-free form where it applies, so that the loops vectorise.
+                // The loop-free form where it applies, so that the loop vectorises.
                 if pattern.is_power_of_two() {
-                    for j in 0..n {
-                        let (seed, i) = (sobol_seeds[j], reversed_indices[j].reverse_bits());
-                        let pad = pad_seed(seed, FILM / 4);
-                        [fx[j], fy[j]] = multijitter::pad_coords_fast::<2, true>(i, pattern, pad);
-                        let time = pad_seed(seed, TIME / 4);
-                        [t[j]] = multijitter::pad_coords_fast::<1, false>(i, pattern, time);
-                    }
+                    multijitter_camera::<false>(
+                        pattern,
+                        (sobol_seeds, reversed_indices),
+                        fx,
+                        fy,
+                        t,
+                    );
                 } else {
-                    for j in 0..n {
-                        let (seed, i) = (sobol_seeds[j], reversed_indices[j].reverse_bits());
-                        let pad = pad_seed(seed, FILM / 4);
-                        [fx[j], fy[j]] = multijitter::pad_coords::<2, true>(i, pattern, pad);
-                        let time = pad_seed(seed, TIME / 4);
-                        [t[j]] = multijitter::pad_coords::<1, false>(i, pattern, time);
-                    }
+                    multijitter_camera::<true>(pattern, (sobol_seeds, reversed_indices), fx, fy, t);
                 }
                 if lens {
                     // The lens pair is the film pad's second pattern.
@@ -552,42 +546,59 @@ pub fn sobol_vertex<const LOBE: bool, const ROULETTE: bool>(
     [a, b, c, d, e, f]
 }
 
+/// The multi-jittered sampler's film and time numbers of the samples whose pixel seeds and
+/// reversed indices are `seeds`, into `fx`, `fy`, `t` (as [`PixelSampler::camera`]);
+/// `WALK`: the permutations' walking form (see [`multijitter::pad_coords_with`]).
+#[inline(always)]
+fn multijitter_camera<const WALK: bool>(
+    pattern: Pattern,
+    (sobol_seeds, reversed_indices): (&[u32], &[u32]),
+    fx: &mut [f32],
+    fy: &mut [f32],
+    t: &mut [f32],
+) {
+    use sample_dims::{FILM, TIME};
+    let n = fx.len().min(fy.len()).min(t.len());
+    for j in 0..n {
+        let (seed, i) = (sobol_seeds[j], reversed_indices[j].reverse_bits());
+        let film = pad_seed(seed, FILM / 4);
+        [fx[j], fy[j]] = multijitter::pad_coords_with::<2, true, WALK>(i, pattern, film);
+        let time = pad_seed(seed, TIME / 4);
+        [t[j]] = multijitter::pad_coords_with::<1, false, WALK>(i, pattern, time);
+    }
+}
+
 /// The multi-jittered sampler's numbers of vertex `k` of the sample whose pixel seed and
 /// reversed index are `seed` ([`PixelSampler::seeds`]: `sobol_seed`, `reversed_index`)
 /// in a render whose pattern is `pattern`, in [`VertexSamples`]' field order: exactly
 /// [`PixelSampler::vertex`]'s (the lobe number only where `LOBE`, the roulette number
-/// only where `ROULETTE`), as [`sobol_vertex`] for the Sobol sampler. `FAST`: the
-/// pattern's lengths are powers of two ([`Pattern::is_power_of_two`]), and the numbers
-/// come from the loop-free form ([`multijitter::pad_coords_fast`]), which vectorises.
+/// only where `ROULETTE`), as [`sobol_vertex`] for the Sobol sampler. `WALK`: the
+/// permutations' walking form, needed unless the pattern's lengths are powers of two
+/// ([`Pattern::is_power_of_two`]); without it the code vectorises
+/// ([`multijitter::pad_coords_with`]).
 #[inline(always)]
-pub fn multijitter_vertex<const LOBE: bool, const ROULETTE: bool, const FAST: bool>(
+pub fn multijitter_vertex<const LOBE: bool, const ROULETTE: bool, const WALK: bool>(
     (seed, reversed_index): (u32, u32),
     pattern: Pattern,
     k: u32,
 ) -> [f32; 6] {
     let index = reversed_index.reverse_bits();
     let light_pad = sample_dims::vertex(k).light_point / 4;
-    #[inline(always)]
-    fn coords<const N: usize, const FAST: bool>(i: u32, pattern: Pattern, seed: u32) -> [f32; N] {
-        if FAST {
-            multijitter::pad_coords_fast::<N, false>(i, pattern, seed)
-        } else {
-            multijitter::pad_coords::<N, false>(i, pattern, seed)
-        }
-    }
     // As `sobol_vertex`: the third number of a pad only where it is read.
     let light_seed = pad_seed(seed, light_pad);
     let [a, b, c] = if ROULETTE {
-        coords::<3, FAST>(index, pattern, light_seed)
+        multijitter::pad_coords_with::<3, false, WALK>(index, pattern, light_seed)
     } else {
-        let [a, b]: [f32; 2] = coords::<2, FAST>(index, pattern, light_seed);
+        let [a, b]: [f32; 2] =
+            multijitter::pad_coords_with::<2, false, WALK>(index, pattern, light_seed);
         [a, b, 0.0]
     };
     let bsdf_seed = pad_seed(seed, light_pad + 1);
     let [d, e, f] = if LOBE {
-        coords::<3, FAST>(index, pattern, bsdf_seed)
+        multijitter::pad_coords_with::<3, false, WALK>(index, pattern, bsdf_seed)
     } else {
-        let [d, e]: [f32; 2] = coords::<2, FAST>(index, pattern, bsdf_seed);
+        let [d, e]: [f32; 2] =
+            multijitter::pad_coords_with::<2, false, WALK>(index, pattern, bsdf_seed);
         [d, e, 0.0]
     };
     [a, b, c, d, e, f]
@@ -631,7 +642,7 @@ impl VertexBatch {
     }
 
     /// Adds path `sampler` at vertex `k`; false (nothing added) when the batch holds paths
-    /// of another sampler kind.
+    /// of another sampler kind or pattern size.
     #[inline(always)]
     pub fn push(&mut self, sampler: &PixelSampler, k: u32) -> bool {
         if !self.inputs.push(sampler) {
@@ -686,12 +697,12 @@ impl VertexBatch {
                 if pattern.is_power_of_two() {
                     for j in 0..n {
                         [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =
-                            multijitter_vertex::<true, true, true>(seeds(j), pattern, vertices[j]);
+                            multijitter_vertex::<true, true, false>(seeds(j), pattern, vertices[j]);
                     }
                 } else {
                     for j in 0..n {
                         [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =
-                            multijitter_vertex::<true, true, false>(seeds(j), pattern, vertices[j]);
+                            multijitter_vertex::<true, true, true>(seeds(j), pattern, vertices[j]);
                     }
                 }
             }

@@ -159,7 +159,7 @@ fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
 /// A 32-bit integer hash (Wellons' `lowbias32`, a bijection): the per-coordinate
 /// scramble seeds, in 32-bit multiplies, which SIMD has in every instruction set.
 #[inline(always)]
-fn hash32(mut x: u32) -> u32 {
+pub(crate) fn hash32(mut x: u32) -> u32 {
     x ^= x >> 16;
     x = x.wrapping_mul(0x7feb_352d);
     x ^= x >> 15;

@@ -284,12 +284,12 @@ fn the_vertex_numbers_drawn_across_paths_make_the_per_path_image() {
         "#,
     );
     scene.settings.roulette_depth = 1;
+    let spp = scene.settings.spp;
     for kind in AccelKind::ALL {
         let backend =
             Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0).expect("backend");
         // The multi-jittered sampler at a power-of-two count (its loop-free form) and at
         // another (its permutations walk).
-        let spp = scene.settings.spp;
         for ((sampler, count), dispatch) in [
             (SamplerKind::Independent, spp),
             (SamplerKind::Sobol, spp),
@@ -697,13 +697,17 @@ fn the_lane_kernel_makes_the_per_path_image() {
     scenes.push(cut_outs);
     for (s, scene) in scenes.iter_mut().enumerate() {
         scene.settings.roulette_depth = 2;
+        let spp = scene.settings.spp;
+        assert!(
+            spp.is_power_of_two(),
+            "scene {s}: the loop-free case needs 2^k spp"
+        );
         for kind in AccelKind::ALL {
             let backend = Backend::build(*kind, &scene.geometry, &BuildOptions::default(), 0)
                 .expect("backend");
             // Each integrator once, MIS with every sampler (the numbers drawn across paths
             // too); the multi-jittered one at the scene's count (a power of two: its
             // loop-free form) and at 3 (its permutations walk).
-            let spp = scene.settings.spp;
             for (integrator, sampler, count) in [
                 (IntegratorKind::Bsdf, SamplerKind::Independent, spp),
                 (IntegratorKind::Nee, SamplerKind::Sobol, spp),

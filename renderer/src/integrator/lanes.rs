@@ -878,14 +878,14 @@ fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(
             if pattern.is_power_of_two() {
                 for k in 0..LANES {
                     let seeds = (g.sobol_seed[k], g.reversed_index[k]);
-                    let u = multijitter_vertex::<LOBE, ROULETTE, true>(seeds, pattern, g.vertex[k]);
+                    let u =
+                        multijitter_vertex::<LOBE, ROULETTE, false>(seeds, pattern, g.vertex[k]);
                     set_numbers(g, k, u);
                 }
             } else {
                 for k in 0..LANES {
                     let seeds = (g.sobol_seed[k], g.reversed_index[k]);
-                    let u =
-                        multijitter_vertex::<LOBE, ROULETTE, false>(seeds, pattern, g.vertex[k]);
+                    let u = multijitter_vertex::<LOBE, ROULETTE, true>(seeds, pattern, g.vertex[k]);
                     set_numbers(g, k, u);
                 }
             }

@@ -145,20 +145,28 @@ impl PixelSampler {
                 let pad = d / 4;
                 if pad != self.pad {
                     self.pad = pad;
-                    let (i, seed) = (
-                        self.reversed_index.reverse_bits(),
-                        pad_seed(self.sobol_seed, pad),
-                    );
-                    let pattern = Pattern::new(self.count);
-                    self.pad_numbers = if pad == sample_dims::FILM / 4 {
-                        multijitter::pad_coords::<4, true>(i, pattern, seed)
-                    } else {
-                        multijitter::pad_coords::<4, false>(i, pattern, seed)
-                    };
+                    self.pad_numbers = self.multijitter_pad(pad);
                 }
                 self.pad_numbers[(d % 4) as usize]
             }
             SamplerKind::Independent => independent(self.sample_seed, d),
+        }
+    }
+
+    /// The multi-jittered sampler's four numbers of pad `pad`. Out of line: `get_1d` is
+    /// inlined wherever numbers are drawn, six times per vertex, and this code in each
+    /// copy nearly doubled the test build's time.
+    #[inline(never)]
+    fn multijitter_pad(&self, pad: u32) -> [f32; 4] {
+        let (i, seed) = (
+            self.reversed_index.reverse_bits(),
+            pad_seed(self.sobol_seed, pad),
+        );
+        let pattern = Pattern::new(self.count);
+        if pad == sample_dims::FILM / 4 {
+            multijitter::pad_coords::<4, true>(i, pattern, seed)
+        } else {
+            multijitter::pad_coords::<4, false>(i, pattern, seed)
         }
     }
 
@@ -431,29 +439,14 @@ impl CameraBatch {
             }
             (SamplerKind::Multijitter, _) => {
                 let pattern = Pattern::new(inputs.count);
-                // The loop-free form where it applies, so that the loop vectorises.
-                if pattern.is_power_of_two() {
-                    multijitter_camera::<false>(
-                        pattern,
-                        (sobol_seeds, reversed_indices),
-                        fx,
-                        fy,
-                        t,
-                    );
-                } else {
-                    multijitter_camera::<true>(pattern, (sobol_seeds, reversed_indices), fx, fy, t);
-                }
-                if lens {
-                    // The lens pair is the film pad's second pattern.
-                    for j in 0..n {
-                        let (seed, i) = (sobol_seeds[j], reversed_indices[j].reverse_bits());
-                        let [_, _, a, b]: [f32; 4] = multijitter::pad_coords::<4, true>(
-                            i,
-                            pattern,
-                            pad_seed(seed, FILM / 4),
-                        );
-                        (lx[j], ly[j]) = (a, b);
-                    }
+                let seeds = (sobol_seeds, reversed_indices);
+                let out = [&mut *fx, &mut *fy, &mut *lx, &mut *ly, &mut *t];
+                // The loop-free form where it applies, so that the loop vectorises; the
+                // walking one out of line (it is slow anyway).
+                match (pattern.is_power_of_two(), lens) {
+                    (true, false) => multijitter_camera::<false, false>(pattern, seeds, out),
+                    (true, true) => multijitter_camera::<false, true>(pattern, seeds, out),
+                    (false, _) => multijitter_camera_walking(pattern, seeds, out, lens),
                 }
             }
         }
@@ -546,25 +539,51 @@ pub fn sobol_vertex<const LOBE: bool, const ROULETTE: bool>(
     [a, b, c, d, e, f]
 }
 
-/// The multi-jittered sampler's film and time numbers of the samples whose pixel seeds and
-/// reversed indices are `seeds`, into `fx`, `fy`, `t` (as [`PixelSampler::camera`]);
-/// `WALK`: the permutations' walking form (see [`multijitter::pad_coords_with`]).
+/// The multi-jittered sampler's film, lens (only where `LENS`) and time numbers of the
+/// samples whose pixel seeds and reversed indices are `seeds`, into `out` (film x, y,
+/// lens x, y, time: as [`PixelSampler::camera`]); `WALK`: the permutations' walking form
+/// (see [`multijitter::pad_coords_with`]).
 #[inline(always)]
-fn multijitter_camera<const WALK: bool>(
+fn multijitter_camera<const WALK: bool, const LENS: bool>(
     pattern: Pattern,
     (sobol_seeds, reversed_indices): (&[u32], &[u32]),
-    fx: &mut [f32],
-    fy: &mut [f32],
-    t: &mut [f32],
+    [fx, fy, lx, ly, t]: [&mut [f32]; 5],
 ) {
     use sample_dims::{FILM, TIME};
     let n = fx.len().min(fy.len()).min(t.len());
+    let n = if LENS {
+        n.min(lx.len()).min(ly.len())
+    } else {
+        n
+    };
     for j in 0..n {
         let (seed, i) = (sobol_seeds[j], reversed_indices[j].reverse_bits());
         let film = pad_seed(seed, FILM / 4);
-        [fx[j], fy[j]] = multijitter::pad_coords_with::<2, true, WALK>(i, pattern, film);
+        if LENS {
+            // The lens pair is the film pad's second pattern.
+            [fx[j], fy[j], lx[j], ly[j]] =
+                multijitter::pad_coords_with::<4, true, WALK>(i, pattern, film);
+        } else {
+            [fx[j], fy[j]] = multijitter::pad_coords_with::<2, true, WALK>(i, pattern, film);
+        }
         let time = pad_seed(seed, TIME / 4);
         [t[j]] = multijitter::pad_coords_with::<1, false, WALK>(i, pattern, time);
+    }
+}
+
+/// [`multijitter_camera`] in the walking form, for patterns whose lengths are not powers
+/// of two: out of line, compiled once rather than into every kernel that draws camera
+/// numbers (that doubled the test build's time).
+#[inline(never)]
+fn multijitter_camera_walking(
+    pattern: Pattern,
+    seeds: (&[u32], &[u32]),
+    out: [&mut [f32]; 5],
+    lens: bool,
+) {
+    match lens {
+        false => multijitter_camera::<true, false>(pattern, seeds, out),
+        true => multijitter_camera::<true, true>(pattern, seeds, out),
     }
 }
 
@@ -602,6 +621,14 @@ pub fn multijitter_vertex<const LOBE: bool, const ROULETTE: bool, const WALK: bo
         [d, e, 0.0]
     };
     [a, b, c, d, e, f]
+}
+
+/// [`multijitter_vertex`] in the walking form with every number (those a caller does not
+/// read are harmless), for patterns whose lengths are not powers of two: out of line,
+/// compiled once rather than into every kernel that draws vertex numbers across paths.
+#[inline(never)]
+pub fn multijitter_vertex_walking(seeds: (u32, u32), pattern: Pattern, k: u32) -> [f32; 6] {
+    multijitter_vertex::<true, true, true>(seeds, pattern, k)
 }
 
 /// The vertex numbers of many paths at once, in structure-of-arrays form (one list per
@@ -702,7 +729,7 @@ impl VertexBatch {
                 } else {
                     for j in 0..n {
                         [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =
-                            multijitter_vertex::<true, true, true>(seeds(j), pattern, vertices[j]);
+                            multijitter_vertex_walking(seeds(j), pattern, vertices[j]);
                     }
                 }
             }

@@ -50,7 +50,9 @@ use crate::material::{Material, MaterialModel, NormalMap, TextureLookup};
 use crate::math::{alias_draw, power_heuristic, Frame, Rgb};
 use crate::motion::{Placement, Trs};
 use crate::multijitter::Pattern;
-use crate::sampler::{independent_vertex, multijitter_vertex, sobol_vertex, SamplerKind};
+use crate::sampler::{
+    independent_vertex, multijitter_vertex, multijitter_vertex_walking, sobol_vertex, SamplerKind,
+};
 use crate::scene::{IntegratorKind, RenderSettings, Scene};
 use crate::spawn::SurfacePoint;
 use crate::texture::footprint;
@@ -353,6 +355,8 @@ pub struct LaneScene<'s> {
     fixed_lights: Option<FixedLights>,
     /// Per instance, what of its placement is made once.
     placements: Vec<LanePlacement>,
+    /// The multi-jittered sampler's pattern (of the render's `spp`), made once.
+    pattern: Pattern,
 }
 
 /// Whether two keys hold the same scale and rotation, bit for bit.
@@ -509,6 +513,7 @@ impl<'s> LaneScene<'s> {
             })
             .collect();
         LaneScene {
+            pattern: Pattern::new(scene.settings.spp),
             scene,
             meshes,
             fixed_lights: FixedLights::of(scene),
@@ -815,10 +820,10 @@ fn shade_chunk<const KIND: u8>(
         let roulette = RouletteRule::of(settings);
         let rouletted = (0..g.n).any(|k| g.deep[k] & roulette.may_end(g.segment[k] + 1));
         match (KIND == LAMBERTIAN, rouletted) {
-            (true, false) => draw_numbers::<false, false>(settings, g),
-            (true, true) => draw_numbers::<false, true>(settings, g),
-            (false, false) => draw_numbers::<true, false>(settings, g),
-            (false, true) => draw_numbers::<true, true>(settings, g),
+            (true, false) => draw_numbers::<false, false>(settings, ls.pattern, g),
+            (true, true) => draw_numbers::<false, true>(settings, ls.pattern, g),
+            (false, false) => draw_numbers::<true, false>(settings, ls.pattern, g),
+            (false, true) => draw_numbers::<true, true>(settings, ls.pattern, g),
         }
     } else {
         for (k, &j) in chunk.iter().enumerate() {
@@ -863,6 +868,7 @@ fn set_numbers(g: &mut Gathered, k: usize, u: [f32; 6]) {
 #[inline(always)]
 fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(
     settings: &RenderSettings,
+    pattern: Pattern,
     g: &mut Gathered,
 ) {
     match settings.sampler {
@@ -874,7 +880,6 @@ fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(
             }
         }
         SamplerKind::Multijitter => {
-            let pattern = Pattern::new(settings.spp);
             if pattern.is_power_of_two() {
                 for k in 0..LANES {
                     let seeds = (g.sobol_seed[k], g.reversed_index[k]);
@@ -883,10 +888,15 @@ fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(
                     set_numbers(g, k, u);
                 }
             } else {
-                for k in 0..LANES {
+                // Out of line: the walking form inlined into every chunk kind's kernel
+                // nearly doubled the test build's time.
+                for k in 0..g.n {
                     let seeds = (g.sobol_seed[k], g.reversed_index[k]);
-                    let u = multijitter_vertex::<LOBE, ROULETTE, true>(seeds, pattern, g.vertex[k]);
-                    set_numbers(g, k, u);
+                    set_numbers(
+                        g,
+                        k,
+                        multijitter_vertex_walking(seeds, pattern, g.vertex[k]),
+                    );
                 }
             }
         }

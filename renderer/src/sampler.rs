@@ -7,7 +7,7 @@
 
 use crate::multijitter::{self, Pattern};
 use crate::sample_dims;
-use crate::sobol::{hash_u64s, mix_word, pad_coords, pad_seed, sobol_seed};
+use crate::sobol::{hash_u64s, mix_word, pad_coords, pad_seed, scramble_seed};
 use glam::Vec2;
 
 /// Which sequence a [`PixelSampler`] draws from.
@@ -46,11 +46,11 @@ impl std::str::FromStr for SamplerKind {
 /// The seeds of one pixel sample ([`PixelSampler::seeds`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SampleSeeds {
-    /// The independent sampler's seed of the sample (0 for Sobol).
+    /// The independent sampler's seed of the sample (0 for the Sobol and multi-jittered ones).
     pub sample_seed: u64,
-    /// The pixel's 32-bit seed of the Sobol and multi-jittered samplers ([`sobol_seed`];
+    /// The pixel's 32-bit seed of the Sobol and multi-jittered samplers ([`scramble_seed`];
     /// 0 for independent).
-    pub sobol_seed: u32,
+    pub scramble_seed: u32,
     /// The sample's index, bit-reversed (Sobol, multi-jittered; 0 for independent).
     pub reversed_index: u32,
 }
@@ -59,12 +59,12 @@ pub struct SampleSeeds {
 #[derive(Clone, Debug)]
 pub struct PixelSampler {
     kind: SamplerKind,
-    /// Seed of this sample (independent sampler; 0 for Sobol).
+    /// Seed of this sample (independent sampler; 0 for the Sobol and multi-jittered ones).
     sample_seed: u64,
-    /// The pixel's 32-bit seed ([`sobol_seed`]) and this sample's index bit-reversed
+    /// The pixel's 32-bit seed ([`scramble_seed`]) and this sample's index bit-reversed
     /// (Sobol and multi-jittered; 0 for the independent sampler): made once per sample,
     /// read at every vertex.
-    sobol_seed: u32,
+    scramble_seed: u32,
     reversed_index: u32,
     /// The multi-jittered sampler's pattern size (the render's sample count): a count,
     /// not the [`Pattern`], which would double the size of every path's state.
@@ -98,16 +98,16 @@ impl PixelSampler {
     #[inline(always)]
     pub fn of_pixel(kind: SamplerKind, pixel_seed: u64, index: u32, count: u32) -> PixelSampler {
         // Only the kind's own seeds: the other's hashing is not paid per sample.
-        let (sample_seed, sobol_seed, reversed_index) = match kind {
+        let (sample_seed, scramble_seed, reversed_index) = match kind {
             SamplerKind::Independent => (mix_word(pixel_seed, index as u64), 0, 0),
             SamplerKind::Sobol | SamplerKind::Multijitter => {
-                (0, sobol_seed(pixel_seed), index.reverse_bits())
+                (0, scramble_seed(pixel_seed), index.reverse_bits())
             }
         };
         PixelSampler {
             kind,
             sample_seed,
-            sobol_seed,
+            scramble_seed,
             reversed_index,
             count,
             cursor: 0,
@@ -122,7 +122,7 @@ impl PixelSampler {
     pub fn seeds(&self) -> SampleSeeds {
         SampleSeeds {
             sample_seed: self.sample_seed,
-            sobol_seed: self.sobol_seed,
+            scramble_seed: self.scramble_seed,
             reversed_index: self.reversed_index,
         }
     }
@@ -137,7 +137,7 @@ impl PixelSampler {
                     // Dimensions come in runs within a pad: keep the last one's numbers.
                     self.pad = pad;
                     self.pad_numbers =
-                        pad_coords(self.reversed_index, pad_seed(self.sobol_seed, pad));
+                        pad_coords(self.reversed_index, pad_seed(self.scramble_seed, pad));
                 }
                 self.pad_numbers[(d % 4) as usize]
             }
@@ -160,7 +160,7 @@ impl PixelSampler {
     fn multijitter_pad(&self, pad: u32) -> [f32; 4] {
         let (i, seed) = (
             self.reversed_index.reverse_bits(),
-            pad_seed(self.sobol_seed, pad),
+            pad_seed(self.scramble_seed, pad),
         );
         let pattern = Pattern::new(self.count);
         if pad == sample_dims::FILM / 4 {
@@ -254,8 +254,8 @@ impl VertexSamples {
 
 /// The per-sample inputs of a batch's numbers, structure of arrays: the sampler kind
 /// shared by every sample of the batch (the first one pushed), and per sample its sample
-/// seed (the independent sampler) or its Sobol seed and bit-reversed index (Sobol), with
-/// zeros in the lists its sampler does not read.
+/// seed (the independent sampler) or its scramble seed and bit-reversed index (Sobol,
+/// multi-jittered), with zeros in the lists its sampler does not read.
 #[derive(Clone, Debug, Default)]
 struct SampleInputs {
     kind: SamplerKind,
@@ -263,8 +263,8 @@ struct SampleInputs {
     count: u32,
     /// Per sample: its sample seed (independent; 0 for the others).
     seeds: Vec<u64>,
-    /// Per sample: its Sobol seed ([`sobol_seed`]; 0 for the independent sampler).
-    sobol_seeds: Vec<u32>,
+    /// Per sample: its scramble seed ([`scramble_seed`]; 0 for the independent sampler).
+    scramble_seeds: Vec<u32>,
     /// Per sample: its index, bit-reversed (Sobol, multi-jittered; 0 for the independent sampler).
     reversed_indices: Vec<u32>,
 }
@@ -275,14 +275,14 @@ impl SampleInputs {
 
     fn reserve(&mut self, n: usize) {
         self.seeds.reserve(n);
-        self.sobol_seeds.reserve(n);
+        self.scramble_seeds.reserve(n);
         self.reversed_indices.reserve(n);
     }
 
     #[inline(always)]
     fn clear(&mut self) {
         self.seeds.clear();
-        self.sobol_seeds.clear();
+        self.scramble_seeds.clear();
         self.reversed_indices.clear();
     }
 
@@ -301,7 +301,7 @@ impl SampleInputs {
             return false;
         }
         self.seeds.push(sampler.sample_seed);
-        self.sobol_seeds.push(sampler.sobol_seed);
+        self.scramble_seeds.push(sampler.scramble_seed);
         self.reversed_indices.push(sampler.reversed_index);
         true
     }
@@ -396,8 +396,8 @@ impl CameraBatch {
         let n = size_lists(&mut self.u, self.inputs.len());
         let inputs = &self.inputs;
         let seeds = &inputs.seeds[..n];
-        let (sobol_seeds, reversed_indices) =
-            (&inputs.sobol_seeds[..n], &inputs.reversed_indices[..n]);
+        let (scramble_seeds, reversed_indices) =
+            (&inputs.scramble_seeds[..n], &inputs.reversed_indices[..n]);
         let [fx, fy, lx, ly, t] = &mut self.u;
         let (fx, fy, lx, ly, t) = (
             &mut fx[..n],
@@ -423,7 +423,7 @@ impl CameraBatch {
             }
             (SamplerKind::Sobol, false) => {
                 for j in 0..n {
-                    let (seed, r) = (sobol_seeds[j], reversed_indices[j]);
+                    let (seed, r) = (scramble_seeds[j], reversed_indices[j]);
                     let [x, y]: [f32; 2] = pad_coords(r, pad_seed(seed, FILM / 4));
                     (fx[j], fy[j]) = (x, y);
                     [t[j]] = pad_coords(r, pad_seed(seed, TIME / 4));
@@ -431,7 +431,7 @@ impl CameraBatch {
             }
             (SamplerKind::Sobol, true) => {
                 for j in 0..n {
-                    let (seed, r) = (sobol_seeds[j], reversed_indices[j]);
+                    let (seed, r) = (scramble_seeds[j], reversed_indices[j]);
                     let [x, y, a, b]: [f32; 4] = pad_coords(r, pad_seed(seed, FILM / 4));
                     (fx[j], fy[j], lx[j], ly[j]) = (x, y, a, b);
                     [t[j]] = pad_coords(r, pad_seed(seed, TIME / 4));
@@ -439,7 +439,7 @@ impl CameraBatch {
             }
             (SamplerKind::Multijitter, _) => {
                 let pattern = Pattern::new(inputs.count);
-                let seeds = (sobol_seeds, reversed_indices);
+                let seeds = (scramble_seeds, reversed_indices);
                 let out = [&mut *fx, &mut *fy, &mut *lx, &mut *ly, &mut *t];
                 // The loop-free form where it applies, so that the loop vectorises; the
                 // walking one out of line (it is slow anyway).
@@ -506,20 +506,20 @@ pub fn independent_vertex<const LOBE: bool, const ROULETTE: bool>(
     ]
 }
 
-/// The Sobol sampler's numbers of vertex `k` of the sample whose Sobol seed and reversed
-/// index are `sobol_seed` and `reversed_index` ([`PixelSampler::seeds`]), in
+/// The Sobol sampler's numbers of vertex `k` of the sample whose scramble seed and reversed
+/// index are `scramble_seed` and `reversed_index` ([`PixelSampler::seeds`]), in
 /// [`VertexSamples`]' field order: exactly [`PixelSampler::vertex`]'s (the lobe number
 /// only where `LOBE`, the roulette number only where `ROULETTE`), as
 /// [`independent_vertex`] for the independent sampler.
 #[inline(always)]
 pub fn sobol_vertex<const LOBE: bool, const ROULETTE: bool>(
-    sobol_seed: u32,
+    scramble_seed: u32,
     reversed_index: u32,
     k: u32,
 ) -> [f32; 6] {
     // The layout is checked at compile time (above).
     let light_pad = sample_dims::vertex(k).light_point / 4;
-    let light_seed = pad_seed(sobol_seed, light_pad);
+    let light_seed = pad_seed(scramble_seed, light_pad);
     // A pad's coordinates are computed independently, so its first two are the same
     // without the third (the costly part of each is the Sobol matrix product: the
     // roulette number's is the pad's one 24-step loop).
@@ -529,7 +529,7 @@ pub fn sobol_vertex<const LOBE: bool, const ROULETTE: bool>(
         let [a, b]: [f32; 2] = pad_coords(reversed_index, light_seed);
         [a, b, 0.0]
     };
-    let bsdf_pad = pad_seed(sobol_seed, light_pad + 1);
+    let bsdf_pad = pad_seed(scramble_seed, light_pad + 1);
     let [d, e, f] = if LOBE {
         pad_coords(reversed_index, bsdf_pad)
     } else {
@@ -546,7 +546,7 @@ pub fn sobol_vertex<const LOBE: bool, const ROULETTE: bool>(
 #[inline(always)]
 fn multijitter_camera<const WALK: bool, const LENS: bool>(
     pattern: Pattern,
-    (sobol_seeds, reversed_indices): (&[u32], &[u32]),
+    (scramble_seeds, reversed_indices): (&[u32], &[u32]),
     [fx, fy, lx, ly, t]: [&mut [f32]; 5],
 ) {
     use sample_dims::{FILM, TIME};
@@ -557,7 +557,7 @@ fn multijitter_camera<const WALK: bool, const LENS: bool>(
         n
     };
     for j in 0..n {
-        let (seed, i) = (sobol_seeds[j], reversed_indices[j].reverse_bits());
+        let (seed, i) = (scramble_seeds[j], reversed_indices[j].reverse_bits());
         let film = pad_seed(seed, FILM / 4);
         if LENS {
             // The lens pair is the film pad's second pattern.
@@ -588,7 +588,7 @@ fn multijitter_camera_walking(
 }
 
 /// The multi-jittered sampler's numbers of vertex `k` of the sample whose pixel seed and
-/// reversed index are `seed` ([`PixelSampler::seeds`]: `sobol_seed`, `reversed_index`)
+/// reversed index are `seed` ([`PixelSampler::seeds`]: `scramble_seed`, `reversed_index`)
 /// in a render whose pattern is `pattern`, in [`VertexSamples`]' field order: exactly
 /// [`PixelSampler::vertex`]'s (the lobe number only where `LOBE`, the roulette number
 /// only where `ROULETTE`), as [`sobol_vertex`] for the Sobol sampler. `WALK`: the
@@ -697,8 +697,8 @@ impl VertexBatch {
         let inputs = &self.inputs;
         // Every list sliced to `n`, so that the loops have no bounds checks.
         let (seeds, vertices) = (&inputs.seeds[..n], &self.vertices[..n]);
-        let (sobol_seeds, reversed_indices) =
-            (&inputs.sobol_seeds[..n], &inputs.reversed_indices[..n]);
+        let (scramble_seeds, reversed_indices) =
+            (&inputs.scramble_seeds[..n], &inputs.reversed_indices[..n]);
         let [u0, u1, u2, u3, u4, u5] = &mut self.u;
         let (u0, u1, u2) = (&mut u0[..n], &mut u1[..n], &mut u2[..n]);
         let (u3, u4, u5) = (&mut u3[..n], &mut u4[..n], &mut u5[..n]);
@@ -712,7 +712,7 @@ impl VertexBatch {
             SamplerKind::Sobol => {
                 for j in 0..n {
                     [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] = sobol_vertex::<true, true>(
-                        sobol_seeds[j],
+                        scramble_seeds[j],
                         reversed_indices[j],
                         vertices[j],
                     );
@@ -720,7 +720,7 @@ impl VertexBatch {
             }
             SamplerKind::Multijitter => {
                 let pattern = Pattern::new(inputs.count);
-                let seeds = |j: usize| (sobol_seeds[j], reversed_indices[j]);
+                let seeds = |j: usize| (scramble_seeds[j], reversed_indices[j]);
                 if pattern.is_power_of_two() {
                     for j in 0..n {
                         [u0[j], u1[j], u2[j], u3[j], u4[j], u5[j]] =

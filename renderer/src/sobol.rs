@@ -220,20 +220,20 @@ pub fn hash_u64s(words: &[u64]) -> u64 {
 /// * Pure function of `(index, dim, seed)`: no global state. Use a distinct
 ///   `seed` per pixel, e.g. `hash_u64s(&[global_seed, pixel_x, pixel_y])`.
 pub fn sobol_owen(index: u32, dim: u32, seed: u64) -> f32 {
-    let pad = pad_seed(sobol_seed(seed), dim / PAD_DIMS);
+    let pad = pad_seed(scramble_seed(seed), dim / PAD_DIMS);
     let coords: [f32; 4] = pad_coords(index.reverse_bits(), pad);
     coords[(dim % PAD_DIMS) as usize]
 }
 
-/// The 32-bit seed the Sobol sampler draws a pixel's pads from, folded from the
-/// pixel's 64-bit seed.
+/// The 32-bit seed the Sobol and multi-jittered samplers draw a pixel's pads (their
+/// scrambles and shuffles) from, folded from the pixel's 64-bit seed.
 #[inline(always)]
-pub fn sobol_seed(pixel_seed: u64) -> u32 {
+pub fn scramble_seed(pixel_seed: u64) -> u32 {
     (pixel_seed ^ (pixel_seed >> 32)) as u32
 }
 
 /// The seed of pad `pad` (dimensions `4·pad .. 4·pad+3`) for the sampler seed `seed`
-/// ([`sobol_seed`]); [`pad_coords`] derives the pad's scrambles from it. 32-bit words,
+/// ([`scramble_seed`]); [`pad_coords`] derives the pad's scrambles from it. 32-bit words,
 /// like the rest of the sampler, so that a SIMD loop over paths keeps 16 lanes in an
 /// AVX-512 register.
 #[inline(always)]
@@ -419,7 +419,7 @@ mod tests {
     /// coordinate of the shuffled index (its low 24 bits), the nested scramble of that with
     /// the coordinate's seed, the top 24 bits as a fraction.
     fn sobol_owen_by_definition(index: u32, dim: u32, seed: u64) -> f32 {
-        let pad_seed = pad_seed(sobol_seed(seed), dim / PAD_DIMS);
+        let pad_seed = pad_seed(scramble_seed(seed), dim / PAD_DIMS);
         let c = dim % PAD_DIMS;
         let shuffled = nested_uniform_scramble(index, pad_seed) & 0xff_ffff;
         let x = nested_uniform_scramble(sobol(shuffled, c as usize), coordinate_seed(pad_seed, c));

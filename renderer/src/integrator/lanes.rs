@@ -601,7 +601,7 @@ struct Gathered {
     /// The path's sampler seeds ([`crate::sampler::SampleSeeds`]) and vertex index, where
     /// the chunk draws its vertex numbers across lanes.
     sample_seed: Lanes<u64>,
-    sobol_seed: Lanes<u32>,
+    scramble_seed: Lanes<u32>,
     reversed_index: Lanes<u32>,
     vertex: Lanes<u32>,
     u_light: [Lanes<f32>; 2],
@@ -874,7 +874,7 @@ fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(
     match settings.sampler {
         SamplerKind::Sobol => {
             for k in 0..LANES {
-                let (seed, index) = (g.sobol_seed[k], g.reversed_index[k]);
+                let (seed, index) = (g.scramble_seed[k], g.reversed_index[k]);
                 let u = sobol_vertex::<LOBE, ROULETTE>(seed, index, g.vertex[k]);
                 set_numbers(g, k, u);
             }
@@ -882,7 +882,7 @@ fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(
         SamplerKind::Multijitter => {
             if pattern.is_power_of_two() {
                 for k in 0..LANES {
-                    let seeds = (g.sobol_seed[k], g.reversed_index[k]);
+                    let seeds = (g.scramble_seed[k], g.reversed_index[k]);
                     let u =
                         multijitter_vertex::<LOBE, ROULETTE, false>(seeds, pattern, g.vertex[k]);
                     set_numbers(g, k, u);
@@ -891,7 +891,7 @@ fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(
                 // Out of line: the walking form inlined into every chunk kind's kernel
                 // nearly doubled the test build's time.
                 for k in 0..g.n {
-                    let seeds = (g.sobol_seed[k], g.reversed_index[k]);
+                    let seeds = (g.scramble_seed[k], g.reversed_index[k]);
                     set_numbers(
                         g,
                         k,
@@ -981,7 +981,7 @@ fn gather<const KIND: u8>(
         let state = &lane.state;
         let seeds = lane.sampler.seeds();
         g.sample_seed[k] = seeds.sample_seed;
-        g.sobol_seed[k] = seeds.sobol_seed;
+        g.scramble_seed[k] = seeds.scramble_seed;
         g.reversed_index[k] = seeds.reversed_index;
         g.vertex[k] = state.vertex();
         // `shade_lanes` puts covered hits only into a chunk.

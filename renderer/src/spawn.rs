@@ -43,6 +43,36 @@ pub fn next_float_down(v: f32) -> f32 {
     f32::from_bits(if v > 0.0 { bits - 1 } else { bits + 1 })
 }
 
+/// `v` moved one representable float the way `s` points: [`next_float_up`] where
+/// `s > 0`, [`next_float_down`] where `s < 0`, `v` itself where `s` is 0 (the same bits).
+/// Integer arithmetic and selects without branches, so that the lane kernels' loops keep
+/// it in SIMD (per coordinate of every ray they offset).
+#[inline(always)]
+fn step_towards(v: f32, s: f32) -> f32 {
+    const SIGN: u32 = 0x8000_0000;
+    // The step's sign bit; a zero takes it (a step up from -0 is one from +0).
+    let step_sign = if s < 0.0 { SIGN } else { 0 };
+    let bits = if v == 0.0 { step_sign } else { v.to_bits() };
+    // Sign and magnitude: a step away from zero adds one to the bits, one towards it
+    // subtracts one; an infinity stays where the step points away from zero.
+    let away = bits & SIGN == step_sign;
+    let infinite = bits & !SIGN == f32::INFINITY.to_bits();
+    let moved = if away {
+        if infinite {
+            bits
+        } else {
+            bits.wrapping_add(1)
+        }
+    } else {
+        bits.wrapping_sub(1)
+    };
+    if s == 0.0 || s.is_nan() {
+        v
+    } else {
+        f32::from_bits(moved)
+    }
+}
+
 /// A surface point with its error bound, as produced by the scene's hit reconstruction.
 #[derive(Clone, Copy, Debug)]
 pub struct SurfacePoint {
@@ -63,15 +93,12 @@ impl SurfacePoint {
         if w.dot(self.n) < 0.0 {
             offset = -offset;
         }
-        let mut po = self.p + offset;
-        for i in 0..3 {
-            if offset[i] > 0.0 {
-                po[i] = next_float_up(po[i]);
-            } else if offset[i] < 0.0 {
-                po[i] = next_float_down(po[i]);
-            }
-        }
-        po
+        let po = self.p + offset;
+        Vec3::new(
+            step_towards(po.x, offset.x),
+            step_towards(po.y, offset.y),
+            step_towards(po.z, offset.z),
+        )
     }
 
     /// A ray leaving the surface in direction `d` at `time`.
@@ -128,6 +155,51 @@ mod tests {
             assert_eq!(
                 next_float_down(next_float_up(v)),
                 if v == 0.0 { -0.0 } else { v }
+            );
+        }
+    }
+
+    #[test]
+    fn a_step_towards_a_sign_is_the_next_float_that_way() {
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            f32::MIN_POSITIVE,
+            -f32::MIN_POSITIVE,
+            f32::from_bits(1),
+            -f32::from_bits(1),
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            3.0e-39,
+            -123.456,
+            7.5e12,
+        ];
+        // And floats of every exponent: bit patterns spread by a multiplicative hash.
+        let spread = (0..100_000u32)
+            .map(|i| f32::from_bits(i.wrapping_mul(0x9e37_79b9)))
+            .filter(|v| !v.is_nan());
+        for v in values.into_iter().chain(spread) {
+            let up = step_towards(v, 1e-6);
+            let down = step_towards(v, -3.0);
+            assert_eq!(up.to_bits(), next_float_up(v).to_bits(), "up from {v:e}");
+            assert_eq!(
+                down.to_bits(),
+                next_float_down(v).to_bits(),
+                "down from {v:e}"
+            );
+            assert_eq!(
+                step_towards(v, 0.0).to_bits(),
+                v.to_bits(),
+                "no step from {v:e}"
+            );
+            assert_eq!(
+                step_towards(v, -0.0).to_bits(),
+                v.to_bits(),
+                "no step from {v:e}"
             );
         }
     }

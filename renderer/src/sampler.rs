@@ -154,8 +154,8 @@ impl PixelSampler {
     }
 
     /// The multi-jittered sampler's four numbers of pad `pad`. Out of line: `get_1d` is
-    /// inlined wherever numbers are drawn, six times per vertex, and this code in each
-    /// copy nearly doubled the test build's time.
+    /// inlined wherever numbers are drawn, six times per vertex, and with this code in
+    /// each copy the walking forms made the test build's largest unit 1.43× as long.
     #[inline(never)]
     fn multijitter_pad(&self, pad: u32) -> [f32; 4] {
         let (i, seed) = (
@@ -540,9 +540,10 @@ pub fn sobol_vertex<const LOBE: bool, const ROULETTE: bool>(
 }
 
 /// The multi-jittered sampler's film, lens (only where `LENS`) and time numbers of the
-/// samples whose pixel seeds and reversed indices are `seeds`, into `out` (film x, y,
-/// lens x, y, time: as [`PixelSampler::camera`]); `WALK`: the permutations' walking form
-/// (see [`multijitter::pad_coords_with`]).
+/// samples whose scramble seeds and reversed indices are `seeds`, into `out` (film x, y,
+/// lens x, y, time: as [`PixelSampler::camera`]; the lens lists are left as they are
+/// without `LENS`: the caller zeroes them); `WALK`: the permutations' walking form (see
+/// [`multijitter::pad_coords_with`]).
 #[inline(always)]
 fn multijitter_camera<const WALK: bool, const LENS: bool>(
     pattern: Pattern,
@@ -573,7 +574,7 @@ fn multijitter_camera<const WALK: bool, const LENS: bool>(
 
 /// [`multijitter_camera`] in the walking form, for patterns whose lengths are not powers
 /// of two: out of line, compiled once rather than into every kernel that draws camera
-/// numbers (that doubled the test build's time).
+/// numbers.
 #[inline(never)]
 fn multijitter_camera_walking(
     pattern: Pattern,
@@ -587,7 +588,7 @@ fn multijitter_camera_walking(
     }
 }
 
-/// The multi-jittered sampler's numbers of vertex `k` of the sample whose pixel seed and
+/// The multi-jittered sampler's numbers of vertex `k` of the sample whose scramble seed and
 /// reversed index are `seed` ([`PixelSampler::seeds`]: `scramble_seed`, `reversed_index`)
 /// in a render whose pattern is `pattern`, in [`VertexSamples`]' field order: exactly
 /// [`PixelSampler::vertex`]'s (the lobe number only where `LOBE`, the roulette number

@@ -23,7 +23,8 @@ pub const fn gamma(n: u32) -> f32 {
     (n as f32 * e) / (1.0 - n as f32 * e)
 }
 
-/// The next representable float above `v` (`+inf` stays).
+/// The next representable float above `v` (`+inf` stays): the definition
+/// [`step_towards`], which offsets rays, is tested against.
 pub fn next_float_up(v: f32) -> f32 {
     if v.is_infinite() && v > 0.0 {
         return v;
@@ -33,7 +34,7 @@ pub fn next_float_up(v: f32) -> f32 {
     f32::from_bits(if v >= 0.0 { bits + 1 } else { bits - 1 })
 }
 
-/// The next representable float below `v` (`-inf` stays).
+/// The next representable float below `v` (`-inf` stays), likewise.
 pub fn next_float_down(v: f32) -> f32 {
     if v.is_infinite() && v < 0.0 {
         return v;
@@ -44,7 +45,8 @@ pub fn next_float_down(v: f32) -> f32 {
 }
 
 /// `v` moved one representable float the way `s` points: [`next_float_up`] where
-/// `s > 0`, [`next_float_down`] where `s < 0`, `v` itself where `s` is 0 (the same bits).
+/// `s > 0`, [`next_float_down`] where `s < 0`, `v` itself where `s` is ±0 or NaN (the same
+/// bits; for a NaN `v` the result is some NaN or, from a few payloads, a number).
 /// Integer arithmetic and selects without branches, so that the lane kernels' loops keep
 /// it in SIMD (per coordinate of every ray they offset).
 #[inline(always)]
@@ -183,24 +185,19 @@ mod tests {
             .map(|i| f32::from_bits(i.wrapping_mul(0x9e37_79b9)))
             .filter(|v| !v.is_nan());
         for v in values.into_iter().chain(spread) {
-            let up = step_towards(v, 1e-6);
-            let down = step_towards(v, -3.0);
-            assert_eq!(up.to_bits(), next_float_up(v).to_bits(), "up from {v:e}");
-            assert_eq!(
-                down.to_bits(),
-                next_float_down(v).to_bits(),
-                "down from {v:e}"
-            );
-            assert_eq!(
-                step_towards(v, 0.0).to_bits(),
-                v.to_bits(),
-                "no step from {v:e}"
-            );
-            assert_eq!(
-                step_towards(v, -0.0).to_bits(),
-                v.to_bits(),
-                "no step from {v:e}"
-            );
+            for (up, down) in [(1e-6, -3.0), (f32::INFINITY, f32::NEG_INFINITY)] {
+                let (up, down) = (step_towards(v, up), step_towards(v, down));
+                assert_eq!(up.to_bits(), next_float_up(v).to_bits(), "up from {v:e}");
+                assert_eq!(
+                    down.to_bits(),
+                    next_float_down(v).to_bits(),
+                    "down from {v:e}"
+                );
+            }
+            for s in [0.0, -0.0, f32::NAN] {
+                let kept = step_towards(v, s);
+                assert_eq!(kept.to_bits(), v.to_bits(), "a step from {v:e} by {s}");
+            }
         }
     }
 

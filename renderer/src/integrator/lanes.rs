@@ -864,7 +864,9 @@ fn set_numbers(g: &mut Gathered, k: usize, u: [f32; 6]) {
 /// sampler's hashing in SIMD: the same bits as per path); the lobe number only where
 /// `LOBE` (a Lambertian chunk reads none), the roulette number only where `ROULETTE` (no
 /// lane's roulette survival is below 1 without it: `shade` does not read it). Padding
-/// lanes draw from stale seeds, harmlessly: nothing reads them.
+/// lanes draw from stale seeds, harmlessly: nothing reads them. The multi-jittered
+/// sampler's walking form (patterns whose lengths are not powers of two) draws all six
+/// numbers, for the first `g.n` lanes only.
 #[inline(always)]
 fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(
     settings: &RenderSettings,
@@ -888,8 +890,8 @@ fn draw_numbers<const LOBE: bool, const ROULETTE: bool>(
                     set_numbers(g, k, u);
                 }
             } else {
-                // Out of line: the walking form inlined into every chunk kind's kernel
-                // nearly doubled the test build's time.
+                // Out of line: inlined into every chunk kind's kernel, the walking forms
+                // made the test build's largest unit 1.43× as long.
                 for k in 0..g.n {
                     let seeds = (g.scramble_seed[k], g.reversed_index[k]);
                     set_numbers(

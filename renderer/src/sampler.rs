@@ -605,23 +605,29 @@ pub fn multijitter_vertex<const LOBE: bool, const ROULETTE: bool, const WALK: bo
     let index = reversed_index.reverse_bits();
     let light_pad = sample_dims::vertex(k).light_point / 4;
     // As `sobol_vertex`: the third number of a pad only where it is read.
-    let light_seed = pad_seed(seed, light_pad);
-    let [a, b, c] = if ROULETTE {
-        multijitter::pad_coords_with::<3, false, WALK>(index, pattern, light_seed)
-    } else {
-        let [a, b]: [f32; 2] =
-            multijitter::pad_coords_with::<2, false, WALK>(index, pattern, light_seed);
-        [a, b, 0.0]
-    };
-    let bsdf_seed = pad_seed(seed, light_pad + 1);
-    let [d, e, f] = if LOBE {
-        multijitter::pad_coords_with::<3, false, WALK>(index, pattern, bsdf_seed)
-    } else {
-        let [d, e]: [f32; 2] =
-            multijitter::pad_coords_with::<2, false, WALK>(index, pattern, bsdf_seed);
-        [d, e, 0.0]
-    };
+    let [a, b, c] = multijitter_pad_numbers::<ROULETTE, WALK>(index, pattern, seed, light_pad);
+    let [d, e, f] = multijitter_pad_numbers::<LOBE, WALK>(index, pattern, seed, light_pad + 1);
     [a, b, c, d, e, f]
+}
+
+/// The first two numbers of pad `pad` of the sample with scramble seed `seed` and index
+/// `index`, and its third only where `THIRD` (else 0); `WALK` as in
+/// [`multijitter_vertex`]. A function, not a closure: a closure is compiled without the
+/// kernel's instruction set unless LLVM inlines it.
+#[inline(always)]
+fn multijitter_pad_numbers<const THIRD: bool, const WALK: bool>(
+    index: u32,
+    pattern: Pattern,
+    seed: u32,
+    pad: u32,
+) -> [f32; 3] {
+    let seed = pad_seed(seed, pad);
+    if THIRD {
+        multijitter::pad_coords_with::<3, false, WALK>(index, pattern, seed)
+    } else {
+        let [x, y]: [f32; 2] = multijitter::pad_coords_with::<2, false, WALK>(index, pattern, seed);
+        [x, y, 0.0]
+    }
 }
 
 /// [`multijitter_vertex`] in the walking form with every number (those a caller does not

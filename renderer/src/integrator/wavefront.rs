@@ -241,6 +241,25 @@ impl Engine for WavefrontEngine {
         out: &mut TileSamples,
         scratch: &mut WavefrontScratch,
     ) {
+        self.render_tile_on(scene, accel, tile, out, scratch)
+    }
+}
+
+impl WavefrontEngine {
+    /// [`Engine::render_tile`] on any accelerator, behind its batch queries' dynamic
+    /// dispatch. Not generic, so the kernels are compiled once, in this crate, and not
+    /// again for each accelerator in every crate that renders: the traversal is one call
+    /// per batch step, whose dispatch costs nothing measurable, while each instantiation
+    /// of the kernels (two material models in three instruction sets) took over two
+    /// minutes of the build (README, "Build time").
+    pub fn render_tile_on(
+        &self,
+        scene: &Scene,
+        accel: &dyn Accel,
+        tile: &Tile,
+        out: &mut TileSamples,
+        scratch: &mut WavefrontScratch,
+    ) {
         let features = SceneFeatures::of(scene);
         // Specialised once per tile: a scene of diffuse materials only is shaded without
         // the switch over material kinds (README, "The two engines": 5.3 % fewer
@@ -257,9 +276,9 @@ impl Engine for WavefrontEngine {
         let numbers = self.vertex_numbers;
         match (self.specialise && features.diffuse_only, self.dispatch) {
             (true, true) => {
-                render_tile_with::<A, Diffuse>(&k, scene, accel, tile, out, scratch, numbers)
+                render_tile_with::<Diffuse>(&k, scene, accel, tile, out, scratch, numbers)
             }
-            (true, false) => render_tile_body::<A, Diffuse>(
+            (true, false) => render_tile_body::<Diffuse>(
                 &k.baseline(),
                 scene,
                 accel,
@@ -269,9 +288,9 @@ impl Engine for WavefrontEngine {
                 numbers == VertexNumbers::AcrossPaths,
             ),
             (false, true) => {
-                render_tile_with::<A, Bsdf>(&k, scene, accel, tile, out, scratch, numbers)
+                render_tile_with::<Bsdf>(&k, scene, accel, tile, out, scratch, numbers)
             }
-            (false, false) => render_tile_body::<A, Bsdf>(
+            (false, false) => render_tile_body::<Bsdf>(
                 &k.baseline(),
                 scene,
                 accel,
@@ -345,10 +364,10 @@ pub fn kernel_isa() -> &'static str {
     "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
     "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
 ))]
-fn render_tile_with<A: Accel, B: MaterialModel>(
+fn render_tile_with<B: MaterialModel>(
     k: &Kernel,
     scene: &Scene,
-    accel: &A,
+    accel: &dyn Accel,
     tile: &Tile,
     out: &mut TileSamples,
     scratch: &mut WavefrontScratch,
@@ -382,17 +401,17 @@ fn render_tile_with<A: Accel, B: MaterialModel>(
         lanes: k.lanes.filter(|_| lanes),
         ..*k
     };
-    render_tile_body::<A, B>(&k, scene, accel, tile, out, scratch, batch_numbers)
+    render_tile_body::<B>(&k, scene, accel, tile, out, scratch, batch_numbers)
 }
 
 /// The body of [`render_tile_with`], in whatever instruction set its caller has;
 /// `batch_numbers`: whether the camera and vertex numbers are drawn across paths
 /// ([`CameraBatch`], [`VertexBatch`]) or per path (the same numbers).
 #[inline(always)]
-fn render_tile_body<A: Accel, B: MaterialModel>(
+fn render_tile_body<B: MaterialModel>(
     k: &Kernel,
     scene: &Scene,
-    accel: &A,
+    accel: &dyn Accel,
     tile: &Tile,
     out: &mut TileSamples,
     scratch: &mut WavefrontScratch,
@@ -470,7 +489,7 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
             }
         }
         while !buf.live.is_empty() {
-            step::<A, B>(
+            step::<B>(
                 scene,
                 accel,
                 k.lanes,
@@ -490,9 +509,9 @@ fn render_tile_body<A: Accel, B: MaterialModel>(
 /// Advances every live path by one segment: trace, shade, trace the shadow rays.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn step<A: Accel, B: MaterialModel>(
+fn step<B: MaterialModel>(
     scene: &Scene,
-    accel: &A,
+    accel: &dyn Accel,
     lane_scene: Option<&LaneScene>,
     lanes: &mut [Lane],
     buf: &mut Buffers,

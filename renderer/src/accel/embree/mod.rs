@@ -274,26 +274,47 @@ impl Accel for EmbreeAccel {
     // that the packet filling runs in its wider encodings.
     #[inline(always)]
     fn intersect_batch(&self, rays: &RayBatch, out: &mut [Option<Hit>]) {
-        match self.packets {
-            PacketWidth::Sixteen => self.intersect16(rays, out),
-            PacketWidth::Eight => self.intersect8(rays, out),
-            PacketWidth::Single | PacketWidth::Auto => {
-                for (o, (ray, t_max)) in out.iter_mut().zip(rays.iter()) {
-                    *o = self.intersect(&ray, t_max);
-                }
+        intersect_batch_in_widest_isa(self, rays, out)
+    }
+
+    fn occluded_batch(&self, rays: &RayBatch, out: &mut [bool]) {
+        occluded_batch_in_widest_isa(self, rays, out)
+    }
+}
+
+// The batch queries, compiled for the instruction sets of the wavefront kernels that call
+// them (`integrator::wavefront::render_tile_with`'s targets), the widest the CPU has
+// chosen at run time: the kernels reach them through `dyn Accel`, so they are not inlined
+// into the kernels' wider code, and filling a packet and reading its hits are loops over
+// lanes that LLVM vectorises (in baseline code they took 0.8 % more of a Cornell render's
+// instructions).
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn intersect_batch_in_widest_isa(a: &EmbreeAccel, rays: &RayBatch, out: &mut [Option<Hit>]) {
+    match a.packets {
+        PacketWidth::Sixteen => a.intersect16(rays, out),
+        PacketWidth::Eight => a.intersect8(rays, out),
+        PacketWidth::Single | PacketWidth::Auto => {
+            for (o, (ray, t_max)) in out.iter_mut().zip(rays.iter()) {
+                *o = a.intersect(&ray, t_max);
             }
         }
     }
+}
 
-    #[inline(always)]
-    fn occluded_batch(&self, rays: &RayBatch, out: &mut [bool]) {
-        match self.packets {
-            PacketWidth::Sixteen => self.occluded16(rays, out),
-            PacketWidth::Eight => self.occluded8(rays, out),
-            PacketWidth::Single | PacketWidth::Auto => {
-                for (o, (ray, t_max)) in out.iter_mut().zip(rays.iter()) {
-                    *o = self.occluded(&ray, t_max);
-                }
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+))]
+fn occluded_batch_in_widest_isa(a: &EmbreeAccel, rays: &RayBatch, out: &mut [bool]) {
+    match a.packets {
+        PacketWidth::Sixteen => a.occluded16(rays, out),
+        PacketWidth::Eight => a.occluded8(rays, out),
+        PacketWidth::Single | PacketWidth::Auto => {
+            for (o, (ray, t_max)) in out.iter_mut().zip(rays.iter()) {
+                *o = a.occluded(&ray, t_max);
             }
         }
     }

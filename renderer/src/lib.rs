@@ -5,6 +5,23 @@
 // suggested `partial_cmp` spelling hides that intent.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+/// Compiles each wrapped function once per kernel instruction set with
+/// [`multiversion`]: AVX-512 (F, BW, CD, DQ, VL), AVX2 + FMA, and baseline, the widest the
+/// CPU has chosen at run time. One list for every such function, so that the wavefront
+/// kernels and the traversal they call run in the same set, which
+/// [`integrator::kernel_isa`] names.
+macro_rules! per_kernel_isa {
+    ($($item:item)*) => {
+        $(
+            #[multiversion::multiversion(targets(
+                "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
+                "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
+            ))]
+            $item
+        )*
+    };
+}
+
 pub mod accel;
 pub mod alpha;
 pub mod bench;

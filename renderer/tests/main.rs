@@ -1,8 +1,9 @@
 //! The renderer's integration tests, one module per suite, built as one test binary
 //! (`cargo test -p renderer --test suite`; a suite: `--test suite engines::`). One binary
-//! instantiates the generic kernels (engines × backends × instruction sets) once: as one
-//! binary per suite, each re-instantiated them (1137 s of compile time for the 26 test
-//! binaries against 107 s for two: README, "Testing").
+//! instantiates the generic render loops (the path engine per backend) once: as one
+//! binary per suite, each re-instantiated them, the wavefront kernels then too (1137 s
+//! of compile time for the 26 test binaries against 107 s for two: README, "Testing").
+//! The wavefront kernels are now compiled in `renderer` itself.
 
 mod common;
 

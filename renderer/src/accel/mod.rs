@@ -3,8 +3,10 @@
 //!
 //! Every backend answers the same question on the same [`SceneGeometry`]: the same meshes,
 //! the same mesh and triangle numbering, both faces hit (no culling), hits in the open
-//! interval `(0, t_max)`. The renderer is generic over [`Accel`], so the per-ray call is
-//! monomorphised; `--accel` picks the backend once ([`backend`]).
+//! interval `(0, t_max)`. The path engine is generic over [`Accel`], so its per-ray call
+//! is monomorphised; the wavefront engine calls a batch of rays at a time through `dyn
+//! Accel`, so its kernels are compiled once. `--accel` picks the backend once
+//! ([`backend`]).
 
 pub mod backend;
 pub mod brute;

@@ -248,10 +248,10 @@ impl Engine for WavefrontEngine {
 impl WavefrontEngine {
     /// [`Engine::render_tile`] on any accelerator, behind its batch queries' dynamic
     /// dispatch. Not generic, so the kernels are compiled once, in this crate, and not
-    /// again for each accelerator in every crate that renders: the traversal is one call
-    /// per batch step, whose dispatch costs nothing measurable, while each instantiation
-    /// of the kernels (two material models in three instruction sets) took over two
-    /// minutes of the build (README, "Build time").
+    /// again for each accelerator in every crate that renders: the traversal is two calls
+    /// per batch step (closest hits, then shadow rays), whose dispatch costs nothing
+    /// measurable, while each instantiation of the kernels (two material models in three
+    /// instruction sets) took over two minutes of the build (README, "Testing").
     pub fn render_tile_on(
         &self,
         scene: &Scene,
@@ -355,53 +355,55 @@ pub fn kernel_isa() -> &'static str {
     "baseline"
 }
 
-/// [`Engine::render_tile`] with scattering model `B` at every vertex, compiled once per
-/// instruction set ([`multiversion`]; the whole per-vertex chain is inlined into it, so
-/// all of it gets the wider encodings): the widest the CPU has is chosen at run time,
-/// and the binary `cargo build --release` makes runs on any x86-64. No arithmetic is
-/// fused or reordered, so every version makes the same image.
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn render_tile_with<B: MaterialModel>(
-    k: &Kernel,
-    scene: &Scene,
-    accel: &dyn Accel,
-    tile: &Tile,
-    out: &mut TileSamples,
-    scratch: &mut WavefrontScratch,
-    numbers: VertexNumbers,
-) {
-    // The independent sampler's hashes multiply 64-bit words: across lanes that pays
-    // only where SIMD has a 64-bit multiply (AVX-512DQ's `vpmullq`; AVX2 and SSE2 emulate
-    // it with three 32-bit ones, and there the vectorised draws cost 1.8 % more
-    // instructions than the scalar ones, and on a Zen 3 1.05× the time: README, "SIMD
-    // across paths"). The Sobol sampler's work is all in 32-bit words, which AVX2
-    // multiplies natively (on a Zen 3, 0.88× the time of per-path draws). Same numbers
-    // either way.
-    let batch_numbers = match numbers {
-        VertexNumbers::Auto => {
-            let isa = multiversion::target::selected_target!();
-            match scene.settings.sampler {
-                SamplerKind::Independent => isa.supports_feature_str("avx512dq"),
-                SamplerKind::Sobol | SamplerKind::Multijitter => isa.supports_feature_str("avx2"),
+per_kernel_isa! {
+    /// [`Engine::render_tile`] with scattering model `B` at every vertex, compiled once per
+    /// instruction set ([`multiversion`]; the whole per-vertex chain is inlined into it, so
+    /// all of it gets the wider encodings): the widest the CPU has is chosen at run time,
+    /// and the binary `cargo build --release` makes runs on any x86-64. No arithmetic is
+    /// fused or reordered, so every version makes the same image.
+    fn render_tile_with<B: MaterialModel>(
+        k: &Kernel,
+        scene: &Scene,
+        accel: &dyn Accel,
+        tile: &Tile,
+        out: &mut TileSamples,
+        scratch: &mut WavefrontScratch,
+        numbers: VertexNumbers,
+    ) {
+        // The independent sampler's hashes multiply 64-bit words: across lanes that pays
+        // only where SIMD has a 64-bit multiply (AVX-512DQ's `vpmullq`; AVX2 and SSE2 emulate
+        // it with three 32-bit ones, and there the vectorised draws cost 1.8 % more
+        // instructions than the scalar ones, and on a Zen 3 1.05× the time: README, "SIMD
+        // across paths"). The Sobol sampler's work is all in 32-bit words, which AVX2
+        // multiplies natively (on a Zen 3, 0.88× the time of per-path draws). Same numbers
+        // either way.
+        let batch_numbers = match numbers {
+            VertexNumbers::Auto => {
+                let isa = multiversion::target::selected_target!();
+                match scene.settings.sampler {
+                    SamplerKind::Independent => isa.supports_feature_str("avx512dq"),
+                    SamplerKind::Sobol | SamplerKind::Multijitter => {
+                        isa.supports_feature_str("avx2")
+                    }
+                }
             }
-        }
-        VertexNumbers::PerPath => false,
-        VertexNumbers::AcrossPaths => true,
-    };
-    let lanes = match k.lane_kernel {
-        // Every dispatched kernel has AVX2 (the AVX-512 one too).
-        LaneKernel::Auto => multiversion::target::selected_target!().supports_feature_str("avx2"),
-        LaneKernel::Off => false,
-        LaneKernel::On => true,
-    };
-    let k = Kernel {
-        lanes: k.lanes.filter(|_| lanes),
-        ..*k
-    };
-    render_tile_body::<B>(&k, scene, accel, tile, out, scratch, batch_numbers)
+            VertexNumbers::PerPath => false,
+            VertexNumbers::AcrossPaths => true,
+        };
+        let lanes = match k.lane_kernel {
+            // Every dispatched kernel has AVX2 (the AVX-512 one too).
+            LaneKernel::Auto => {
+                multiversion::target::selected_target!().supports_feature_str("avx2")
+            }
+            LaneKernel::Off => false,
+            LaneKernel::On => true,
+        };
+        let k = Kernel {
+            lanes: k.lanes.filter(|_| lanes),
+            ..*k
+        };
+        render_tile_body::<B>(&k, scene, accel, tile, out, scratch, batch_numbers)
+    }
 }
 
 /// The body of [`render_tile_with`], in whatever instruction set its caller has;

@@ -270,9 +270,7 @@ impl Accel for EmbreeAccel {
         r.tfar < 0.0
     }
 
-    // Inlined into the caller (the wavefront kernel, compiled per instruction set), so
-    // that the packet filling runs in its wider encodings.
-    #[inline(always)]
+    // Both batch queries run in the widest instruction set the CPU has (below).
     fn intersect_batch(&self, rays: &RayBatch, out: &mut [Option<Hit>]) {
         intersect_batch_in_widest_isa(self, rays, out)
     }
@@ -288,33 +286,28 @@ impl Accel for EmbreeAccel {
 // into the kernels' wider code, and filling a packet and reading its hits are loops over
 // lanes that LLVM vectorises (in baseline code they took 0.8 % more of a Cornell render's
 // instructions).
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn intersect_batch_in_widest_isa(a: &EmbreeAccel, rays: &RayBatch, out: &mut [Option<Hit>]) {
-    match a.packets {
-        PacketWidth::Sixteen => a.intersect16(rays, out),
-        PacketWidth::Eight => a.intersect8(rays, out),
-        PacketWidth::Single | PacketWidth::Auto => {
-            for (o, (ray, t_max)) in out.iter_mut().zip(rays.iter()) {
-                *o = a.intersect(&ray, t_max);
+per_kernel_isa! {
+    fn intersect_batch_in_widest_isa(a: &EmbreeAccel, rays: &RayBatch, out: &mut [Option<Hit>]) {
+        match a.packets {
+            PacketWidth::Sixteen => a.intersect16(rays, out),
+            PacketWidth::Eight => a.intersect8(rays, out),
+            PacketWidth::Single | PacketWidth::Auto => {
+                for (o, (ray, t_max)) in out.iter_mut().zip(rays.iter()) {
+                    *o = a.intersect(&ray, t_max);
+                }
             }
         }
     }
-}
 
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn occluded_batch_in_widest_isa(a: &EmbreeAccel, rays: &RayBatch, out: &mut [bool]) {
-    match a.packets {
-        PacketWidth::Sixteen => a.occluded16(rays, out),
-        PacketWidth::Eight => a.occluded8(rays, out),
-        PacketWidth::Single | PacketWidth::Auto => {
-            for (o, (ray, t_max)) in out.iter_mut().zip(rays.iter()) {
-                *o = a.occluded(&ray, t_max);
+    /// As [`intersect_batch_in_widest_isa`], for occlusion.
+    fn occluded_batch_in_widest_isa(a: &EmbreeAccel, rays: &RayBatch, out: &mut [bool]) {
+        match a.packets {
+            PacketWidth::Sixteen => a.occluded16(rays, out),
+            PacketWidth::Eight => a.occluded8(rays, out),
+            PacketWidth::Single | PacketWidth::Auto => {
+                for (o, (ray, t_max)) in out.iter_mut().zip(rays.iter()) {
+                    *o = a.occluded(&ray, t_max);
+                }
             }
         }
     }

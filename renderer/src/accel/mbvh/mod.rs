@@ -784,49 +784,45 @@ impl<const ANY_HIT: bool> LeafVisitor for TriangleLeaf<'_, ANY_HIT> {
     }
 }
 
-/// [`MotionBvh::intersect`]'s traversal compiled once per instruction set
-/// ([`multiversion`], the same targets as the wavefront kernels,
-/// [`crate::integrator::kernel_isa`]): the widest the CPU has is chosen at run time. No
-/// arithmetic is fused or reordered, so every version finds the same hits bit for bit.
-// Why: Embree runs its AVX-512 kernels on such CPUs; baseline code spends more
-// instructions on the same slab and triangle tests (moves, no three-operand forms).
-// Beware: this traversal's code generation shifts with unrelated code of this module
-// (release builds use 4 codegen units and thin LTO). One function generic over `ANY_HIT`
-// behind both entry points (a055cbd, reverted), and separately a tidier leaf-copy
-// interface, each made LLVM reload the ray's permutation and shear for every triangle:
-// 117.6M instead of 116.0M replay instructions and shadow rays about 4 % slower on the
-// killeroo pair (2.37–2.46× Embree's time against 2.29–2.33×, 3 alternated invocations).
-// Check `ember bench`'s replay instructions under callgrind after touching this module.
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn intersect_per_isa(
-    bvh: &MotionBvh,
-    meshes: &[TriangleMesh],
-    ray: &Ray,
-    time: f32,
-    t_max: f32,
-    seed: u32,
-) -> Option<(f32, u32, u32, f32, f32)> {
-    bvh.intersect_body(meshes, ray, time, t_max, seed)
+per_kernel_isa! {
+    /// [`MotionBvh::intersect`]'s traversal compiled once per instruction set
+    /// ([`multiversion`], the same targets as the wavefront kernels,
+    /// [`crate::integrator::kernel_isa`]): the widest the CPU has is chosen at run time. No
+    /// arithmetic is fused or reordered, so every version finds the same hits bit for bit.
+    // Why: Embree runs its AVX-512 kernels on such CPUs; baseline code spends more
+    // instructions on the same slab and triangle tests (moves, no three-operand forms).
+    // Beware: this traversal's code generation shifts with unrelated code of this module
+    // (release builds use 4 codegen units and thin LTO). One function generic over `ANY_HIT`
+    // behind both entry points (a055cbd, reverted), and separately a tidier leaf-copy
+    // interface, each made LLVM reload the ray's permutation and shear for every triangle:
+    // 117.6M instead of 116.0M replay instructions and shadow rays about 4 % slower on the
+    // killeroo pair (2.37–2.46× Embree's time against 2.29–2.33×, 3 alternated invocations).
+    // Check `ember bench`'s replay instructions under callgrind after touching this module.
+    fn intersect_per_isa(
+        bvh: &MotionBvh,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+        seed: u32,
+    ) -> Option<(f32, u32, u32, f32, f32)> {
+        bvh.intersect_body(meshes, ray, time, t_max, seed)
+    }
 }
 
-/// [`MotionBvh::occluded`]'s traversal compiled once per instruction set, as
-/// [`intersect_per_isa`].
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma+bmi1+bmi2+lzcnt+popcnt",
-    "x86_64+avx2+fma+bmi1+bmi2+lzcnt+popcnt"
-))]
-fn occluded_per_isa(
-    bvh: &MotionBvh,
-    meshes: &[TriangleMesh],
-    ray: &Ray,
-    time: f32,
-    t_max: f32,
-    seed: u32,
-) -> bool {
-    bvh.occluded_body(meshes, ray, time, t_max, seed)
+per_kernel_isa! {
+    /// [`MotionBvh::occluded`]'s traversal compiled once per instruction set, as
+    /// [`intersect_per_isa`].
+    fn occluded_per_isa(
+        bvh: &MotionBvh,
+        meshes: &[TriangleMesh],
+        ray: &Ray,
+        time: f32,
+        t_max: f32,
+        seed: u32,
+    ) -> bool {
+        bvh.occluded_body(meshes, ray, time, t_max, seed)
+    }
 }
 
 /// Whether a hit on triangle `p` of mesh `m` survives the mesh's alpha cut-out, if any.

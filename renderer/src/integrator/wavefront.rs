@@ -328,7 +328,7 @@ impl Kernel<'_, '_> {
 
 /// The instruction set the wavefront kernels run in on this CPU: `"AVX-512"`, `"AVX2"`
 /// or `"baseline"` (x86-64's SSE2, or any other architecture). The same feature sets as
-/// the targets of [`render_tile_with`]'s dispatch.
+/// the targets of [`render_tile_with`]'s dispatch (`per_kernel_isa!`).
 pub fn kernel_isa() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     {

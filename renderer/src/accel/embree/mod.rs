@@ -281,11 +281,11 @@ impl Accel for EmbreeAccel {
 }
 
 // The batch queries, compiled for the instruction sets of the wavefront kernels that call
-// them (`integrator::wavefront::render_tile_with`'s targets), the widest the CPU has
-// chosen at run time: the kernels reach them through `dyn Accel`, so they are not inlined
-// into the kernels' wider code, and filling a packet and reading its hits are loops over
-// lanes that LLVM vectorises (in baseline code they took 0.8 % more of a Cornell render's
-// instructions).
+// them (`per_kernel_isa!`), the widest the CPU has chosen at run time: the kernels reach
+// them through `dyn Accel`, so they are not inlined into the kernels' wider code, and
+// filling a packet and reading its hits are loops over lanes that LLVM vectorises (in
+// baseline code they took 0.8 % more of a Cornell render's instructions). Even a kernel
+// forced to baseline code calls these: the copies they make are exact in any set.
 per_kernel_isa! {
     fn intersect_batch_in_widest_isa(a: &EmbreeAccel, rays: &RayBatch, out: &mut [Option<Hit>]) {
         match a.packets {

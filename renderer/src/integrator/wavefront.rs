@@ -251,7 +251,8 @@ impl WavefrontEngine {
     /// again for each accelerator in every crate that renders: the traversal is two calls
     /// per batch step (closest hits, then shadow rays), whose dispatch costs nothing
     /// measurable, while each instantiation of the kernels (two material models in three
-    /// instruction sets) took over two minutes of the build (README, "Testing").
+    /// instruction sets) took about 90 s of a test build: `ember-cli` built in 229.6 s with
+    /// two of them, in 36.4 s with none (README, "Testing").
     pub fn render_tile_on(
         &self,
         scene: &Scene,

@@ -786,7 +786,7 @@ impl<const ANY_HIT: bool> LeafVisitor for TriangleLeaf<'_, ANY_HIT> {
 
 per_kernel_isa! {
     /// [`MotionBvh::intersect`]'s traversal compiled once per instruction set
-    /// ([`multiversion`], the same targets as the wavefront kernels,
+    /// ([`multiversion`] through `per_kernel_isa!`, the wavefront kernels' targets,
     /// [`crate::integrator::kernel_isa`]): the widest the CPU has is chosen at run time. No
     /// arithmetic is fused or reordered, so every version finds the same hits bit for bit.
     // Why: Embree runs its AVX-512 kernels on such CPUs; baseline code spends more

@@ -328,32 +328,23 @@ impl Kernel<'_, '_> {
 }
 
 /// The instruction set the wavefront kernels run in on this CPU: `"AVX-512"`, `"AVX2"`
-/// or `"baseline"` (x86-64's SSE2, or any other architecture). The same feature sets as
-/// the targets of [`render_tile_with`]'s dispatch (`per_kernel_isa!`).
+/// or `"baseline"` (x86-64's SSE2, or any other architecture): the version of a function
+/// compiled through `per_kernel_isa!` that the CPU runs, so it names what the kernels'
+/// dispatch chooses, from the same list of targets.
 pub fn kernel_isa() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::is_x86_feature_detected as has;
-        let avx2 = has!("avx2")
-            && has!("fma")
-            && has!("bmi1")
-            && has!("bmi2")
-            && has!("lzcnt")
-            && has!("popcnt");
-        if avx2
-            && has!("avx512f")
-            && has!("avx512bw")
-            && has!("avx512cd")
-            && has!("avx512dq")
-            && has!("avx512vl")
-        {
-            return "AVX-512";
-        }
-        if avx2 {
-            return "AVX2";
+    per_kernel_isa! {
+        /// The version's width: 2 for AVX-512, 1 for AVX2, 0 for baseline (a number:
+        /// `multiversion` does not take a `'static` in a signature).
+        fn dispatched() -> usize {
+            let isa = multiversion::target::selected_target!();
+            if isa.supports_feature_str("avx512f") {
+                2
+            } else {
+                usize::from(isa.supports_feature_str("avx2"))
+            }
         }
     }
-    "baseline"
+    ["baseline", "AVX2", "AVX-512"][dispatched()]
 }
 
 per_kernel_isa! {
@@ -641,5 +632,40 @@ fn shade_path<B: MaterialModel>(
     }
     if scatter(scene, &mut lane.state, &v, &u) {
         next_live.push(i, &lane.state.ray);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::kernel_isa;
+
+    /// `kernel_isa` names the widest of `per_kernel_isa!`'s targets whose features the CPU
+    /// has (AVX-512 F, BW, CD, DQ, VL on top of AVX2, FMA, BMI1/2, LZCNT and POPCNT),
+    /// checked against the CPU's features one by one.
+    #[test]
+    fn kernel_isa_names_the_widest_target_the_cpu_has() {
+        #[cfg(target_arch = "x86_64")]
+        let expected = {
+            use std::arch::is_x86_feature_detected as has;
+            let avx2 = has!("avx2")
+                && has!("fma")
+                && has!("bmi1")
+                && has!("bmi2")
+                && has!("lzcnt")
+                && has!("popcnt");
+            let avx512 = has!("avx512f")
+                && has!("avx512bw")
+                && has!("avx512cd")
+                && has!("avx512dq")
+                && has!("avx512vl");
+            match (avx2, avx512) {
+                (true, true) => "AVX-512",
+                (true, false) => "AVX2",
+                _ => "baseline",
+            }
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let expected = "baseline";
+        assert_eq!(kernel_isa(), expected);
     }
 }

@@ -62,7 +62,7 @@ struct Len {
 }
 
 impl Len {
-    fn new(len: u32) -> Len {
+    const fn new(len: u32) -> Len {
         Len {
             len,
             // `len - 1` for a power of two (0 for 1), else the next all-ones value.
@@ -144,6 +144,32 @@ pub struct Pattern {
     powers_of_two: bool,
 }
 
+/// Bits of jitter within one of `n` fine intervals: the bits of the fine position
+/// (`n - 1`) and three of headroom for the rounding of the scaling (21 bits in all, under
+/// f32's 24: `place`), at most 16.
+const fn jitter_bits(n: u32) -> u32 {
+    let bits = 21 - (32 - (n - 1).leading_zeros());
+    if bits < 16 {
+        bits
+    } else {
+        16
+    }
+}
+
+/// The patterns of `2^k` samples for `k` in `0..=16` ([`MAX_COUNT`]), made at compile
+/// time: the per-path sampler takes its pattern at every pad it draws
+/// ([`crate::sampler::PixelSampler`] keeps only the count), and making one costs eight
+/// divisions.
+const POWER_OF_TWO_PATTERNS: [Pattern; 17] = {
+    let mut patterns = [Pattern::of_power_of_two(0); 17];
+    let mut k = 1;
+    while k < 17 {
+        patterns[k] = Pattern::of_power_of_two(k as u32);
+        k += 1;
+    }
+    patterns
+};
+
 impl Default for Pattern {
     fn default() -> Pattern {
         Pattern::new(1)
@@ -152,28 +178,29 @@ impl Default for Pattern {
 
 impl Pattern {
     /// The pattern of `count` samples (0 is taken as 1; above 2¹⁶, patterns of 2¹⁶).
-    /// A power of two `2^k` makes a `2^⌈k/2⌉ × 2^⌊k/2⌋` grid, any other count a grid of
-    /// `⌊√count⌋` rows and `⌈count / rows⌉` columns.
+    /// A power of two `2^k` makes a `2^⌈k/2⌉ × 2^⌊k/2⌋` grid (made at compile time:
+    /// [`POWER_OF_TWO_PATTERNS`]), any other count a grid of `⌊√count⌋` rows and
+    /// `⌈count / rows⌉` columns.
+    #[inline]
     pub fn new(count: u32) -> Pattern {
         let count = count.clamp(1, MAX_COUNT);
-        let (cols, rows) = if count.is_power_of_two() {
-            let k = count.trailing_zeros();
-            (1 << k.div_ceil(2), 1 << (k / 2))
-        } else {
-            // ⌊√count⌋ in integers (no float rounding at perfect squares).
-            let mut rows = (count as f64).sqrt() as u32;
-            while rows * rows > count {
-                rows -= 1;
-            }
-            while (rows + 1) * (rows + 1) <= count {
-                rows += 1;
-            }
-            (count.div_ceil(rows), rows)
-        };
+        if count.is_power_of_two() {
+            return POWER_OF_TWO_PATTERNS[count.trailing_zeros() as usize];
+        }
+        // ⌊√count⌋ in integers (no float rounding at perfect squares).
+        let mut rows = (count as f64).sqrt() as u32;
+        while rows * rows > count {
+            rows -= 1;
+        }
+        while (rows + 1) * (rows + 1) <= count {
+            rows += 1;
+        }
+        Pattern::of_grid(count, count.div_ceil(rows), rows)
+    }
+
+    /// The pattern of `count` samples on a `cols × rows` grid (`cols · rows ≥ count`).
+    const fn of_grid(count: u32, cols: u32, rows: u32) -> Pattern {
         let cells = cols * rows;
-        // Bits of the fine position (`cells - 1`, `count - 1`), and three of headroom
-        // for the rounding of the scaling (21 bits in all, under f32's 24: `place`).
-        let jitter_bits = |n: u32| (21 - (32 - (n - 1).leading_zeros())).min(16);
         Pattern {
             count: Len::new(count),
             cols: Len::new(cols),
@@ -183,6 +210,11 @@ impl Pattern {
             jitter_bits_1d: jitter_bits(count),
             powers_of_two: count.is_power_of_two(),
         }
+    }
+
+    /// The pattern of `2^k` samples.
+    const fn of_power_of_two(k: u32) -> Pattern {
+        Pattern::of_grid(1 << k, 1 << k.div_ceil(2), 1 << (k / 2))
     }
 
     /// Samples per pattern.
@@ -321,6 +353,22 @@ mod tests {
         (first..first + count)
             .map(|i| pad_coords::<4, true>(i, pattern, seed))
             .collect()
+    }
+
+    /// The compile-time patterns of powers of two are the grids `Pattern::new` describes
+    /// (`2^⌈k/2⌉ × 2^⌊k/2⌋`), made at run time, field for field; counts past 2¹⁶ take
+    /// the largest.
+    #[test]
+    fn power_of_two_patterns_made_at_compile_time_match_run_time_ones() {
+        for k in 0..=16u32 {
+            let (cols, rows) = (1u32 << k.div_ceil(2), 1u32 << (k / 2));
+            let run_time = std::hint::black_box(Pattern::of_grid)(1 << k, cols, rows);
+            assert_eq!(Pattern::new(1 << k), run_time, "2^{k}");
+            assert_eq!(run_time.cols.inv, 1.0 / cols as f32);
+            assert_eq!(run_time.cells.inv64, 1.0 / (cols * rows) as f64);
+        }
+        assert_eq!(Pattern::new(1 << 20), Pattern::new(MAX_COUNT));
+        assert_eq!(Pattern::new(0), Pattern::new(1));
     }
 
     fn singles(count: u32, seed: u32, first: u32) -> Vec<[f32; 4]> {

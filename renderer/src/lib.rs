@@ -22,6 +22,14 @@ macro_rules! per_kernel_isa {
     };
 }
 
+/// Whether `isa`, a version's target (`multiversion::target::selected_target!()` inside a
+/// function compiled through [`per_kernel_isa!`]), has the x86 feature `feature`: false
+/// on other architectures, which do not know x86 feature names (`supports_feature_str`
+/// panics on them).
+pub(crate) fn x86_isa_has(isa: &multiversion::target::Target, feature: &str) -> bool {
+    cfg!(target_arch = "x86_64") && isa.supports_feature_str(feature)
+}
+
 pub mod accel;
 pub mod alpha;
 pub mod bench;

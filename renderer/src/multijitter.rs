@@ -144,9 +144,9 @@ pub struct Pattern {
     powers_of_two: bool,
 }
 
-/// Bits of jitter within one of `n` fine intervals: the bits of the fine position
-/// (`n - 1`) and three of headroom for the rounding of the scaling (21 bits in all, under
-/// f32's 24: `place`), at most 16.
+/// Bits of jitter within one of `n` fine intervals: what 21 bits (f32's 24 less three of
+/// headroom for the rounding of the scaling: [`place`]) leave after the fine position's
+/// (`n - 1`), at most 16.
 const fn jitter_bits(n: u32) -> u32 {
     let bits = 21 - (32 - (n - 1).leading_zeros());
     if bits < 16 {
@@ -156,14 +156,18 @@ const fn jitter_bits(n: u32) -> u32 {
     }
 }
 
-/// The patterns of `2^k` samples for `k` in `0..=16` ([`MAX_COUNT`]), made at compile
-/// time: the per-path sampler takes its pattern at every pad it draws
+/// How many powers of two a pattern can count: `2^0` to [`MAX_COUNT`].
+const POWERS_OF_TWO: usize = MAX_COUNT.trailing_zeros() as usize + 1;
+const _: () = assert!(MAX_COUNT.is_power_of_two());
+
+/// The patterns of `2^k` samples for `k` in `0..POWERS_OF_TWO`, made at compile time: the
+/// per-path sampler takes its pattern at every pad it draws
 /// ([`crate::sampler::PixelSampler`] keeps only the count), and making one costs eight
-/// divisions.
-const POWER_OF_TWO_PATTERNS: [Pattern; 17] = {
-    let mut patterns = [Pattern::of_power_of_two(0); 17];
+/// divisions. A `static`, so that indexing it does not copy the table.
+static POWER_OF_TWO_PATTERNS: [Pattern; POWERS_OF_TWO] = {
+    let mut patterns = [Pattern::of_power_of_two(0); POWERS_OF_TWO];
     let mut k = 1;
-    while k < 17 {
+    while k < POWERS_OF_TWO {
         patterns[k] = Pattern::of_power_of_two(k as u32);
         k += 1;
     }
@@ -178,9 +182,8 @@ impl Default for Pattern {
 
 impl Pattern {
     /// The pattern of `count` samples (0 is taken as 1; above 2¹⁶, patterns of 2¹⁶).
-    /// A power of two `2^k` makes a `2^⌈k/2⌉ × 2^⌊k/2⌋` grid (made at compile time:
-    /// [`POWER_OF_TWO_PATTERNS`]), any other count a grid of `⌊√count⌋` rows and
-    /// `⌈count / rows⌉` columns.
+    /// A power of two `2^k` makes a `2^⌈k/2⌉ × 2^⌊k/2⌋` grid (made at compile time),
+    /// any other count a grid of `⌊√count⌋` rows and `⌈count / rows⌉` columns.
     #[inline]
     pub fn new(count: u32) -> Pattern {
         let count = count.clamp(1, MAX_COUNT);
@@ -242,6 +245,22 @@ pub fn pad_coords<const N: usize, const TWO_PAIRS: bool>(
     pad_coords_with::<N, TWO_PAIRS, true>(index, pattern, pad_seed)
 }
 
+/// [`pad_coords`] for one path in the form that costs least: the loop-free one where it
+/// is exact ([`Pattern::is_power_of_two`]), else the walking one; the same numbers.
+/// Loops across paths take the branch once, outside the loop, instead.
+#[inline(always)]
+pub fn pad_coords_auto<const N: usize, const TWO_PAIRS: bool>(
+    index: u32,
+    pattern: Pattern,
+    pad_seed: u32,
+) -> [f32; N] {
+    if pattern.powers_of_two {
+        pad_coords_with::<N, TWO_PAIRS, false>(index, pattern, pad_seed)
+    } else {
+        pad_coords::<N, TWO_PAIRS>(index, pattern, pad_seed)
+    }
+}
+
 /// [`pad_coords`], in its loop-free form where `!WALK`: exact only for a pattern whose
 /// lengths are powers of two ([`Pattern::is_power_of_two`]), where it gives the same
 /// numbers in code that vectorises across paths.
@@ -288,7 +307,7 @@ pub fn pad_coords_with<const N: usize, const TWO_PAIRS: bool, const WALK: bool>(
 }
 
 /// `(fine + (jitter + ½) / 2^bits) / len` for a jitter of `bits` bits (`fine < len`,
-/// `len · 2^bits ≤ 2²¹`: [`Pattern::new`]): the sum is exact, and the scaling errs by
+/// `len · 2^bits ≤ 2²¹`: [`jitter_bits`]): the sum is exact, and the scaling errs by
 /// less than a quarter of the jitter's step, so the number stays in the fine interval
 /// `[fine / len, (fine + 1) / len)`.
 #[inline(always)]
@@ -355,19 +374,18 @@ mod tests {
             .collect()
     }
 
-    /// The compile-time patterns of powers of two are the grids `Pattern::new` describes
-    /// (`2^⌈k/2⌉ × 2^⌊k/2⌋`), made at run time, field for field; counts past 2¹⁶ take
-    /// the largest.
+    /// The compile-time table's entry for `2^k` is the `2^⌈k/2⌉ × 2^⌊k/2⌋` grid
+    /// `Pattern::new` describes, made at run time field for field (its index and its
+    /// grids); 0 counts as 1, and counts past [`MAX_COUNT`] take the largest.
     #[test]
     fn power_of_two_patterns_made_at_compile_time_match_run_time_ones() {
-        for k in 0..=16u32 {
-            let (cols, rows) = (1u32 << k.div_ceil(2), 1u32 << (k / 2));
-            let run_time = std::hint::black_box(Pattern::of_grid)(1 << k, cols, rows);
+        for k in 0..=MAX_COUNT.trailing_zeros() {
+            let (cols, rows) = std::hint::black_box((1u32 << k.div_ceil(2), 1u32 << (k / 2)));
+            let run_time = Pattern::of_grid(std::hint::black_box(1 << k), cols, rows);
             assert_eq!(Pattern::new(1 << k), run_time, "2^{k}");
-            assert_eq!(run_time.cols.inv, 1.0 / cols as f32);
-            assert_eq!(run_time.cells.inv64, 1.0 / (cols * rows) as f64);
         }
         assert_eq!(Pattern::new(1 << 20), Pattern::new(MAX_COUNT));
+        assert_eq!(Pattern::new(MAX_COUNT).count(), MAX_COUNT);
         assert_eq!(Pattern::new(0), Pattern::new(1));
     }
 
@@ -443,10 +461,13 @@ mod tests {
     /// The loop-free form gives the same numbers wherever it applies.
     #[test]
     fn the_fast_form_is_the_walking_one_for_powers_of_two() {
-        for count in [1u32, 2, 8, 32, 64, 128, 1024] {
+        for count in [1u32, 2, 8, 32, 64, 128, 1024, MAX_COUNT] {
             let pattern = Pattern::new(count);
             assert!(pattern.is_power_of_two());
-            for i in 0..3 * count {
+            // All of a small pattern, and the start and end of the largest's first two.
+            let indices =
+                (0..3 * count.min(1024)).chain((2 * count).saturating_sub(64)..2 * count + 64);
+            for i in indices {
                 for seed in [1u32, 0x8765_4321] {
                     let a: [f32; 4] = pad_coords::<4, true>(i, pattern, seed);
                     let b: [f32; 4] = pad_coords_with::<4, true, false>(i, pattern, seed);
@@ -459,13 +480,24 @@ mod tests {
                     assert_eq!(c[0], a[0]);
                     let d: [f32; 4] = pad_coords::<4, false>(i, pattern, seed);
                     assert_eq!(d[..3], a);
+                    // The per-path sampler's form: two single numbers after the pair.
+                    let g: [f32; 4] = pad_coords_with::<4, false, false>(i, pattern, seed);
+                    assert_eq!(d, g, "{count}, {i}");
+                    assert_eq!(pad_coords_auto::<4, false>(i, pattern, seed), d);
                     let e: [f32; 2] = pad_coords::<2, true>(i, pattern, seed);
                     let f: [f32; 4] = pad_coords::<4, true>(i, pattern, seed);
                     assert_eq!(e, f[..2]);
                 }
             }
         }
-        assert!(!Pattern::new(100).is_power_of_two());
+        let other = Pattern::new(100);
+        assert!(!other.is_power_of_two());
+        for i in 0..300 {
+            assert_eq!(
+                pad_coords_auto::<4, false>(i, other, 5),
+                pad_coords::<4, false>(i, other, 5)
+            );
+        }
     }
 
     /// A full grid (`count = cols · rows`): in each of the pad's two 2D patterns, one

@@ -163,14 +163,10 @@ impl PixelSampler {
             pad_seed(self.scramble_seed, pad),
         );
         let pattern = Pattern::new(self.count);
-        // The loop-free form where it is exact (power-of-two counts): the same numbers
-        // without the walking form's loops and divisions.
-        let film = pad == sample_dims::FILM / 4;
-        match (film, pattern.is_power_of_two()) {
-            (true, true) => multijitter::pad_coords_with::<4, true, false>(i, pattern, seed),
-            (false, true) => multijitter::pad_coords_with::<4, false, false>(i, pattern, seed),
-            (true, false) => multijitter::pad_coords::<4, true>(i, pattern, seed),
-            (false, false) => multijitter::pad_coords::<4, false>(i, pattern, seed),
+        if pad == sample_dims::FILM / 4 {
+            multijitter::pad_coords_auto::<4, true>(i, pattern, seed)
+        } else {
+            multijitter::pad_coords_auto::<4, false>(i, pattern, seed)
         }
     }
 

@@ -333,14 +333,14 @@ impl Kernel<'_, '_> {
 /// dispatch chooses, from the same list of targets.
 pub fn kernel_isa() -> &'static str {
     per_kernel_isa! {
-        /// The version's width: 2 for AVX-512, 1 for AVX2, 0 for baseline (a number:
+        /// The version's rank: 2 for AVX-512, 1 for AVX2, 0 for baseline (a number:
         /// `multiversion` does not take a `'static` in a signature).
         fn dispatched() -> usize {
             let isa = multiversion::target::selected_target!();
-            if isa.supports_feature_str("avx512f") {
+            if crate::x86_isa_has(&isa, "avx512f") {
                 2
             } else {
-                usize::from(isa.supports_feature_str("avx2"))
+                usize::from(crate::x86_isa_has(&isa, "avx2"))
             }
         }
     }
@@ -373,9 +373,9 @@ per_kernel_isa! {
             VertexNumbers::Auto => {
                 let isa = multiversion::target::selected_target!();
                 match scene.settings.sampler {
-                    SamplerKind::Independent => isa.supports_feature_str("avx512dq"),
+                    SamplerKind::Independent => crate::x86_isa_has(&isa, "avx512dq"),
                     SamplerKind::Sobol | SamplerKind::Multijitter => {
-                        isa.supports_feature_str("avx2")
+                        crate::x86_isa_has(&isa, "avx2")
                     }
                 }
             }
@@ -385,7 +385,7 @@ per_kernel_isa! {
         let lanes = match k.lane_kernel {
             // Every dispatched kernel has AVX2 (the AVX-512 one too).
             LaneKernel::Auto => {
-                multiversion::target::selected_target!().supports_feature_str("avx2")
+                crate::x86_isa_has(&multiversion::target::selected_target!(), "avx2")
             }
             LaneKernel::Off => false,
             LaneKernel::On => true,
